@@ -1,0 +1,1 @@
+"""dnarig: read, write and evaluate MetaHuman DNA rigs in plain Python + numpy."""

@@ -1,0 +1,71 @@
+"""The exception hierarchy of dnarig.
+
+Every problem with a DNA file is reported as a :class:`DNAError` subclass that says *where*
+(file, byte offset, field) and *what was expected*, so that a pipeline log line is enough to
+find the broken byte.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Optional
+
+
+class DNAError(Exception):
+    """Base class of every error dnarig raises about DNA data."""
+
+
+class DNAFormatError(DNAError):
+    """Malformed DNA content (the reference's error 202, and everything it does not check)."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        path: Optional[os.PathLike | str] = None,
+        offset: Optional[int] = None,
+        field: Optional[str] = None,
+    ) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.offset = offset
+        self.field = field
+        self.reason = message
+        super().__init__(self._render())
+
+    def _render(self) -> str:
+        where = []
+        if self.path is not None:
+            where.append(str(self.path))
+        if self.offset is not None:
+            where.append(f"offset {self.offset}")
+        if self.field:
+            where.append(f"field {self.field}")
+        return (": ".join([", ".join(where), self.reason]) if where else self.reason)
+
+    def with_path(self, path: os.PathLike | str) -> "DNAFormatError":
+        """Return the same error naming ``path`` (used when bytes came from a file)."""
+        return type(self)(self.reason, path=path, offset=self.offset, field=self.field)
+
+
+class DNASignatureError(DNAFormatError):
+    """The data does not start with ``DNA`` (reference error 200)."""
+
+
+class DNAVersionError(DNAFormatError):
+    """Parsed, but the generation is not 2 (reference error 201), or a version cannot be written."""
+
+
+class DNAValidationError(DNAError):
+    """Semantic rules of the format are broken (see :func:`dnarig.validate`)."""
+
+    def __init__(self, problems: list[str], path: Optional[str] = None) -> None:
+        self.problems = list(problems)
+        self.path = path
+        head = f"{path}: " if path else ""
+        shown = "; ".join(self.problems[:5])
+        more = f" (and {len(self.problems) - 5} more)" if len(self.problems) > 5 else ""
+        super().__init__(f"{head}{len(self.problems)} validation problem(s): {shown}{more}")
+
+
+class DNAWarning(UserWarning):
+    """Something was dropped or adjusted while converting (e.g. writing an older version)."""
