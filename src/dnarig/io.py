@@ -1,0 +1,110 @@
+"""``dnarig.read`` and ``dnarig.write``: files in, :class:`~dnarig.model.DNA` out, and back.
+
+The format (binary or JSON) is recognised from the content on reading and chosen by argument
+or file suffix on writing. Writes go to a temporary file that is renamed into place, so a
+failed write never leaves a half-written file behind.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import tempfile
+from typing import Iterable, Optional, Union
+
+from .binary import read_binary, write_binary
+from .errors import DNAFormatError
+from .model import DNA, FileVersion
+
+PathLike = Union[str, "os.PathLike[str]"]
+Source = Union[PathLike, bytes, bytearray, memoryview]
+
+
+def _is_json(head: bytes) -> bool:
+    return head.lstrip()[:1] == b"{"
+
+
+def read(source: Source, *, layers: "str | Iterable[str]" = "all", max_lod: Optional[int] = None,
+         min_lod: Optional[int] = None, lods: Optional[Iterable[int]] = None,
+         unknown_layers: str = "preserve") -> DNA:
+    """Read a DNA file (binary or JSON, recognised by content) or bytes.
+
+    ``layers``: one of, or a list of, ``"descriptor"``, ``"definition"``, ``"behavior"``,
+    ``"geometry"``, ``"geometry_without_blend_shapes"``, ``"rbf"``, ``"twist_swing"``,
+    ``"ml"``, ``"joint_behavior_metadata"``, ``"all"``; each pulls in what it depends on.
+    Layers not selected are skipped by offset and left ``None``.
+
+    ``max_lod`` (most detailed LOD kept), ``min_lod`` (least detailed) or an explicit
+    ``lods`` list keep only those LODs, renumbered from 0 with every index remapped as the
+    reference does. ``unknown_layers="ignore"`` drops layers this library does not know and
+    blend shape channels driven by controls of layers that were not loaded.
+    """
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return _read_buffer(source, None, layers, max_lod, min_lod, lods, unknown_layers)
+    path = os.fspath(source)
+    with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size == 0:
+            return _read_buffer(b"", path, layers, max_lod, min_lod, lods, unknown_layers)
+        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            view = memoryview(mm)
+            dna = _read_buffer(view, path, layers, max_lod, min_lod, lods, unknown_layers)
+            view.release()  # every array was copied out; nothing references the map now
+            return dna
+
+
+def _read_buffer(buf, path, layers, max_lod, min_lod, lods, unknown_layers) -> DNA:
+    if _is_json(bytes(buf[:64])):
+        from .jsonio import read_json
+        dna = read_json(bytes(buf), path=path, layers=layers, unknown_layers=unknown_layers)
+    else:
+        dna = read_binary(buf, path=path, layers=layers, unknown_layers=unknown_layers)
+    if max_lod is not None or min_lod is not None or lods is not None:
+        from .lods import filter_lods, lod_constraint
+        filter_lods(dna, lod_constraint(dna.lod_count, max_lod=max_lod, min_lod=min_lod, lods=lods))
+    if unknown_layers == "ignore":
+        from .lods import remove_unloaded_blend_shapes
+        remove_unloaded_blend_shapes(dna)
+    return dna
+
+
+def to_bytes(dna: DNA, *, version: "str | FileVersion | None" = None, format: str = "binary") -> bytes:
+    """The file content of ``dna`` at ``version`` (default: its own), ``binary`` or ``json``."""
+    v = dna.version if version is None else FileVersion.parse(version)
+    if format == "binary":
+        return write_binary(dna, v)
+    if format == "json":
+        from .jsonio import write_json
+        return write_json(dna, v)
+    raise ValueError(f"format must be 'binary' or 'json', got {format!r}")
+
+
+def write(dna: DNA, path: PathLike, *, version: "str | FileVersion | None" = None,
+          format: Optional[str] = None) -> None:
+    """Write ``dna`` to ``path``, atomically. ``format`` defaults to ``json`` for a ``.json``
+    suffix and ``binary`` otherwise; ``version`` (e.g. ``"2.8"``) defaults to the DNA's own."""
+    path = os.fspath(path)
+    if format is None:
+        format = "json" if path.lower().endswith(".json") else "binary"
+    data = to_bytes(dna, version=version, format=format)
+    atomic_write(path, data)
+
+
+def atomic_write(path: PathLike, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path`` and rename it into place."""
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".dnarig-", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+__all__ = ["read", "write", "to_bytes", "atomic_write", "DNAFormatError"]
