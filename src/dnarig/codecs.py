@@ -102,10 +102,17 @@ class Cursor:
         return b
 
     def array(self, dtype: np.dtype) -> np.ndarray:
-        n = self.count(dtype.itemsize)
-        a = np.frombuffer(self.buf, dtype, n, self.pos)
-        self.pos += n * dtype.itemsize
-        return a.astype(dtype.newbyteorder("="))
+        """A count-prefixed numeric array, copied out as native-endian (hot path: inlined)."""
+        pos = self.pos
+        if pos + 4 > self.end:
+            raise self.fail("expected an element count, reached the end of the data")
+        (n,) = _U32.unpack_from(self.buf, pos)
+        nbytes = n * dtype.itemsize
+        if pos + 4 + nbytes > self.end:
+            raise self.fail(f"expected a count that fits the {self.end - pos - 4} byte(s) left "
+                            f"({dtype.itemsize} byte(s) per element), got {n}")
+        self.pos = pos + 4 + nbytes
+        return np.frombuffer(self.buf, dtype, n, pos + 4).astype(dtype.newbyteorder("="))
 
 
 # --------------------------------------------------------------------------------------------
@@ -312,12 +319,18 @@ class Columns(Codec):
         self.min_size = 4 * len(self.keys)
 
     def read(self, cur: Cursor) -> np.ndarray:
-        start = cur.pos
+        start, k, buf = cur.pos, len(self.keys), cur.buf
+        cur.need(4)
+        (n,) = _U32.unpack_from(buf, start)
+        step = 4 * (n + 1)
+        end = start + k * step
+        # the usual case, k equal counts: one (k, n + 1) word block with the count column dropped
+        if end <= cur.end and all(_U32.unpack_from(buf, start + c * step)[0] == n for c in range(1, k)):
+            cur.pos = end
+            block = np.frombuffer(buf, self.col.be, k * (n + 1), start).reshape(k, n + 1)
+            return block[:, 1:].T.astype(self.col.native)
         cols = [self.col.read(cur) for _ in self.keys]
-        if any(len(c) != len(cols[0]) for c in cols):
-            raise cur.fail(f"expected {'/'.join(self.keys)} of equal length, got "
-                           f"{[len(c) for c in cols]}", start)
-        return np.stack(cols, axis=1) if cols[0].size else np.zeros((0, len(self.keys)), self.col.native)
+        raise cur.fail(f"expected {'/'.join(self.keys)} of equal length, got {[len(c) for c in cols]}", start)
 
     def write(self, out: bytearray, value: np.ndarray) -> None:
         a = np.asarray(value).reshape(-1, len(self.keys))

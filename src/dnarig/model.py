@@ -12,13 +12,14 @@ Index arrays are ``uint16`` (``uint32`` for geometry layouts and vertex indices)
 from __future__ import annotations
 
 import dataclasses
+import struct
 from dataclasses import dataclass, field
 from typing import NamedTuple, Optional
 
 import numpy as np
 
 from .codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
-                     Columns, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
+                     Columns, Cursor, segment_indices, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
                      spec)
 
 VEC3 = Columns(("xs", "ys", "zs"))
@@ -202,6 +203,54 @@ class BlendShapeTarget:
     blend_shape_channel_index: int = spec("blendShapeChannelIndex", U16)
 
 
+class _TargetList(ListOf):
+    """``BlendShapeTarget[]`` read in one pass: a tight loop walks the counts, then all deltas
+    and vertex indices are gathered with one vectorised copy and each target gets views."""
+
+    def __init__(self) -> None:
+        super().__init__(Record(BlendShapeTarget))
+
+    def read(self, cur: Cursor) -> list:
+        n = cur.count(self.elem.min_size)
+        buf, pos, end = cur.buf, cur.pos, cur.end
+        unpack = struct.Struct(">I").unpack_from
+        counts = np.empty(n, np.int64)
+        vcounts = np.empty(n, np.int64)
+        starts = np.empty(n, np.int64)
+        for t in range(n):
+            starts[t] = pos
+            if pos + 4 > end:
+                break
+            (k,) = unpack(buf, pos)
+            step = 4 + 4 * k
+            if pos + 3 * step + 6 > end or unpack(buf, pos + step)[0] != k or unpack(buf, pos + 2 * step)[0] != k:
+                break
+            (m,) = unpack(buf, pos + 3 * step)
+            counts[t], vcounts[t] = k, m
+            pos += 3 * step + 4 + 4 * m + 2
+            if pos > end:
+                break
+        else:
+            region = np.frombuffer(buf, np.uint8, pos - cur.pos, cur.pos)
+            rel = starts - cur.pos
+            f4 = np.dtype(">f4")
+            deltas = np.empty((int(counts.sum()), 3), np.float32)
+            for c in range(3):
+                idx = segment_indices(rel + 4 + c * (4 + 4 * counts), 4 * counts)
+                deltas[:, c] = region[idx].view(f4)
+            vstart = rel + 3 * (4 + 4 * counts) + 4
+            vertices = region[segment_indices(vstart, 4 * vcounts)].view(">u4").astype(np.uint32)
+            chan_at = vstart + 4 * vcounts
+            channels = ((region[chan_at].astype(np.uint16) << 8) | region[chan_at + 1]).tolist()
+            d_off = np.concatenate(([0], np.cumsum(counts))).tolist()
+            v_off = np.concatenate(([0], np.cumsum(vcounts))).tolist()
+            cur.pos = pos
+            return [BlendShapeTarget(deltas[d_off[t]:d_off[t + 1]], vertices[v_off[t]:v_off[t + 1]], channels[t])
+                    for t in range(n)]
+        # malformed somewhere: let the generic reader find and report the exact field
+        return super().read(cur)
+
+
 _LAYOUTS = ("layouts",)
 
 
@@ -220,7 +269,7 @@ class Mesh:
     maximum_influence_per_vertex: int = spec("maximumInfluencePerVertex", U16)
     skin_weights: SkinWeights = spec("skinWeights", RaggedList([("weights", "f4"), ("jointIndices", "u2")],
                                                                SkinWeights, lambda s: (s.weights, s.joint_indices)))
-    blend_shape_targets: list = spec("blendShapeTargets", ListOf(Record(BlendShapeTarget)), skip="blend_shapes")
+    blend_shape_targets: list = spec("blendShapeTargets", _TargetList(), skip="blend_shapes")
 
 
 MESH = Record(Mesh, sized=True, end_offset_in_v21=True)
