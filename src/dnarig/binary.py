@@ -201,10 +201,15 @@ def synthesize_pose_controls(dna: DNA) -> None:
     rbf = dna.rbf
     if rbf is None or rbf.pose_controls or not rbf.poses:
         return
+    rbf.pose_control_names, rbf.pose_controls = _synthesized_pose_controls(dna)
+
+
+def _synthesized_pose_controls(dna: DNA) -> tuple[list, list]:
     base = dna.raw_control_count + dna.psd_count + dna.ml_control_count
-    rbf.pose_control_names = [p.name for p in rbf.poses]
-    rbf.pose_controls = [RBFPoseControls(np.zeros(0, np.uint16), np.array([base + i], np.uint16),
-                                         np.ones(1, np.float32)) for i in range(len(rbf.poses))]
+    poses = dna.rbf.poses
+    return ([p.name for p in poses],
+            [RBFPoseControls(np.zeros(0, np.uint16), np.array([base + i], np.uint16), np.ones(1, np.float32))
+             for i in range(len(poses))])
 
 
 # --------------------------------------------------------------------------------------------
@@ -216,15 +221,33 @@ def layers_for_version(version: FileVersion) -> list[LayerSpec]:
     return [s for s in LAYERS if s.since <= version.layout]
 
 
-def _layer_is_empty(dna: DNA, layer: LayerSpec) -> bool:
-    obj = getattr(dna, layer.attr)
-    if obj is None:
-        return True
-    fresh = Out()
-    write_fields(fresh, layer.cls(), layer.fields, 8)
-    mine = Out()
-    write_fields(mine, obj, layer.fields, 8)
-    return bytes(fresh) == bytes(mine)
+def _encode(obj: Any, fields: list[FieldSpec]) -> bytes:
+    out = Out()
+    write_fields(out, obj, fields, 8)
+    return bytes(out)
+
+
+def warn_dropped(dna: DNA, version: FileVersion, kept_tags: Iterable[str]) -> None:
+    """Warn for every layer (or newer field of a kept layer) that holds data the target drops.
+
+    "Data" means anything beyond what a reader recreates by itself: a fresh layer, or for
+    ``rbfe`` the pose controls synthesised for files without it.
+    """
+    kept = set(kept_tags)
+    for layer in LAYERS:
+        obj = getattr(dna, layer.attr)
+        if obj is None:
+            continue
+        if layer.tag in kept:
+            fields = [f for f in layer.fields if f.since > version.layout]
+            what = f"{', '.join(f.name for f in fields)} of the {layer.tag!r} layer"
+        else:
+            fields, what = layer.fields, f"the {layer.tag!r} layer"
+        baseline = layer.cls()
+        if layer.tag == "rbfe" and obj.poses:
+            baseline.pose_control_names, baseline.pose_controls = _synthesized_pose_controls(dna)
+        if fields and _encode(obj, fields) != _encode(baseline, fields):
+            warnings.warn(f"DNA {version} cannot hold {what}; its data is dropped", DNAWarning, stacklevel=4)
 
 
 def plan_index(dna: DNA, version: FileVersion) -> list[LayerEntry]:
@@ -242,11 +265,9 @@ def plan_index(dna: DNA, version: FileVersion) -> list[LayerEntry]:
         layer = KNOWN.get((e.id, e.layer_version))
         if layer is None or keep_all or layer in supported:
             entries.append(e)
-        elif not _layer_is_empty(dna, layer):
-            warnings.warn(f"DNA {version} cannot hold the {layer.tag!r} layer; its data is dropped",
-                          DNAWarning, stacklevel=4)
     present = {(e.id, e.layer_version) for e in entries}
     entries += [LayerEntry(s.id, s.layer_version) for s in supported if (s.id, s.layer_version) not in present]
+    warn_dropped(dna, version, [KNOWN[(e.id, e.layer_version)].tag for e in entries if e.blob is None])
     return entries
 
 
@@ -282,10 +303,7 @@ def write_binary(dna: DNA, version: Optional[FileVersion] = None) -> bytes:
 
 
 def _write_v21(out: Out, dna: DNA, version: FileVersion) -> None:
-    for layer in LAYERS:
-        if layer.since > 2 and not _layer_is_empty(dna, layer):
-            warnings.warn(f"DNA {version} cannot hold the {layer.tag!r} layer; its data is dropped",
-                          DNAWarning, stacklevel=3)
+    warn_dropped(dna, version, ("desc", "defn", "bhvr", "geom"))
     table_at = len(out)
     out += bytes(32)
     sections = [0] * 8
