@@ -43,14 +43,18 @@ def read(source: Source, *, layers: "str | Iterable[str]" = "all", max_lod: Opti
         return _read_buffer(source, None, layers, max_lod, min_lod, lods, unknown_layers)
     path = os.fspath(source)
     with open(path, "rb") as fh:
-        size = os.fstat(fh.fileno()).st_size
-        if size == 0:
+        if os.fstat(fh.fileno()).st_size == 0:
             return _read_buffer(b"", path, layers, max_lod, min_lod, lods, unknown_layers)
-        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            view = memoryview(mm)
-            dna = _read_buffer(view, path, layers, max_lod, min_lod, lods, unknown_layers)
-            view.release()  # every array was copied out; nothing references the map now
-            return dna
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    view = memoryview(mm)
+    try:
+        return _read_buffer(view, path, layers, max_lod, min_lod, lods, unknown_layers)
+    finally:
+        try:  # every array was copied out; only a propagating error's frames may still hold views
+            view.release()
+            mm.close()
+        except BufferError:
+            pass  # the map is closed when those frames are collected
 
 
 def _read_buffer(buf, path, layers, max_lod, min_lod, lods, unknown_layers) -> DNA:
