@@ -149,7 +149,7 @@ def _read_indexed(cur: Cursor, dna: DNA, flags: frozenset, unknown_layers: str) 
         table.append((cur.u32(), cur.u32(), cur.u32(), cur.u32(), cur.pos - 16))
     file_end = cur.end
     for ident, lver, offset, size, at in table:
-        entry = LayerEntry(ident, lver)
+        entry = LayerEntry(ident, lver, offset=offset, size=size)
         end = offset + size
         if end > file_end:
             cur.field = f"index entry {entry.key}"

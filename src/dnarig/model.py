@@ -430,6 +430,8 @@ class LayerEntry:
     id: int
     layer_version: int
     blob: Optional[bytes] = None
+    offset: Optional[int] = None  # where the layer was found in the file it was read from
+    size: Optional[int] = None  # its byte length there
 
     @property
     def tag(self) -> str:
