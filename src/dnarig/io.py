@@ -68,7 +68,7 @@ def _read_buffer(buf, path, layers, max_lod, min_lod, lods, unknown_layers) -> D
         filter_lods(dna, lod_constraint(dna.lod_count, max_lod=max_lod, min_lod=min_lod, lods=lods))
     if unknown_layers == "ignore":
         from .lods import remove_unloaded_blend_shapes
-        remove_unloaded_blend_shapes(dna)
+        remove_unloaded_blend_shapes(dna, buf)
     return dna
 
 
