@@ -703,10 +703,9 @@ def _index_entries(doc: dict) -> list:
         e = _obj(raw, where)
         ident = _int(_member(e, "id", where), "u32", where + "/id")
         lver = _int(_member(e, "version", where), "u32", where + "/version")
-        entry = LayerEntry(ident, lver)
-        if hasattr(entry, "offset"):  # informational: where the binary twin holds the layer
-            entry.offset, entry.size = _optional_u32(e.get("offset")), _optional_u32(e.get("size"))
-        entries.append(entry)
+        # offset/size are informational: where the binary twin holds the layer
+        entries.append(LayerEntry(ident, lver, offset=_optional_u32(e.get("offset")),
+                                  size=_optional_u32(e.get("size"))))
     return entries
 
 
