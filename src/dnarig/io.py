@@ -7,13 +7,17 @@ failed write never leaves a half-written file behind.
 
 from __future__ import annotations
 
+import contextlib
 import mmap
 import os
 import tempfile
-from typing import Iterable, Optional, Union
+from typing import Any, Iterable, Iterator, Optional, Union
 
 from .binary import read_binary, write_binary
+from .coordsys import transform_coordinate_system
 from .errors import DNAFormatError
+from .jsonio import read_json, write_json
+from .lods import filter_lods, lod_constraint, remove_unloaded_blend_shapes
 from .model import DNA, FileVersion
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -26,7 +30,7 @@ def _is_json(head: bytes) -> bool:
 
 def read(source: Source, *, layers: "str | Iterable[str]" = "all", max_lod: Optional[int] = None,
          min_lod: Optional[int] = None, lods: Optional[Iterable[int]] = None,
-         unknown_layers: str = "preserve") -> DNA:
+         unknown_layers: str = "preserve", coordinate_system: Any = None) -> DNA:
     """Read a DNA file (binary or JSON, recognised by content) or bytes.
 
     ``layers``: one of, or a list of, ``"descriptor"``, ``"definition"``, ``"behavior"``,
@@ -38,17 +42,42 @@ def read(source: Source, *, layers: "str | Iterable[str]" = "all", max_lod: Opti
     ``lods`` list keep only those LODs, renumbered from 0 with every index remapped as the
     reference does. ``unknown_layers="ignore"`` drops layers this library does not know and
     blend shape channels driven by controls of layers that were not loaded.
+
+    ``coordinate_system``: ``None`` keeps the stored coordinate system; a
+    :class:`~dnarig.coordsys.CoordinateConvention` (or a mapping of its fields, e.g.
+    ``{"axes": ("left", "up", "back"), "rotation_sequence": "zyx", "rotation_sign": (-1, 1, -1),
+    "face_winding_order": "cw"}``) converts the DNA to it after loading and LOD filtering, as
+    :func:`dnarig.coordsys.transform_coordinate_system` does.
     """
+    with _buffer(source) as (buf, path):
+        if _is_json(bytes(buf[:64])):
+            dna = read_json(bytes(buf), path=path, layers=layers, unknown_layers=unknown_layers)
+        else:
+            dna = read_binary(buf, path=path, layers=layers, unknown_layers=unknown_layers)
+        if max_lod is not None or min_lod is not None or lods is not None:
+            filter_lods(dna, lod_constraint(dna.lod_count, max_lod=max_lod, min_lod=min_lod, lods=lods))
+        if unknown_layers == "ignore":
+            remove_unloaded_blend_shapes(dna, buf)
+    if coordinate_system is not None:
+        transform_coordinate_system(dna, coordinate_system)
+    return dna
+
+
+@contextlib.contextmanager
+def _buffer(source: Source) -> Iterator[tuple[Any, Optional[str]]]:
+    """The bytes of ``source``: itself, or a read-only memory map of the file it names."""
     if isinstance(source, (bytes, bytearray, memoryview)):
-        return _read_buffer(source, None, layers, max_lod, min_lod, lods, unknown_layers)
+        yield source, None
+        return
     path = os.fspath(source)
     with open(path, "rb") as fh:
         if os.fstat(fh.fileno()).st_size == 0:
-            return _read_buffer(b"", path, layers, max_lod, min_lod, lods, unknown_layers)
+            yield b"", path
+            return
         mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
     view = memoryview(mm)
     try:
-        return _read_buffer(view, path, layers, max_lod, min_lod, lods, unknown_layers)
+        yield view, path
     finally:
         try:  # every array was copied out; only a propagating error's frames may still hold views
             view.release()
@@ -57,28 +86,12 @@ def read(source: Source, *, layers: "str | Iterable[str]" = "all", max_lod: Opti
             pass  # the map is closed when those frames are collected
 
 
-def _read_buffer(buf, path, layers, max_lod, min_lod, lods, unknown_layers) -> DNA:
-    if _is_json(bytes(buf[:64])):
-        from .jsonio import read_json
-        dna = read_json(bytes(buf), path=path, layers=layers, unknown_layers=unknown_layers)
-    else:
-        dna = read_binary(buf, path=path, layers=layers, unknown_layers=unknown_layers)
-    if max_lod is not None or min_lod is not None or lods is not None:
-        from .lods import filter_lods, lod_constraint
-        filter_lods(dna, lod_constraint(dna.lod_count, max_lod=max_lod, min_lod=min_lod, lods=lods))
-    if unknown_layers == "ignore":
-        from .lods import remove_unloaded_blend_shapes
-        remove_unloaded_blend_shapes(dna, buf)
-    return dna
-
-
 def to_bytes(dna: DNA, *, version: "str | FileVersion | None" = None, format: str = "binary") -> bytes:
     """The file content of ``dna`` at ``version`` (default: its own), ``binary`` or ``json``."""
     v = dna.version if version is None else FileVersion.parse(version)
     if format == "binary":
         return write_binary(dna, v)
     if format == "json":
-        from .jsonio import write_json
         return write_json(dna, v)
     raise ValueError(f"format must be 'binary' or 'json', got {format!r}")
 
