@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import warnings
 from pathlib import Path
@@ -17,11 +16,10 @@ import numpy as np
 import pytest
 
 import dnarig
+from reference_view import corpus_dir
 from dnarig.examples import two_joint_rig
 
-CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / ".." / "shared" / "conformance"))
-if not (CORPUS / "manifest.json").exists():
-    raise RuntimeError(f"conformance corpus not found at {CORPUS} (set DNARIG_CONFORMANCE)")
+CORPUS = corpus_dir()
 MANIFEST = json.loads((CORPUS / "manifest.json").read_text())
 ALL_DNA = sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.rglob("*.dna"))
 SPEC_README = CORPUS.parent / "spec" / "README.md"

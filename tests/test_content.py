@@ -165,8 +165,8 @@ def test_ignore_counts_unselected_ml_controls(corpus) -> None:
     full = dnarig.read(corpus / "small.dna")
     r, p, m, q = full.raw_control_count, full.psd_count, full.ml_control_count, full.rbf_pose_control_count
     dna = dnarig.read(corpus / "small.dna", layers="rbf")
-    mask = loaded_controls(dna, (corpus / "small.dna").read_bytes())
-    assert mask.tolist() == [True] * (r + p) + [False] * m + [True] * q
+    runs = loaded_controls(dna, (corpus / "small.dna").read_bytes())
+    assert runs == [(r, True), (p, True), (m, False), (q, True)]
     ignored = dnarig.read(corpus / "small.dna", layers="rbf", unknown_layers="ignore")
     inputs = set(ignored.behavior.blend_shape_input_indices.tolist())
     original = set(dna.behavior.blend_shape_input_indices.tolist())

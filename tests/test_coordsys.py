@@ -13,10 +13,8 @@ equal.
 
 from __future__ import annotations
 
-import gzip
 import itertools
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -26,18 +24,15 @@ import dnarig
 from dnarig.coordsys import (CoordinateConvention, change_of_basis, transform_coordinate_system,
                              _asinf, _atan2f, _cosf, _euler_to_matrix, _euler_to_quaternion, _matrix_to_euler,
                              _quaternion_to_euler, _sinf)
+from dnarig import derived
 from dnarig.codecs import Ragged
 from dnarig.model import DNA, Descriptor, Geometry, Mesh
+from reference_view import corpus_dir, diff_paths, load_json, reference_view
 
 F32 = np.float32
 
 
-def _corpus() -> Path:
-    env = os.environ.get("DNARIG_CONFORMANCE")
-    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "conformance"
-
-
-CORPUS = _corpus()
+CORPUS = corpus_dir()
 
 #: the reader configuration of the ``coordsys_transform`` golden files
 GOLDEN_TARGET = CoordinateConvention(axes=("left", "up", "back"), rotation_sequence="zyx",
@@ -46,10 +41,7 @@ GOLDEN_TARGET = CoordinateConvention(axes=("left", "up", "back"), rotation_seque
 
 def _golden_rigs() -> list:
     """(rig, golden file) for every rig that has a ``coordsys_transform`` load."""
-    manifest = CORPUS / "manifest.json"
-    if not manifest.exists():
-        return []
-    rigs = json.loads(manifest.read_text())["rigs"]
+    rigs = json.loads((CORPUS / "manifest.json").read_text())["rigs"]
     out = []
     for name, rig in sorted(rigs.items()):
         entry = rig.get("files", {}).get("filtered_content", {}).get("coordsys_transform")
@@ -59,13 +51,7 @@ def _golden_rigs() -> list:
 
 
 GOLDEN = _golden_rigs()
-needs_corpus = pytest.mark.skipif(not GOLDEN, reason=f"no coordsys_transform golden files under {CORPUS}")
-
-
-def _load_json(path: Path):
-    opener = gzip.open if path.name.endswith(".gz") else open
-    with opener(path, "rt", encoding="utf-8") as fh:
-        return json.load(fh)
+assert len(GOLDEN) == 4, "tiny, small, medium and ml_ext carry coordsys_transform golden files"
 
 
 _cache: dict = {}
@@ -75,14 +61,12 @@ def _case(rig: str, golden_file: str):
     """(transformed DNA, golden content), read once per rig."""
     if rig not in _cache:
         dna = dnarig.read(CORPUS / f"{rig}.dna", coordinate_system=GOLDEN_TARGET)
-        _cache[rig] = (dna, _load_json(CORPUS / golden_file))
+        _cache[rig] = (dna, load_json(CORPUS / golden_file))
     return _cache[rig]
 
 
-@pytest.fixture(params=GOLDEN or [None], ids=[r for r, _ in GOLDEN] or ["no-corpus"])
+@pytest.fixture(params=GOLDEN, ids=[r for r, _ in GOLDEN])
 def case(request):
-    if request.param is None:
-        pytest.skip(f"no coordsys_transform golden files under {CORPUS}")
     return _case(*request.param)
 
 
@@ -180,8 +164,7 @@ def test_twist_swing_untouched(case):
 
 
 def test_derived_getters(case):
-    """Getters the reference derives from the converted joint groups (optional helper)."""
-    derived = pytest.importorskip("dnarig.derived")
+    """Getters the reference derives from the converted joint groups."""
     dna, golden = case
     assert [ints(x) for x in derived.joint_variable_attribute_indices(dna)] == \
         golden["behavior"]["getJointVariableAttributeIndices"]
@@ -193,17 +176,12 @@ def test_derived_getters(case):
 
 def test_full_reference_view(case):
     """Every getter, if the shared reference view helper is available."""
-    try:
-        from reference_view import diff_paths, reference_view
-    except ImportError:
-        pytest.skip("tests/reference_view.py not available")
     dna, golden = case
     assert diff_paths(golden, reference_view(dna), limit=20) == []
 
 
 # ------------------------------------------------------------------------------ API and invariants
 
-@needs_corpus
 def test_forms_agree():
     """Object, keyword, mapping and ``read(coordinate_system=...)`` forms give the same DNA."""
     rig = GOLDEN[0][0]
@@ -220,7 +198,6 @@ def test_forms_agree():
         assert dnarig.to_bytes(dna) == expected
 
 
-@needs_corpus
 @pytest.mark.parametrize("rig", [r for r, _ in GOLDEN])
 def test_identity_is_a_no_op(rig):
     path = CORPUS / f"{rig}.dna"
@@ -234,12 +211,8 @@ def test_identity_is_a_no_op(rig):
         assert dna.version == plain.version
 
 
-@needs_corpus
 def test_older_file_is_raised_to_2_8():
-    versioned = sorted(CORPUS.glob("*.v24.dna"))
-    if not versioned:
-        pytest.skip("no 2.4 file in the corpus")
-    dna = dnarig.read(versioned[0], coordinate_system=GOLDEN_TARGET)
+    dna = dnarig.read(CORPUS / "tiny.v24.dna", coordinate_system=GOLDEN_TARGET)
     assert tuple(dna.version) == (2, 8)
     back = dnarig.read(dnarig.to_bytes(dna))
     assert CoordinateConvention.of(back) == GOLDEN_TARGET

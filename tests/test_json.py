@@ -10,7 +10,6 @@ import copy
 import dataclasses
 import gzip
 import json
-import os
 import struct
 import warnings
 from pathlib import Path
@@ -19,17 +18,14 @@ import numpy as np
 import pytest
 
 import dnarig
+from reference_view import corpus_dir
 from dnarig.binary import SELECTIONS, read_binary, write_binary
 from dnarig.codecs import Ragged
 from dnarig.errors import DNAFormatError, DNASignatureError, DNAVersionError, DNAWarning
 from dnarig.jsonio import format_floats, read_json, write_json
 from dnarig.model import FileVersion, LayerEntry
 
-REPO = Path(__file__).resolve().parents[1]
-CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", REPO.parent / "shared" / "conformance"))
-
-pytestmark = pytest.mark.skipif(not (CORPUS / "manifest.json").is_file(),
-                                reason=f"conformance corpus not found at {CORPUS}")
+CORPUS = corpus_dir()
 
 DNA_FILES = sorted(CORPUS.glob("*.dna")) + sorted(CORPUS.glob("fixtures/*.dna"))
 RIGS = ("tiny", "small", "medium", "metahuman_scale_behavior", "ml_ext")

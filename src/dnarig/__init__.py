@@ -13,6 +13,7 @@ from .model import (DNA, LATEST, Behavior, BlendShapeTarget, ConditionalTable, D
                     MachineLearnedBehavior, Mesh, NeuralNetwork, RBFBehavior, RBFSolver, SkinWeights,
                     TwistSwingBehavior)
 from .codecs import Ragged
+from .validate import validate
 
 __version__ = "0.1.0"
 
@@ -21,5 +22,5 @@ __all__ = [
     "Geometry", "Mesh", "SkinWeights", "BlendShapeTarget", "JointGroup", "ConditionalTable", "LODMapping",
     "MachineLearnedBehavior", "NeuralNetwork", "RBFBehavior", "RBFSolver", "TwistSwingBehavior",
     "JointBehaviorMetadata", "LayerEntry", "Ragged", "DNAError", "DNAFormatError", "DNASignatureError",
-    "DNAVersionError", "DNAValidationError", "DNAWarning",
+    "DNAVersionError", "DNAValidationError", "DNAWarning", "validate",
 ]

@@ -21,6 +21,7 @@ import numpy as np
 
 SIGNATURE = b"DNA"
 FOOTER = b"AND"
+MAX_LOD_COUNT = 33  # the largest descriptor lodCount the reference reads
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,16 @@ def _parse_layer(cur: Cursor, dna: DNA, layer: LayerSpec, fields: Optional[list]
     if obj is None:
         obj = layer.cls()
         setattr(dna, layer.attr, obj)
-    read_fields(cur, obj, layer.fields if fields is None else fields)
+    fields = layer.fields if fields is None else fields
+    if layer.tag == "desc":  # the reference rejects lodCount > 33 as malformed (error 202)
+        k = [f.name for f in fields].index("lod_count")
+        read_fields(cur, obj, fields[:k])
+        at = cur.pos
+        read_fields(cur, obj, fields[k:k + 1])
+        if obj.lod_count > MAX_LOD_COUNT:
+            raise cur.fail(f"expected a LOD count of at most {MAX_LOD_COUNT}, got {obj.lod_count}", at)
+        fields = fields[k + 1:]
+    read_fields(cur, obj, fields)
 
 
 def read_binary(buf: Any, *, path: Optional[str] = None, layers: "str | Iterable[str] | None" = None,
@@ -207,9 +217,10 @@ def synthesize_pose_controls(dna: DNA) -> None:
 def _synthesized_pose_controls(dna: DNA) -> tuple[list, list]:
     base = dna.raw_control_count + dna.psd_count + dna.ml_control_count
     poses = dna.rbf.poses
+    # control indices are u16 and wrap as in the reference (validate() reports the overflow)
     return ([p.name for p in poses],
-            [RBFPoseControls(np.zeros(0, np.uint16), np.array([base + i], np.uint16), np.ones(1, np.float32))
-             for i in range(len(poses))])
+            [RBFPoseControls(np.zeros(0, np.uint16), np.array([(base + i) & 0xFFFF], np.uint16),
+                             np.ones(1, np.float32)) for i in range(len(poses))])
 
 
 # --------------------------------------------------------------------------------------------

@@ -407,62 +407,48 @@ def _filter_twist_swing(dna: DNA, joints: _Remap) -> None:
 
 # ----------------------------------------------------------------------------- Ignore policy
 
-def _layer_offsets(buf: Any) -> dict:
-    """``tag -> offset`` of the layers in a 2.2+ binary file's index (empty otherwise)."""
-    try:
-        if bytes(buf[:3]) != b"DNA" or struct.unpack_from(">H", buf, 5)[0] < 2:
-            return {}
-        (n,) = struct.unpack_from(">I", buf, 7)
-        out = {}
-        for i in range(n):
-            ident, _ver, offset, _size = struct.unpack_from(">IIII", buf, 11 + 16 * i)
-            out.setdefault(ident.to_bytes(4, "big").decode("latin-1"), offset)
-        return out
-    except (struct.error, UnicodeDecodeError):
-        return {}
-
-
-def loaded_controls(dna: DNA, buf: Any = None) -> np.ndarray:
-    """Which control-vector entries the reader counts as loaded (``dna-format.md`` 11 step 1):
-    ``R`` x True with the definition, ``P`` x True with the behavior, then ``M`` x (ML loaded)
-    when the file has an ``mlbh`` layer and ``Q`` x (RBF loaded) when it has ``rbfe``.
+def loaded_controls(dna: DNA, buf: Any = None) -> list[tuple[int, bool]]:
+    """Which control-vector entries the reader counts as loaded (``dna-format.md`` 11 step 1),
+    as consecutive ``(count, loaded)`` runs: ``R`` loaded with the definition, ``P`` with the
+    behavior, then ``M`` x (ML loaded) when the file has an ``mlbh`` layer and ``Q`` x (RBF
+    loaded) when it has ``rbfe``.
 
     Presence is judged by the layer index the DNA was read with (a 2.4 file has no ``rbfe``,
     so its synthesised pose controls count as not loaded). For a layer present in the file
-    but not loaded, its control count is read from the raw binary ``buf`` when given
-    (otherwise it is taken as 0, which only matters for the controls that follow it)."""
-    parts = []
+    but not loaded, its control count (the first ``u32`` of the layer) is read from the raw
+    binary ``buf`` when given, else taken as 0 (it only positions the controls after it)."""
+    runs: list[tuple[int, bool]] = []
     if dna.definition is not None:
-        parts.append(np.ones(len(dna.definition.raw_control_names), bool))
+        runs.append((len(dna.definition.raw_control_names), True))
     if dna.behavior is not None:
-        parts.append(np.ones(int(dna.behavior.psd_count), bool))
-    tags = {e.tag for e in dna.layers}
-    offsets = _layer_offsets(buf) if buf is not None else {}
+        runs.append((int(dna.behavior.psd_count), True))
+    entries = {e.tag: e for e in reversed(dna.layers)}  # the first entry of each tag wins
 
     def count_in_file(tag: str) -> int:
-        if tag not in offsets:
+        e = entries.get(tag)
+        if buf is None or e is None or e.offset is None or e.size is None or e.size < 4:
             return 0
-        try:
-            return struct.unpack_from(">I", buf, offsets[tag])[0]
-        except struct.error:
-            return 0
+        return struct.unpack_from(">I", buf, e.offset)[0] if e.offset + 4 <= len(buf) else 0
 
-    if not dna.layers:  # no layer index (JSON, 2.1, built in memory): what was loaded was there
-        tags = {t for t, layer in (("mlbh", dna.ml), ("rbfe", dna.rbf)) if layer is not None}
-    if "mlbh" in tags:
-        if dna.ml is not None:
-            parts.append(np.ones(len(dna.ml.control_names), bool))
-        else:
-            parts.append(np.zeros(count_in_file("mlbh"), bool))
-    if "rbfe" in tags:
-        if dna.rbf is not None:
-            parts.append(np.ones(len(dna.rbf.pose_control_names), bool))
-        else:
-            parts.append(np.zeros(count_in_file("rbfe"), bool))
-    return np.concatenate(parts) if parts else np.zeros(0, bool)
+    present = set(entries) if dna.layers else {t for t, layer in (("mlbh", dna.ml), ("rbfe", dna.rbf))
+                                                 if layer is not None}  # no index: JSON, 2.1, in memory
+    if "mlbh" in present:
+        runs.append((len(dna.ml.control_names), True) if dna.ml is not None else (count_in_file("mlbh"), False))
+    if "rbfe" in present:
+        runs.append((len(dna.rbf.pose_control_names), True) if dna.rbf is not None
+                    else (count_in_file("rbfe"), False))
+    return runs
 
 
-def remove_unloaded_blend_shapes(dna: DNA, buf: Any = None, loaded: Optional[np.ndarray] = None) -> DNA:
+def _is_loaded(runs: list[tuple[int, bool]], indices: np.ndarray) -> np.ndarray:
+    """Per control index: inside a loaded run (indices past the last run are not loaded)."""
+    ends = np.cumsum([n for n, _ in runs], dtype=np.int64)
+    flags = np.array([f for _, f in runs] + [False], bool)
+    return flags[np.searchsorted(ends, indices, side="right")]
+
+
+def remove_unloaded_blend_shapes(dna: DNA, buf: Any = None,
+                                 loaded: Optional[list[tuple[int, bool]]] = None) -> DNA:
     """UnknownLayerPolicy "Ignore" (``dna-format.md`` 11): remove the blend shape rows whose
     input control was not loaded (see :func:`loaded_controls`; an index at or past the end of
     that list counts as not loaded), then the channels they drove from every LOD list, the
@@ -470,18 +456,15 @@ def remove_unloaded_blend_shapes(dna: DNA, buf: Any = None, loaded: Optional[np.
     renumbered). Does nothing when no control list was seen. Returns ``dna``."""
     if loaded is None:
         loaded = loaded_controls(dna, buf)
-    loaded = np.asarray(loaded, bool)
     b, d = dna.behavior, dna.definition
-    if len(loaded) == 0 or b is None or d is None:
+    if not loaded or b is None or d is None:
         return dna
     inputs = np.asarray(b.blend_shape_input_indices, np.int64)
     outputs = np.asarray(b.blend_shape_output_indices, np.int64)
     if len(inputs) != len(outputs):
         raise DNAFormatError(f"expected as many blend shape input as output indices, "
                              f"got {len(inputs)} and {len(outputs)}")
-    ok = np.zeros(len(inputs), bool)
-    inside = inputs < len(loaded)
-    ok[inside] = loaded[inputs[inside]]
+    ok = _is_loaded(loaded, inputs)
     if ok.all():
         return dna
     removed_rows = np.nonzero(~ok)[0]
