@@ -200,6 +200,7 @@ def test_write_is_atomic_and_picks_format_by_suffix(tmp_path: Path) -> None:
     out = tmp_path / "rig.dna"
     dnarig.write(dna, out)
     assert out.read_bytes() == (CORPUS / "tiny.dna").read_bytes()
-    dnarig.write(dna, out, version="2.3")
+    with pytest.warns(dnarig.DNAWarning, match="cannot hold the 'rbfb' layer"):
+        dnarig.write(dna, out, version="2.3")
     assert dnarig.read(out).version == dnarig.FileVersion(2, 3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.dna"]
