@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
+import numpy as np
+
 import dnarig
 
 CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / ".." / "shared" / "conformance"))
@@ -40,6 +42,30 @@ def median_ms(fn: Callable[[], object], repeat: int) -> float:
     return statistics.median(times) * 1e3
 
 
+def big_mesh(vertices: int = 24049, targets: int = 700, deltas: int = 2000, seed: int = 0) -> dnarig.Mesh:
+    """A head-sized mesh (quads, 4 influences per vertex, sparse blend shape targets)."""
+    rng = np.random.default_rng(seed)
+    n_faces = vertices
+    layout = np.arange(vertices, dtype=np.uint32)
+    faces = rng.integers(0, vertices, (n_faces, 4)).astype(np.uint32)
+    weights = np.full((vertices, 4), 0.25, np.float32)
+    joints = rng.integers(0, 800, (vertices, 4)).astype(np.uint16)
+    offsets = np.arange(0, 4 * vertices + 1, 4, dtype=np.int64)
+    mesh = dnarig.Mesh(
+        positions=rng.normal(size=(vertices, 3)).astype(np.float32),
+        texture_coordinates=rng.random((vertices, 2)).astype(np.float32),
+        normals=rng.normal(size=(vertices, 3)).astype(np.float32),
+        layout_positions=layout, layout_texture_coordinates=layout, layout_normals=layout,
+        faces=dnarig.Ragged(faces.reshape(-1), np.arange(0, 4 * n_faces + 1, 4, dtype=np.int64)),
+        maximum_influence_per_vertex=4,
+        skin_weights=dnarig.SkinWeights(dnarig.Ragged(weights.reshape(-1), offsets),
+                                        dnarig.Ragged(joints.reshape(-1), offsets)),
+        blend_shape_targets=[dnarig.BlendShapeTarget(rng.normal(size=(deltas, 3)).astype(np.float32),
+                                                     np.sort(rng.choice(vertices, deltas, replace=False)).astype(np.uint32), t)
+                             for t in range(targets)])
+    return mesh
+
+
 def run(repeat: int, with_json: bool) -> list[dict]:
     dna = dnarig.read(RIG)
     data = dnarig.to_bytes(dna)
@@ -53,7 +79,17 @@ def run(repeat: int, with_json: bool) -> list[dict]:
                      "ratio": round(ref / ms, 2) if ref else None})
 
     add("read all layers", lambda: dnarig.read(RIG))
-    add("read definition + behavior", lambda: dnarig.read(RIG, layers="behavior"))
+    add("read definition + behavior", lambda: dnarig.read(data, layers="behavior"))
+    stripped = dnarig.read(RIG)
+    stripped.geometry = dnarig.Geometry()
+    no_geometry = dnarig.to_bytes(stripped)
+    add("  same, file without geometry", lambda: dnarig.read(no_geometry, layers="behavior"))
+    stripped.geometry = dnarig.Geometry([big_mesh()])
+    big_geometry = dnarig.to_bytes(stripped)
+    add(f"  same, +{len(big_geometry) - len(no_geometry) >> 20} MB head geometry",
+        lambda: dnarig.read(big_geometry, layers="behavior"))
+    add("read geometry of that head mesh", lambda: dnarig.read(big_geometry, layers="geometry"), 5)
+    add("write that head mesh file", lambda: dnarig.to_bytes(stripped), 5)
     add("read descriptor only", lambda: dnarig.read(RIG, layers="descriptor"))
     add("read geometry", lambda: dnarig.read(RIG, layers="geometry"))
     add("read all, LOD 3..7 only", lambda: dnarig.read(RIG, max_lod=3))
