@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 import dnarig
-from dnarig.coordsys import (CoordinateConvention, change_of_basis, transform_coordinate_system,
-                             _asinf, _atan2f, _cosf, _euler_to_matrix, _euler_to_quaternion, _matrix_to_euler,
-                             _quaternion_to_euler, _sinf)
+from dnarig.coordsys import CoordinateConvention, change_of_basis, transform_coordinate_system
+from dnarig.libm32 import asinf, atan2f, cosf, sinf
+from dnarig.rotations import euler_to_matrix, euler_to_quaternion, matrix_to_euler, quaternion_to_euler
 from dnarig import derived
 from dnarig.codecs import Ragged
 from dnarig.model import DNA, Descriptor, Geometry, Mesh
@@ -330,7 +330,7 @@ def test_matrix_round_trip(sequence):
     middle = {0: 1, 1: 2, 2: 0, 3: 2, 4: 0, 5: 1}[sequence]
     e[:, middle] = rng.uniform(-1.4, 1.4, 500).astype(F32)
     for signs in SIGNS:
-        back = _matrix_to_euler(_euler_to_matrix(e, sequence, signs), sequence, signs)
+        back = matrix_to_euler(euler_to_matrix(e, sequence, signs), sequence, signs)
         np.testing.assert_allclose(back, e, atol=2e-5)
 
 
@@ -341,9 +341,9 @@ def test_quaternion_round_trip(sequence):
     middle = {0: 1, 1: 2, 2: 0, 3: 2, 4: 0, 5: 1}[sequence]
     e[:, middle] = rng.uniform(-1.4, 1.4, 500).astype(F32)
     for signs in SIGNS:
-        q = _euler_to_quaternion(e, sequence, signs)
+        q = euler_to_quaternion(e, sequence, signs)
         np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1, atol=1e-6)
-        np.testing.assert_allclose(_quaternion_to_euler(q, sequence, signs), e, atol=5e-5)
+        np.testing.assert_allclose(quaternion_to_euler(q, sequence, signs), e, atol=5e-5)
 
 
 def test_matrix_and_quaternion_conventions_agree():
@@ -352,8 +352,8 @@ def test_matrix_and_quaternion_conventions_agree():
     e = rng.uniform(-3, 3, (200, 3)).astype(F32)
     for sequence in SEQUENCES:
         for signs in SIGNS:
-            m = _euler_to_matrix(e, sequence, signs).astype(np.float64)
-            x, y, z, w = _euler_to_quaternion(e, sequence, signs).astype(np.float64).T
+            m = euler_to_matrix(e, sequence, signs).astype(np.float64)
+            x, y, z, w = euler_to_quaternion(e, sequence, signs).astype(np.float64).T
             # row-vector matrix of the unit quaternion
             q = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], -1),
                           np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], -1),
@@ -381,7 +381,7 @@ def _f(bits: int) -> np.ndarray:
 
 @pytest.mark.parametrize("name", sorted(LIBM_VECTORS))
 def test_c_library_functions(name):
-    fn = {"sinf": _sinf, "cosf": _cosf, "asinf": _asinf, "atan2f": _atan2f}[name]
+    fn = {"sinf": sinf, "cosf": cosf, "asinf": asinf, "atan2f": atan2f}[name]
     for *args, expected in LIBM_VECTORS[name]:
         got = fn(*[_f(a) for a in args])
         assert int(got.view(np.uint32)[0]) == expected, (name, [hex(a) for a in args])
@@ -391,16 +391,16 @@ def test_c_library_functions_are_accurate_and_special_cases():
     rng = np.random.default_rng(5)
     x = rng.uniform(-50, 50, 20000).astype(F32)
     ulp = lambda r, ref: np.abs(r.astype(np.float64) - ref) / np.spacing(np.abs(ref).astype(F32))  # noqa: E731
-    assert ulp(_sinf(x), np.sin(x.astype(np.float64))).max() <= 1
-    assert ulp(_cosf(x), np.cos(x.astype(np.float64))).max() <= 1
+    assert ulp(sinf(x), np.sin(x.astype(np.float64))).max() <= 1
+    assert ulp(cosf(x), np.cos(x.astype(np.float64))).max() <= 1
     u = rng.uniform(-1, 1, 20000).astype(F32)
-    assert ulp(_asinf(u), np.arcsin(u.astype(np.float64))).max() <= 1.5
+    assert ulp(asinf(u), np.arcsin(u.astype(np.float64))).max() <= 1.5
     y = rng.uniform(-5, 5, 20000).astype(F32)
-    assert ulp(_atan2f(y, x), np.arctan2(y.astype(np.float64), x.astype(np.float64))).max() <= 2
+    assert ulp(atan2f(y, x), np.arctan2(y.astype(np.float64), x.astype(np.float64))).max() <= 2
     z = F32(0)
-    special = _atan2f(np.array([0.0, -0.0, 0.0, -0.0, 1.0, -1.0], F32), np.array([1.0, 1.0, -1.0, -1.0, 0.0, 0.0], F32))
+    special = atan2f(np.array([0.0, -0.0, 0.0, -0.0, 1.0, -1.0], F32), np.array([1.0, 1.0, -1.0, -1.0, 0.0, 0.0], F32))
     assert special.tolist() == [0.0, -0.0, float(F32(np.pi)), -float(F32(np.pi)), float(F32(np.pi / 2)),
                                 -float(F32(np.pi / 2))]
     assert np.signbit(special[1]) and not np.signbit(special[0])
-    assert _sinf(np.array([-0.0], F32)).view(np.uint32)[0] == 0x80000000 and _cosf(np.array([z]))[0] == 1
-    assert np.isnan(_asinf(np.array([1.5], F32))[0]) and _asinf(np.array([1.0], F32))[0] == F32(np.pi / 2)
+    assert sinf(np.array([-0.0], F32)).view(np.uint32)[0] == 0x80000000 and cosf(np.array([z]))[0] == 1
+    assert np.isnan(asinf(np.array([1.5], F32))[0]) and asinf(np.array([1.0], F32))[0] == F32(np.pi / 2)
