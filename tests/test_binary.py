@@ -200,7 +200,8 @@ def test_write_is_atomic_and_picks_format_by_suffix(tmp_path: Path) -> None:
     out = tmp_path / "rig.dna"
     dnarig.write(dna, out)
     assert out.read_bytes() == (CORPUS / "tiny.dna").read_bytes()
-    with pytest.warns(dnarig.DNAWarning, match="cannot hold the 'rbfb' layer"):
+    with pytest.warns(dnarig.DNAWarning) as caught:
         dnarig.write(dna, out, version="2.3")
+    assert {re.search(r"'(\w{4})'", str(w.message)).group(1) for w in caught} == {"rbfb", "rbfe", "jbmd", "twsw"}
     assert dnarig.read(out).version == dnarig.FileVersion(2, 3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.dna"]
