@@ -1,0 +1,321 @@
+"""The compiled rig and its cheap per-character instances (as RigLogic's RigLogic/RigInstance).
+
+A :class:`Rig` is built once from a DNA: every stage is compiled into evaluation-ready arrays
+and never changes afterwards, so one rig can serve many characters and threads. A
+:class:`RigInstance` holds only a character's state (GUI and control values, LOD, output
+buffers). :meth:`Rig.evaluate` is the functional, batched form: N frames in, N frames out,
+each frame evaluated from a fresh state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from .model import DNA
+from .rotations import DEG2RAD, euler_to_quaternion
+from .stages.base import F32, Frame, Layout
+from .stages.conditional import CompiledTable
+from .stages.joint_groups import build_joint_groups
+from .stages.outputs import AnimatedMaps, BlendShapes
+from .stages.psd import PSDs
+
+ArrayLike = Union[np.ndarray, Sequence[float], Mapping[str, float]]
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """What to evaluate and how (the reference's ``Configuration``)."""
+
+    rotation: str = "euler"  # "euler" (9 values per joint) or "quaternion" (10)
+    load_joints: bool = True
+    load_blend_shapes: bool = True
+    load_animated_maps: bool = True
+    load_rbf: bool = True
+    load_twist_swing: bool = True
+    load_ml: bool = True
+    translation_pruning_threshold: float = 0.0
+    rotation_pruning_threshold: float = 0.0
+    scale_pruning_threshold: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.rotation not in ("euler", "quaternion"):
+            raise ValueError(f"rotation must be 'euler' or 'quaternion', got {self.rotation!r}")
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Results of an evaluation, float32, with the input's leading batch shape."""
+
+    raw: np.ndarray  # (..., R)
+    psd: np.ndarray  # (..., P)
+    ml: np.ndarray  # (..., M)
+    rbf: np.ndarray  # (..., Q)
+    joints: np.ndarray  # (..., joints, 9 or 10): deltas from the neutral pose
+    blend_shapes: np.ndarray  # (..., channels)
+    animated_maps: np.ndarray  # (..., maps)
+
+
+def _is_w(name: str) -> bool:
+    return name.endswith(".w") or name.endswith(".qw")
+
+
+class Rig:
+    """A DNA's behavior compiled for evaluation. Immutable; share it freely.
+
+    ``rig = Rig(dna, rotation="euler")``; ``rig.evaluate(raw=x)`` or ``rig.evaluate(gui=g)``
+    with ``x`` of shape ``(R,)`` or ``(N, R)``; ``rig.instance()`` for stateful use.
+    """
+
+    def __init__(self, dna: DNA, rotation: str = "euler", max_lod: Optional[int] = None,
+                 config: Optional[Configuration] = None, **options) -> None:
+        if dna.definition is None or dna.behavior is None:
+            raise ValueError("a Rig needs the definition and behavior layers (read with layers='behavior' or more)")
+        self.config = config or Configuration(rotation=rotation, **options)
+        layout = Layout.of(dna, self.config.rotation == "quaternion")
+        self.layout = layout
+        self.max_lod = 0 if max_lod is None else min(max(int(max_lod), 0), max(layout.lod_count - 1, 0))
+        dfn, bhv = dna.definition, dna.behavior
+        self.gui_names = list(dfn.gui_control_names)
+        self.raw_names = list(dfn.raw_control_names)
+        self.joint_names = list(dfn.joint_names)
+        self.blend_shape_names = list(dfn.blend_shape_channel_names)
+        self.animated_map_names = list(dfn.animated_map_names)
+        self._gui_index = {n: i for i, n in enumerate(self.gui_names)}
+        self._raw_index = {n: i for i, n in enumerate(self.raw_names)}
+        self._lod_joints = [np.asarray(dfn.lod_joint_mapping.for_lod(l), np.intp) for l in range(layout.lod_count)]
+        self._lod_blend_shapes = [np.asarray(dfn.lod_blend_shape_mapping.for_lod(l), np.intp)
+                                  for l in range(layout.lod_count)]
+        self._lod_animated_maps = [np.asarray(dfn.lod_animated_map_mapping.for_lod(l), np.intp)
+                                   for l in range(layout.lod_count)]
+
+        cfg = self.config
+        self.gui_to_raw_table = CompiledTable(bhv.gui_to_raw, layout.raw)
+        thresholds = (cfg.translation_pruning_threshold, cfg.rotation_pruning_threshold, cfg.scale_pruning_threshold)
+        live = layout.lod_count > 0
+        self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds)
+        self.load_joints = cfg.load_joints and live and layout.joints > 0
+        self.blend_shapes = BlendShapes(bhv, layout) if cfg.load_blend_shapes and live and len(bhv.blend_shape_lods) else None
+        self.animated_maps = AnimatedMaps(bhv, layout) if cfg.load_animated_maps and live and len(bhv.animated_map_lods) else None
+        registered = []
+        for lod in range(layout.lod_count):
+            regs = []
+            if self.load_joints:
+                regs += self.linear_groups.registered_inputs(lod) + self.quaternion_groups.registered_inputs(lod)
+            if self.blend_shapes is not None:
+                regs.append(self.blend_shapes.registered_inputs(lod))
+            if self.animated_maps is not None:
+                regs.append(self.animated_maps.registered_inputs(lod))
+            registered.append(regs)
+        self.psds = PSDs(bhv, layout, registered) if layout.psd > 0 else None
+        self.initial_controls = self._initial_controls(dna)
+        self.neutral_joints = self._neutral_joints(dna)
+
+    # ------------------------------------------------------------------ set-up
+
+    def _initial_controls(self, dna: DNA) -> np.ndarray:
+        """The control vector of a fresh instance: 0, except quaternion ``w`` inputs (1)."""
+        v = np.zeros(self.layout.controls, F32)
+        quat_inputs: set = set()
+        if dna.rbf is not None:
+            for s in dna.rbf.solvers:
+                quat_inputs.update(np.asarray(s.raw_control_indices).tolist())
+        if dna.twist_swing is not None:
+            for setup in dna.twist_swing.twists + dna.twist_swing.swings:
+                quat_inputs.update(np.asarray(setup.input_control_indices).tolist())
+        for i in quat_inputs:
+            if i < self.layout.raw and _is_w(self.raw_names[i]):
+                v[i] = 1
+        if dna.ml is not None:
+            for k, name in enumerate(dna.ml.control_names):
+                if _is_w(name):
+                    v[self.layout.ml_offset + k] = 1
+        return v
+
+    def _neutral_joints(self, dna: DNA) -> np.ndarray:
+        """``(joints, 9 or 10)``: neutral translation, rotation (Euler, or quaternion), scale 1."""
+        lay = self.layout
+        t = np.asarray(dna.definition.neutral_joint_translations, F32)
+        r = np.asarray(dna.definition.neutral_joint_rotations, F32)
+        if lay.quaternion:
+            rot = euler_to_quaternion(r * DEG2RAD if lay.degrees else r, lay.rotation_sequence, lay.rotation_sign)
+        else:
+            rot = r
+        return np.concatenate([t, rot, np.ones((len(t), 3), F32)], axis=1)
+
+    # ------------------------------------------------------------------ names and LODs
+
+    def gui_index(self, name: str) -> int:
+        return self._gui_index[name]
+
+    def raw_index(self, name: str) -> int:
+        return self._raw_index[name]
+
+    def joint_indices(self, lod: int) -> np.ndarray:
+        """Joints the DNA lists for ``lod``."""
+        return self._lod_joints[lod]
+
+    def blend_shape_channel_indices(self, lod: int) -> np.ndarray:
+        return self._lod_blend_shapes[lod]
+
+    def animated_map_indices(self, lod: int) -> np.ndarray:
+        return self._lod_animated_maps[lod]
+
+    def psd_indices(self, lod: int) -> np.ndarray:
+        """PSDs (0-based within the PSD block) computed at ``lod``."""
+        return self.psds.computed_at(lod) if self.psds is not None else np.zeros(0, np.intp)
+
+    def _lod(self, lod: int) -> int:
+        return min(max(int(lod), self.max_lod), max(self.layout.lod_count - 1, 0))
+
+    # ------------------------------------------------------------------ evaluation
+
+    def _vector(self, values: ArrayLike, names: dict, n: int, what: str) -> np.ndarray:
+        if isinstance(values, Mapping):
+            out = np.zeros(n, F32)
+            for k, v in values.items():
+                if k not in names:
+                    raise KeyError(f"unknown {what} control {k!r}")
+                out[names[k]] = v
+            return out
+        arr = np.asarray(values, F32)
+        if arr.shape[-1:] != (n,):
+            raise ValueError(f"expected {what} values of shape (..., {n}), got {arr.shape}")
+        return arr
+
+    def gui_to_raw(self, gui: ArrayLike) -> np.ndarray:
+        """Map GUI values ``(..., G)`` to raw controls ``(..., R)`` (5.3)."""
+        g = self._vector(gui, self._gui_index, len(self.gui_names), "GUI")
+        flat = g.reshape(-1, g.shape[-1])
+        return self.gui_to_raw_table.forward(flat).reshape(g.shape[:-1] + (self.layout.raw,))
+
+    def raw_to_gui(self, raw: ArrayLike) -> np.ndarray:
+        """The reverse mapping (5.4): GUI values that reproduce raw controls ``(..., R)``."""
+        r = self._vector(raw, self._raw_index, self.layout.raw, "raw")
+        flat = r.reshape(-1, r.shape[-1])
+        return self.gui_to_raw_table.reverse(flat, len(self.gui_names)).reshape(r.shape[:-1] + (len(self.gui_names),))
+
+    def new_frame(self, n: int) -> Frame:
+        """Buffers for ``n`` frames in the state of a fresh instance."""
+        lay = self.layout
+        joints = np.zeros((n, lay.joints * lay.attributes if self.load_joints else 0), F32)
+        return Frame(controls=np.tile(self.initial_controls, (n, 1)), joints=joints,
+                     blend_shapes=np.zeros((n, lay.blend_shapes if self.blend_shapes else 0), F32),
+                     animated_maps=np.zeros((n, lay.animated_maps if self.animated_maps else 0), F32))
+
+    def calculate(self, frame: Frame, lod: int) -> None:
+        """RigLogic's ``calculate()`` on a batch of frames, in place (stage order of 4)."""
+        lod = self._lod(lod)
+        if self.psds is not None:
+            self.psds.run(frame, lod)
+        if self.load_joints:
+            frame.joints[:] = 0
+            if self.layout.quaternion:
+                frame.joints.reshape(frame.count, -1, 10)[..., 6] = 1
+            self.linear_groups.run(frame, lod)
+            self.quaternion_groups.run(frame, lod)
+        if self.blend_shapes is not None:
+            self.blend_shapes.run(frame, lod)
+        if self.animated_maps is not None:
+            self.animated_maps.run(frame, lod)
+
+    def outputs(self, frame: Frame, batch_shape: tuple = ()) -> Outputs:
+        """Copies of a frame's results shaped ``batch_shape + ...``."""
+        lay = self.layout
+        v = frame.controls
+        shape = lambda a, *rest: a.reshape(batch_shape + rest).copy()  # noqa: E731
+        n_joints = lay.joints if self.load_joints else 0
+        return Outputs(raw=shape(v[:, :lay.raw], lay.raw),
+                       psd=shape(v[:, lay.psd_offset:lay.ml_offset], lay.psd),
+                       ml=shape(v[:, lay.ml_offset:lay.rbf_offset], lay.ml),
+                       rbf=shape(v[:, lay.rbf_offset:], lay.rbf),
+                       joints=shape(frame.joints, n_joints, lay.attributes),
+                       blend_shapes=shape(frame.blend_shapes, frame.blend_shapes.shape[1]),
+                       animated_maps=shape(frame.animated_maps, frame.animated_maps.shape[1]))
+
+    def evaluate(self, raw: Optional[ArrayLike] = None, gui: Optional[ArrayLike] = None, lod: int = 0) -> Outputs:
+        """Evaluate frames from a fresh state: ``raw`` (or ``gui``, mapped to raw first) of
+        shape ``(n,)`` or ``(..., n)``, or a dict of control name -> value."""
+        if (raw is None) == (gui is None):
+            raise ValueError("give exactly one of raw= or gui=")
+        if gui is not None:
+            values = self.gui_to_raw(gui)
+        else:
+            values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
+        batch_shape = values.shape[:-1]
+        flat = values.reshape(-1, self.layout.raw)
+        frame = self.new_frame(flat.shape[0])
+        frame.controls[:, :self.layout.raw] = flat
+        self.calculate(frame, lod)
+        return self.outputs(frame, batch_shape)
+
+    def instance(self, lod: int = 0) -> "RigInstance":
+        return RigInstance(self, lod)
+
+
+class RigInstance:
+    """One character's state on a shared :class:`Rig` (RigLogic's ``RigInstance``)."""
+
+    def __init__(self, rig: Rig, lod: int = 0) -> None:
+        self.rig = rig
+        self.gui = np.zeros(len(rig.gui_names), F32)
+        self.frame = rig.new_frame(1)
+        self._lod = rig._lod(lod)
+
+    @property
+    def lod(self) -> int:
+        return self._lod
+
+    @property
+    def controls(self) -> np.ndarray:
+        """The control vector ``[raw | psd | ml | rbf]`` (a view: writes go to the instance)."""
+        return self.frame.controls[0]
+
+    def set_lod(self, lod: int) -> None:
+        """Switch LOD (no rebuild); a change resets the computed controls and the outputs."""
+        if lod != self._lod:  # compared before clamping, as the reference does
+            lay, init = self.rig.layout, self.rig.initial_controls
+            v = self.controls
+            v[lay.raw:] = init[lay.raw:]
+            w = np.nonzero(init[:lay.raw])[0]
+            v[w] = init[w]
+            self.frame.joints[:] = 0
+            if lay.quaternion and self.frame.joints.size:
+                self.frame.joints.reshape(1, -1, 10)[..., 6] = 1
+            self.frame.blend_shapes[:] = 0
+            self.frame.animated_maps[:] = 0
+        self._lod = self.rig._lod(lod)
+
+    def set_gui(self, values: ArrayLike) -> None:
+        """GUI values: an array of all of them or a dict of name -> value (others kept)."""
+        if isinstance(values, Mapping):
+            for k, v in values.items():
+                self.gui[self.rig.gui_index(k)] = v
+        else:
+            self.gui[:] = self.rig._vector(values, self.rig._gui_index, len(self.gui), "GUI")
+
+    def set_raw(self, values: ArrayLike) -> None:
+        """Raw control values: an array of all of them or a dict of name -> value."""
+        raw = self.controls[:self.rig.layout.raw]
+        if isinstance(values, Mapping):
+            for k, v in values.items():
+                raw[self.rig.raw_index(k)] = v
+        else:
+            raw[:] = self.rig._vector(values, self.rig._raw_index, len(raw), "raw")
+
+    def map_gui_to_raw(self) -> None:
+        self.controls[:self.rig.layout.raw] = self.rig.gui_to_raw(self.gui)
+
+    def map_raw_to_gui(self) -> None:
+        self.gui[:] = self.rig.raw_to_gui(self.controls[:self.rig.layout.raw])
+
+    def calculate(self) -> Outputs:
+        """Evaluate the current state and return its outputs."""
+        self.rig.calculate(self.frame, self._lod)
+        return self.outputs
+
+    @property
+    def outputs(self) -> Outputs:
+        return self.rig.outputs(self.frame)

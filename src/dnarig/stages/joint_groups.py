@@ -1,0 +1,199 @@
+"""Joint groups (``riglogic-eval.md`` 7.2-7.5): the dense joint-matrix blocks.
+
+Each group is split into a *linear* part (translations, scales, and rotations of Euler
+joints: ``out[row] = M[row] . v[inputs]``) and a *quaternion* part (rotation rows of joints
+whose rotation representation is quaternion: one quaternion per column, blended by the
+column's control and multiplied up). Both parts are pruned and their columns reordered so
+that every LOD uses a prefix of rows and columns: switching LOD only changes two counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..model import DNA, JointGroup
+from ..rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_multiply, quaternion_to_euler
+from .base import F32, Frame, Layout
+
+
+def lod_column_order(nonzero: np.ndarray, rows_per_lod: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """RigLogic's column reordering (7.3 step 4): swap columns so that each LOD's used
+    columns form a prefix. ``nonzero`` is ``(rows, cols)``; returns (column permutation,
+    columns used per LOD). The swap order matters for quaternion parts and is reproduced."""
+    cols = nonzero.shape[1]
+    order = np.arange(cols)
+    nz = nonzero.copy()
+    counts = np.zeros(len(rows_per_lod), np.intp)
+    start, lod = cols - 1, 0
+    while start >= 0 and lod < len(rows_per_lod):
+        unused = np.nonzero(~nz[:rows_per_lod[lod], :start + 1].any(axis=0))[0]
+        if len(unused):
+            c = unused[-1]
+            order[[c, start]] = order[[start, c]]
+            nz[:, [c, start]] = nz[:, [start, c]]
+            start -= 1
+        else:
+            counts[lod] = start + 1
+            lod += 1
+    return order, counts
+
+
+@dataclass(frozen=True)
+class GroupPart:
+    """One pruned, column-ordered part of a joint group."""
+
+    matrix: np.ndarray  # (rows, cols) float32, rows and columns in evaluation order
+    inputs: np.ndarray  # (cols,) control indices
+    outputs: np.ndarray  # (rows,) joint * 9 + attribute
+    rows: np.ndarray  # (lods,) rows used per LOD
+    cols: np.ndarray  # (lods,) columns used per LOD
+
+    def registered_inputs(self, lod: int) -> np.ndarray:
+        return self.inputs[:self.cols[lod]]
+
+
+def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
+                thresholds: Sequence[float]) -> tuple[GroupPart, GroupPart]:
+    """The (linear, quaternion) parts of a group, pruned by ``thresholds`` (translation,
+    rotation, scale) and with columns reordered (7.2, 7.3)."""
+    lods = np.asarray(group.lods, np.intp)
+    lods = np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count]
+    n_rows = int(lods[0]) if len(lods) else 0
+    n_cols = len(group.input_indices)
+    matrix = np.asarray(group.values, F32).reshape(len(group.output_indices), n_cols)[:n_rows]
+    outputs = np.asarray(group.output_indices, np.intp)[:n_rows]
+    attribute = outputs % 9
+    is_quat = quaternion_joint[outputs // 9] & (attribute >= 3) & (attribute < 6)
+    thr = np.asarray(thresholds, F32)[attribute // 3]
+    parts = []
+    for mask in (~is_quat, is_quat):
+        idx = np.nonzero(mask)[0]
+        nz = np.abs(matrix[idx]) > thr[idx, None]
+        keep = nz.any(axis=1)
+        rows = np.array([np.count_nonzero(keep[idx < n]) for n in lods], np.intp)
+        idx, nz = idx[keep], nz[keep]
+        used = nz.any(axis=0)
+        col_idx = np.nonzero(used)[0]
+        order, cols = lod_column_order(nz[:, col_idx], rows)
+        col_idx = col_idx[order]
+        parts.append(GroupPart(np.ascontiguousarray(matrix[np.ix_(idx, col_idx)]),
+                               np.asarray(group.input_indices, np.intp)[col_idx], outputs[idx], rows, cols))
+    return parts[0], parts[1]
+
+
+def _first_appearance(joints: np.ndarray) -> np.ndarray:
+    _, first = np.unique(joints, return_index=True)
+    return joints[np.sort(first)]
+
+
+def _joints_up_to(order: np.ndarray, row_joints: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Per LOD: how many of ``order`` are evaluated (up to the joint of the last used row)."""
+    out = np.zeros(len(rows), np.intp)
+    for lod, n in enumerate(rows):
+        if n:
+            out[lod] = int(np.nonzero(order == row_joints[n - 1])[0][0]) + 1
+    return out
+
+
+class LinearGroups:
+    """The linear parts of all joint groups, plus the Euler -> quaternion conversion of their
+    joints in quaternion output mode (7.3, 7.4)."""
+
+    def __init__(self, parts: list[GroupPart], layout: Layout) -> None:
+        self.layout = layout
+        self.parts = [p for p in parts if len(p.outputs)]
+        self.targets = [layout.output_attribute(p.outputs) for p in self.parts]
+        self.convert = []  # per part: (joints in first-appearance order, count per LOD)
+        if layout.quaternion:
+            for p in self.parts:
+                order = _first_appearance(p.outputs // 9)
+                self.convert.append((order, _joints_up_to(order, p.outputs // 9, p.rows)))
+
+    def registered_inputs(self, lod: int) -> list[np.ndarray]:
+        return [p.registered_inputs(lod) for p in self.parts]
+
+    def run(self, frame: Frame, lod: int) -> None:
+        v, out = frame.controls, frame.joints
+        for k, p in enumerate(self.parts):
+            r, c = p.rows[lod], p.cols[lod]
+            if r == 0:
+                continue
+            y = v[:, p.inputs[:c]] @ p.matrix[:r, :c].T if c else np.zeros((v.shape[0], r), F32)
+            out[:, self.targets[k][:r]] = y
+            if self.layout.quaternion:
+                self._to_quaternions(out, *self.convert[k], lod)
+
+    def _to_quaternions(self, out: np.ndarray, order: np.ndarray, counts: np.ndarray, lod: int) -> None:
+        joints = order[:counts[lod]]
+        slots = joints[:, None] * 10 + np.arange(3, 7)
+        euler = out[:, slots[:, :3]]
+        if self.layout.degrees:
+            euler = euler * DEG2RAD
+        out[:, slots] = euler_to_quaternion(euler, self.layout.rotation_sequence, self.layout.rotation_sign)
+
+
+class QuaternionGroups:
+    """Rotation rows of quaternion-represented joints (7.5): per column a quaternion, lerped
+    from identity by the column's control, normalised and multiplied onto an accumulator."""
+
+    def __init__(self, parts: list[GroupPart], layout: Layout) -> None:
+        self.layout = layout
+        self.parts = []
+        for p in parts:
+            if not len(p.outputs):
+                continue
+            row_joints = p.outputs // 9
+            order = _first_appearance(row_joints)
+            euler = np.zeros((len(order), p.matrix.shape[1], 3), F32)
+            where = np.searchsorted(np.sort(order), row_joints)
+            joint_pos = np.argsort(order)[where]
+            euler[joint_pos, :, p.outputs % 9 - 3] = p.matrix
+            if layout.degrees:
+                euler = euler * DEG2RAD
+            quats = euler_to_quaternion(euler, layout.rotation_sequence, layout.rotation_sign)
+            self.parts.append((p, order, quats, _joints_up_to(order, row_joints, p.rows)))
+
+    def registered_inputs(self, lod: int) -> list[np.ndarray]:
+        return [p.registered_inputs(lod) for p, *_ in self.parts]
+
+    def run(self, frame: Frame, lod: int) -> None:
+        v, out = frame.controls, frame.joints
+        n, a = v.shape[0], self.layout.attributes
+        one = F32(1)
+        for p, order, quats, counts in self.parts:
+            nj, nc = counts[lod], p.cols[lod]
+            if nj == 0:
+                continue
+            acc = np.zeros((n, nj, 4), F32)
+            acc[..., 3] = one
+            for c in range(nc):
+                w = v[:, p.inputs[c]][:, None]
+                q = quats[:nj, c]
+                s = np.where(q[:, 3] >= 0, one, -one)
+                t = np.empty((n, nj, 4), F32)
+                t[..., :3] = q[:, :3] * w[..., None]
+                t[..., 3] = q[:, 3] * w + s * (one - w)
+                norm2 = t[..., 0] * t[..., 0] + t[..., 1] * t[..., 1] + t[..., 2] * t[..., 2] + t[..., 3] * t[..., 3]
+                t *= (one / np.sqrt(norm2))[..., None]
+                acc = quaternion_multiply(t, acc)
+            base = order[:nj] * a + 3
+            if self.layout.quaternion:
+                out[:, base[:, None] + np.arange(4)] = acc
+            else:
+                e = quaternion_to_euler(acc, self.layout.rotation_sequence, self.layout.rotation_sign)
+                out[:, base[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
+
+
+def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float]) -> tuple[LinearGroups, QuaternionGroups]:
+    """Split and compile every joint group of the DNA."""
+    jbmd = dna.joint_behavior_metadata
+    quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
+    linear, quaternion = [], []
+    for g in (dna.behavior.joint_groups if dna.behavior else []):
+        lin, qua = split_group(g, quat, layout.lod_count, thresholds)
+        linear.append(lin)
+        quaternion.append(qua)
+    return LinearGroups(linear, layout), QuaternionGroups(quaternion, layout)

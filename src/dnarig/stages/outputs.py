@@ -1,0 +1,46 @@
+"""Blend shape channels and animated maps (``riglogic-eval.md`` 10, 11): the two outputs that
+are plain tables over the control vector, each LOD using a prefix of the rows."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Behavior
+from .base import Frame, Layout
+from .conditional import CompiledTable
+
+
+def _per_lod(lods: np.ndarray, lod_count: int, rows: int) -> np.ndarray:
+    lods = np.asarray(lods, np.intp)
+    return np.minimum(np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count], rows)
+
+
+class BlendShapes:
+    """``bs[out[i]] = v[in[i]]`` for the LOD's rows (no clamping); other channels 0."""
+
+    def __init__(self, behavior: Behavior, layout: Layout) -> None:
+        self.inputs = np.asarray(behavior.blend_shape_input_indices, np.intp)
+        self.outputs = np.asarray(behavior.blend_shape_output_indices, np.intp)
+        self.rows = _per_lod(behavior.blend_shape_lods, layout.lod_count, min(len(self.inputs), len(self.outputs)))
+
+    def registered_inputs(self, lod: int) -> np.ndarray:
+        return self.inputs[:self.rows[lod]]
+
+    def run(self, frame: Frame, lod: int) -> None:
+        n = self.rows[lod]
+        frame.blend_shapes[:] = 0
+        frame.blend_shapes[:, self.outputs[:n]] = frame.controls[:, self.inputs[:n]]
+
+
+class AnimatedMaps:
+    """The animated-map conditional table over the control vector, clamped to [0, 1]."""
+
+    def __init__(self, behavior: Behavior, layout: Layout) -> None:
+        self.table = CompiledTable(behavior.animated_maps, layout.animated_maps)
+        self.rows = _per_lod(behavior.animated_map_lods, layout.lod_count, len(self.table))
+
+    def registered_inputs(self, lod: int) -> np.ndarray:
+        return self.table.inputs[:self.rows[lod]]
+
+    def run(self, frame: Frame, lod: int) -> None:
+        frame.animated_maps[:] = self.table.forward(frame.controls, self.rows[lod])

@@ -1,0 +1,126 @@
+"""Rig evaluation against the reference's golden outputs (``<rig>.eval.npz``).
+
+The golden protocol (conformance README, "Evaluation protocol"): one fresh instance per
+(mode, LOD, rotation type), ``setLOD`` once, frames in order. GUI mode maps GUI -> raw, then
+sets the quaternion raw controls explicitly; raw mode sets every raw control.
+Tolerances are the issue's: joints 1e-4 + 1e-5 |ref|, everything else 1e-6 (RBF 1e-5).
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+import dnarig
+from dnarig.rig import Rig
+from reference_view import corpus_dir
+
+CORPUS = corpus_dir()
+RIGS = ["tiny", "small", "medium", "ml_ext", "metahuman_scale_behavior"]
+ROTATIONS = ["euler", "quaternion"]
+
+
+@lru_cache(maxsize=None)
+def golden(rig: str):
+    return np.load(CORPUS / f"{rig}.eval.npz"), json.loads((CORPUS / f"{rig}.eval.json").read_text())
+
+
+@lru_cache(maxsize=None)
+def compiled(rig: str, rotation: str) -> Rig:
+    return Rig(dnarig.read(CORPUS / f"{rig}.dna"), rotation=rotation)
+
+
+def run_protocol(rig: Rig, z, mode: str, lod: int) -> dict:
+    """Outputs of every frame, evaluated like the golden run (one instance, frames in order)."""
+    inst = rig.instance()
+    inst.set_lod(lod)
+    quat_idx = z["quat_raw_indices"]
+    rows = {k: [] for k in ("raw", "psd", "ml", "rbf", "joints", "blend_shapes", "animated_maps", "extra")}
+    for f in range(len(z[f"{mode}/inputs"])):
+        if mode == "gui":
+            inst.set_gui(z["gui/inputs"][f])
+            inst.map_gui_to_raw()
+            rows["extra"].append(inst.controls[:rig.layout.raw].copy())  # raw_mapped
+            inst.controls[quat_idx] = z["gui/quat_values"][f]
+        else:
+            inst.set_raw(z["raw/inputs"][f])
+        out = inst.calculate()
+        for k in ("raw", "psd", "ml", "rbf", "blend_shapes", "animated_maps"):
+            rows[k].append(getattr(out, k))
+        rows["joints"].append(out.joints.reshape(-1))
+        if mode == "raw":
+            inst.map_raw_to_gui()
+            rows["extra"].append(inst.gui.copy())  # gui_from_raw
+    return {k: np.array(v) for k, v in rows.items()}
+
+
+CASES = [(rig, rot, mode) for rig in RIGS for rot in ROTATIONS for mode in ("raw", "gui")]
+
+
+@pytest.mark.parametrize("rig_name,rotation,mode", CASES, ids=[f"{r}-{o}-{m}" for r, o, m in CASES])
+def test_matches_golden_at_every_lod(rig_name: str, rotation: str, mode: str) -> None:
+    z, meta = golden(rig_name)
+    rig = compiled(rig_name, rotation)
+    failures = []
+    for lod in z["eval_lods"]:
+        key = f"{mode}/lod{lod}"
+        ours = run_protocol(rig, z, mode, int(lod))
+        checks = {
+            "raw": (ours["raw"], z[f"{key}/raw"], 1e-6),
+            "psd": (ours["psd"], z[f"{key}/psd"], 1e-6),
+            "ml": (ours["ml"], z[f"{key}/ml"], 1e-6),
+            "rbf": (ours["rbf"], z[f"{key}/rbf"], 1e-5),
+            "blend_shapes": (ours["blend_shapes"], z[f"{key}/blend_shapes"], 1e-6),
+            "animated_maps": (ours["animated_maps"], z[f"{key}/animated_maps"], 1e-6),
+            "raw_mapped" if mode == "gui" else "gui_from_raw":
+                (ours["extra"], z[f"{key}/raw_mapped"] if mode == "gui" else z[f"raw/lod{lod}/gui_from_raw"], 1e-6),
+        }
+        for name, (a, b, tol) in checks.items():
+            err = np.abs(a - b)
+            if a.shape != b.shape or not (err <= tol).all():
+                failures.append(f"lod {lod} {name}: max err {err.max() if a.shape == b.shape else a.shape}")
+        ref = z[f"{key}/joints_{rotation}"]
+        err = np.abs(ours["joints"] - ref)
+        bad = err > 1e-4 + 1e-5 * np.abs(ref)
+        if bad.any():
+            attrs = rig.layout.attributes
+            joints = sorted({int(i) // attrs for i in np.nonzero(bad)[1]})
+            failures.append(f"lod {lod} joints: {bad.sum()} values, max err {err.max():.3g}, joints {joints[:10]}")
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_neutral_joints(rig_name: str) -> None:
+    z, _ = golden(rig_name)
+    for rotation in ROTATIONS:
+        np.testing.assert_array_equal(compiled(rig_name, rotation).neutral_joints.reshape(-1),
+                                      z[f"neutral/joints_{rotation}"])
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_lod_index_sets(rig_name: str) -> None:
+    z, _ = golden(rig_name)
+    rig = compiled(rig_name, "euler")
+    for lod in z["eval_lods"]:
+        np.testing.assert_array_equal(rig.joint_indices(lod), z[f"lod{lod}/joint_indices"])
+        np.testing.assert_array_equal(rig.blend_shape_channel_indices(lod), z[f"lod{lod}/blend_shape_channel_indices"])
+        np.testing.assert_array_equal(rig.animated_map_indices(lod), z[f"lod{lod}/animated_map_indices"])
+        np.testing.assert_array_equal(rig.psd_indices(lod), z[f"lod{lod}/psd_computed_indices"])
+
+
+@pytest.mark.parametrize("rig_name", ["tiny", "medium"])
+def test_batch_equals_single_frames(rig_name: str) -> None:
+    """N frames in one functional call give exactly the numbers of N single calls."""
+    z, _ = golden(rig_name)
+    for rotation in ROTATIONS:
+        rig = compiled(rig_name, rotation)
+        x = z["raw/inputs"]
+        for lod in z["eval_lods"]:
+            batch = rig.evaluate(raw=x, lod=int(lod))
+            for f in range(len(x)):
+                single = rig.evaluate(raw=x[f], lod=int(lod))
+                for name in ("psd", "ml", "rbf", "joints", "blend_shapes", "animated_maps"):
+                    np.testing.assert_array_equal(getattr(batch, name)[f], getattr(single, name))
