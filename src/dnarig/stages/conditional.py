@@ -11,6 +11,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..kernels import conditional_table
 from ..model import ConditionalTable
 
 F32 = np.float32
@@ -20,8 +21,8 @@ class CompiledTable:
     """A conditional table ready to evaluate over a batch of frames."""
 
     def __init__(self, table: ConditionalTable, n_outputs: int) -> None:
-        self.inputs = np.asarray(table.input_indices, np.intp)
-        self.outputs = np.asarray(table.output_indices, np.intp)
+        self.inputs = np.asarray(table.input_indices, np.int64)
+        self.outputs = np.asarray(table.output_indices, np.int64)
         lo = np.asarray(table.from_values, F32)
         hi = np.asarray(table.to_values, F32)
         self.lo, self.hi = np.minimum(lo, hi), np.maximum(lo, hi)  # a reversed range is swapped
@@ -33,7 +34,10 @@ class CompiledTable:
         new_run = np.ones(n, bool)
         if n > 1:
             new_run[1:] = (self.inputs[1:] != self.inputs[:-1]) | (self.outputs[1:] != self.outputs[:-1])
-        self.run_start = np.maximum.accumulate(np.where(new_run, np.arange(n), 0)) if n else np.zeros(0, np.intp)
+        # rows that follow each row in its run (skipped once the row matched)
+        run_id = np.cumsum(new_run) - 1 if n else np.zeros(0, np.intp)
+        run_end = np.bincount(run_id, minlength=run_id.max() + 1 if n else 0).cumsum() if n else np.zeros(0, np.intp)
+        self.skip = (run_end[run_id] - 1 - np.arange(n)).astype(np.int64) if n else np.zeros(0, np.int64)
 
     def __len__(self) -> int:
         return len(self.inputs)
@@ -42,19 +46,10 @@ class CompiledTable:
         """Outputs ``(N, n_outputs)`` for inputs ``x`` of shape ``(N, n_in)`` using the first
         ``rows`` rows (all by default)."""
         n = len(self) if rows is None else min(int(rows), len(self))
-        out = np.zeros((x.shape[0], self.n_outputs), F32)
-        if n == 0:
-            return out
-        v = x[:, self.inputs[:n]]
-        match = (self.lo[:n] <= v) & (v <= self.hi[:n])
-        seen = np.cumsum(match, axis=1, dtype=np.int32)
-        start = self.run_start[:n]
-        before = np.where(start > 0, seen[:, np.maximum(start - 1, 0)], 0)
-        first = match & (seen - before == 1)
-        frame, row = np.nonzero(first)
-        contrib = self.slope[row] * v[frame, row] + self.cut[row]
-        np.add.at(out, (frame, self.outputs[row]), contrib)  # in row order, as the reference adds
-        return np.clip(out, F32(0), F32(1), out=out)
+        out = np.empty((x.shape[0], self.n_outputs), F32)
+        conditional_table(np.ascontiguousarray(x, F32), out, n, self.inputs, self.outputs, self.lo, self.hi,
+                          self.slope, self.cut, self.skip)
+        return out
 
     def reverse(self, values: np.ndarray, n_inputs: int) -> np.ndarray:
         """The raw -> GUI mapping (5.4): for each input, the value that the best-matching

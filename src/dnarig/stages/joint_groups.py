@@ -100,34 +100,67 @@ def _joints_up_to(order: np.ndarray, row_joints: np.ndarray, rows: np.ndarray) -
 
 class LinearGroups:
     """The linear parts of all joint groups, plus the Euler -> quaternion conversion of their
-    joints in quaternion output mode (7.3, 7.4)."""
+    joints in quaternion output mode (7.3, 7.4).
+
+    All parts are packed into flat arrays (row-major values, inputs, output slots, per-LOD row
+    and column counts) evaluated by one compiled kernel (:mod:`dnarig.kernels`).
+    """
 
     def __init__(self, parts: list[GroupPart], layout: Layout) -> None:
         self.layout = layout
         self.parts = [p for p in parts if len(p.outputs)]
-        self.targets = [layout.output_attribute(p.outputs) for p in self.parts]
-        self.convert = []  # per part: (joints in first-appearance order, count per LOD)
+        lods = max(layout.lod_count, 1)
+
+        def offsets(sizes) -> np.ndarray:
+            return np.concatenate(([0], np.cumsum(sizes, dtype=np.int64))).astype(np.int64)
+
+        ps = self.parts
+        self.values = np.concatenate([p.matrix.reshape(-1) for p in ps]) if ps else np.zeros(0, F32)
+        self.value_offsets = offsets([p.matrix.size for p in ps])
+        self.n_cols = np.array([p.matrix.shape[1] for p in ps], np.int64)
+        self.inputs = np.concatenate([p.inputs for p in ps]).astype(np.int64) if ps else np.zeros(0, np.int64)
+        self.input_offsets = offsets([len(p.inputs) for p in ps])
+        self.targets = (np.concatenate([layout.output_attribute(p.outputs) for p in ps]).astype(np.int64)
+                        if ps else np.zeros(0, np.int64))
+        self.target_offsets = offsets([len(p.outputs) for p in ps])
+        self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
+        self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
+        self.max_cols = int(self.n_cols.max()) if ps else 0
+        # quaternion output: joints to convert per part and LOD; one batched conversion per LOD
+        # when no joint is written by two parts (else part by part, as the reference re-converts)
+        self.convert = []
         if layout.quaternion:
-            for p in self.parts:
+            for p in ps:
                 order = _first_appearance(p.outputs // 9)
                 self.convert.append((order, _joints_up_to(order, p.outputs // 9, p.rows)))
+        all_joints = np.concatenate([o for o, _ in self.convert]) if self.convert else np.zeros(0, np.intp)
+        self.shared_joints = len(np.unique(all_joints)) != len(all_joints)
+        self.convert_at_lod = [np.concatenate([o[:n[lod]] for o, n in self.convert] or [np.zeros(0, np.intp)])
+                               for lod in range(lods)]
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
         return [p.registered_inputs(lod) for p in self.parts]
 
-    def run(self, frame: Frame, lod: int) -> None:
-        v, out = frame.controls, frame.joints
-        for k, p in enumerate(self.parts):
-            r, c = p.rows[lod], p.cols[lod]
-            if r == 0:
-                continue
-            y = v[:, p.inputs[:c]] @ p.matrix[:r, :c].T if c else np.zeros((v.shape[0], r), F32)
-            out[:, self.targets[k][:r]] = y
-            if self.layout.quaternion:
-                self._to_quaternions(out, *self.convert[k], lod)
+    def _kernel(self, frame: Frame, lod: int, begin: int, end: int) -> None:
+        from ..kernels import linear_joint_groups
+        linear_joint_groups(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets,
+                            self.n_cols, self.inputs, self.input_offsets, self.targets, self.target_offsets,
+                            self.rows, self.cols, self.max_cols)
 
-    def _to_quaternions(self, out: np.ndarray, order: np.ndarray, counts: np.ndarray, lod: int) -> None:
-        joints = order[:counts[lod]]
+    def run(self, frame: Frame, lod: int) -> None:
+        if not self.parts:
+            return
+        if not self.layout.quaternion:
+            self._kernel(frame, lod, 0, len(self.parts))
+        elif not self.shared_joints:
+            self._kernel(frame, lod, 0, len(self.parts))
+            self._to_quaternions(frame.joints, self.convert_at_lod[lod])
+        else:
+            for k, (order, counts) in enumerate(self.convert):
+                self._kernel(frame, lod, k, k + 1)
+                self._to_quaternions(frame.joints, order[:counts[lod]])
+
+    def _to_quaternions(self, out: np.ndarray, joints: np.ndarray) -> None:
         slots = joints[:, None] * 10 + np.arange(3, 7)
         euler = out[:, slots[:, :3]]
         if self.layout.degrees:

@@ -11,6 +11,7 @@ from typing import Iterable
 import numpy as np
 
 from ..model import Behavior
+from ..kernels import psd_products
 from .base import F32, Frame, Layout
 
 
@@ -31,32 +32,21 @@ class PSDs:
             members[k].append(c)
             arity[k] += 1
         width = int(arity.max()) if p else 0
-        self.columns = np.zeros((p, width), np.intp)
-        self.valid = np.zeros((p, width), bool)
+        self.columns = np.zeros((p, width), np.int64)
         for k, m in enumerate(members):
             self.columns[k, :len(m)] = m
-            self.valid[k, :len(m)] = True
+        self.arity = arity.astype(np.int64)
         self.weights = weights
         self.offset = r
         self.computed = []
         for regs in registered:
             idx = np.unique(np.concatenate([np.asarray(x, np.intp) for x in regs] or [np.zeros(0, np.intp)]))
-            self.computed.append(idx[(idx >= r) & (idx < r + p)] - r)
+            self.computed.append((idx[(idx >= r) & (idx < r + p)] - r).astype(np.int64))
 
     def computed_at(self, lod: int) -> np.ndarray:
         """PSD indices (0-based within the PSD block) evaluated at ``lod``."""
         return self.computed[lod]
 
     def run(self, frame: Frame, lod: int) -> None:
-        ks = self.computed[lod]
-        if not len(ks):
-            return
-        v = frame.controls
-        y = np.broadcast_to(self.weights[ks], (v.shape[0], len(ks))).copy()
-        for j in range(self.columns.shape[1]):
-            valid = self.valid[ks, j]
-            if not valid.any():
-                break
-            x = np.clip(v[:, self.columns[ks, j]], F32(0), F32(1))
-            y = np.where(valid, y * x, y)
-        v[:, self.offset + ks] = np.minimum(y, F32(1))
+        if len(self.computed[lod]):
+            psd_products(frame.controls, self.computed[lod], self.offset, self.columns, self.arity, self.weights)
