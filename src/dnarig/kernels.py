@@ -95,3 +95,35 @@ def psd_products(controls, computed, offset, columns, arity, weights):  # pragma
             y[i] = acc
         for i in range(len(computed)):
             controls[f, offset + computed[i]] = y[i] if y[i] < 1 else np.float32(1)
+
+
+@numba.njit(cache=True, nogil=True)
+def lod_column_order(used_by, n_lods):  # pragma: no cover - compiled
+    """RigLogic's column swaps (riglogic-eval 7.3 step 4). ``used_by[c]``: how many leading
+    LODs use column ``c``. Returns (permutation, columns used per LOD).
+
+    At LOD ``l`` the last column (at or before ``start``) that LOD ``l`` does not use is
+    swapped into ``start``; the columns between it and ``start`` are all used, so one
+    downward scan per LOD suffices.
+    """
+    cols = len(used_by)
+    order = np.arange(cols)
+    counts = np.zeros(n_lods, np.int64)
+    start = cols - 1
+    lod = 0
+    scan = cols - 1
+    while start >= 0 and lod < n_lods:
+        c = min(scan, start)
+        while c >= 0 and used_by[order[c]] > lod:
+            c -= 1
+        if c >= 0:
+            tmp = order[c]
+            order[c] = order[start]
+            order[start] = tmp
+            start -= 1
+            scan = c
+        else:
+            counts[lod] = start + 1
+            lod += 1
+            scan = start
+    return order, counts

@@ -14,6 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .. import kernels
 from ..model import DNA, JointGroup
 from ..rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_multiply, quaternion_to_euler
 from .base import F32, Frame, Layout
@@ -23,22 +24,13 @@ def lod_column_order(nonzero: np.ndarray, rows_per_lod: Sequence[int]) -> tuple[
     """RigLogic's column reordering (7.3 step 4): swap columns so that each LOD's used
     columns form a prefix. ``nonzero`` is ``(rows, cols)``; returns (column permutation,
     columns used per LOD). The swap order matters for quaternion parts and is reproduced."""
-    cols = nonzero.shape[1]
-    order = np.arange(cols)
-    nz = nonzero.copy()
-    counts = np.zeros(len(rows_per_lod), np.intp)
-    start, lod = cols - 1, 0
-    while start >= 0 and lod < len(rows_per_lod):
-        unused = np.nonzero(~nz[:rows_per_lod[lod], :start + 1].any(axis=0))[0]
-        if len(unused):
-            c = unused[-1]
-            order[[c, start]] = order[[start, c]]
-            nz[:, [c, start]] = nz[:, [start, c]]
-            start -= 1
-        else:
-            counts[lod] = start + 1
-            lod += 1
-    return order, counts
+    n_rows, cols = nonzero.shape
+    rows = np.asarray(rows_per_lod, np.int64)
+    # first row with a non-zero per column; LOD l uses column c iff that row < rows[l]
+    first = np.where(nonzero.any(axis=0), nonzero.argmax(axis=0), n_rows) if n_rows else np.zeros(cols, np.int64)
+    used_by = (rows[None, :] > first[:, None]).sum(axis=1).astype(np.int64)
+    order, counts = kernels.lod_column_order(used_by, len(rows))
+    return order.astype(np.intp), counts.astype(np.intp)
 
 
 @dataclass(frozen=True)
@@ -142,8 +134,7 @@ class LinearGroups:
         return [p.registered_inputs(lod) for p in self.parts]
 
     def _kernel(self, frame: Frame, lod: int, begin: int, end: int) -> None:
-        from ..kernels import linear_joint_groups
-        linear_joint_groups(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets,
+        kernels.linear_joint_groups(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets,
                             self.n_cols, self.inputs, self.input_offsets, self.targets, self.target_offsets,
                             self.rows, self.cols, self.max_cols)
 
