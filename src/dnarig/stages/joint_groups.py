@@ -48,9 +48,10 @@ class GroupPart:
 
 
 def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
-                thresholds: Sequence[float]) -> tuple[GroupPart, GroupPart]:
+                thresholds: Sequence[float], first_lod: int = 0) -> tuple[GroupPart, GroupPart]:
     """The (linear, quaternion) parts of a group, pruned by ``thresholds`` (translation,
-    rotation, scale) and with columns reordered (7.2, 7.3)."""
+    rotation, scale) and with columns reordered (7.2, 7.3). Only the rows and columns that
+    LODs ``>= first_lod`` use are kept (they are prefixes)."""
     lods = np.asarray(group.lods, np.intp)
     lods = np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count]
     n_rows = int(lods[0]) if len(lods) else 0
@@ -70,7 +71,8 @@ def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
         used = nz.any(axis=0)
         col_idx = np.nonzero(used)[0]
         order, cols = lod_column_order(nz[:, col_idx], rows)
-        col_idx = col_idx[order]
+        rows, cols = np.minimum(rows, rows[first_lod]), np.minimum(cols, cols[first_lod])
+        idx, col_idx = idx[:rows[first_lod]], col_idx[order][:cols[first_lod]]
         parts.append(GroupPart(np.ascontiguousarray(matrix[np.ix_(idx, col_idx)]),
                                np.asarray(group.input_indices, np.intp)[col_idx], outputs[idx], rows, cols))
     return parts[0], parts[1]
@@ -211,13 +213,14 @@ class QuaternionGroups:
                 out[:, base[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
 
 
-def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float]) -> tuple[LinearGroups, QuaternionGroups]:
-    """Split and compile every joint group of the DNA."""
+def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float],
+                       first_lod: int = 0) -> tuple[LinearGroups, QuaternionGroups]:
+    """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
     jbmd = dna.joint_behavior_metadata
     quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
     linear, quaternion = [], []
     for g in (dna.behavior.joint_groups if dna.behavior else []):
-        lin, qua = split_group(g, quat, layout.lod_count, thresholds)
+        lin, qua = split_group(g, quat, layout.lod_count, thresholds, first_lod)
         linear.append(lin)
         quaternion.append(qua)
     return LinearGroups(linear, layout), QuaternionGroups(quaternion, layout)

@@ -1,0 +1,136 @@
+"""Evaluation speed on the MetaHuman-scale conformance rig, beside the C++ reference.
+
+    .venv/bin/python benchmarks/bench_eval.py [--repeat 51] [--batch 4096] [--json out.json]
+
+Prints figure / ours / reference / ratio. The reference figures were measured on this
+machine with OpenRigLogic (RigLogic 13.2.5, AVX build, float storage) and are quoted from
+the project's evaluation issue; ours are medians measured in this process, side by side
+with a pure-numpy baseline (per-group gather + matmul + scatter of the joint groups).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+import dnarig
+from dnarig.rig import Rig
+
+CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / ".." / "shared" / "conformance"))
+RIG = CORPUS / "metahuman_scale_behavior.dna"
+
+#: OpenRigLogic on this machine (source: this project's evaluation issue, measured with its
+#: Python bindings and C++ core; microseconds unless the name says otherwise)
+REFERENCE = {
+    "calculate LOD 0 (SSE, its best)": 322.0,
+    "calculate LOD 0 (AVX)": 336.0,
+    "calculate LOD 0 (scalar)": 537.0,
+    "calculate LOD 7": 12.0,
+    "Python round trip (263 raw, calculate, 3 outputs)": 771.0,
+    "build rig (ms)": 59.0,
+    "batch frames/s (1 / calculate LOD 0)": 1e6 / 322.0,
+}
+TARGET_BATCH_FPS = 5 * 1e6 / 322.0  # the issue's target: 5x the reference's frames per second
+
+
+def median_us(fn: Callable[[], object], repeat: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times) * 1e6
+
+
+def numpy_joints(rig: Rig, controls: np.ndarray, lod: int) -> np.ndarray:
+    """Baseline: the joint groups with plain numpy (gather, matmul, scatter per group)."""
+    out = np.zeros((controls.shape[0], rig.layout.joints * rig.layout.attributes), np.float32)
+    for p in rig.linear_groups.parts:
+        r, c = p.rows[lod], p.cols[lod]
+        if r:
+            out[:, p.outputs[:r]] = controls[:, p.inputs[:c]] @ p.matrix[:r, :c].T
+    return out
+
+
+def run(repeat: int, batch: int) -> list[dict]:
+    dna = dnarig.read(RIG)
+    rows: list[dict] = []
+
+    def add(name: str, ours: float, unit: str, ref: Optional[float] = None, higher_is_better: bool = False,
+            note: str = "") -> None:
+        ratio = None
+        if ref:
+            ratio = ours / ref if higher_is_better else ref / ours
+        rows.append({"figure": name, "ours": round(ours, 2), "unit": unit, "reference": ref,
+                     "ratio": None if ratio is None else round(ratio, 2), "note": note})
+
+    Rig(dna)  # load the compiled kernels once
+    add("build rig", median_us(lambda: Rig(dna), max(repeat // 5, 3)) / 1e3, "ms", REFERENCE["build rig (ms)"])
+    rig = Rig(dna)
+    rng = np.random.default_rng(0)
+    x = rng.random(rig.layout.raw).astype(np.float32)
+    for lod, ref in ((0, "calculate LOD 0 (SSE, its best)"), (3, None), (7, "calculate LOD 7")):
+        add(f"evaluate(raw=x) LOD {lod}", median_us(lambda: rig.evaluate(raw=x, lod=lod), repeat), "us",
+            REFERENCE.get(ref) if ref else None)
+    inst = rig.instance()
+
+    def round_trip() -> None:
+        inst.set_raw(x)
+        out = inst.calculate()
+        out.joints, out.blend_shapes, out.animated_maps  # noqa: B018 - read the three outputs
+
+    add("instance round trip LOD 0", median_us(round_trip, repeat), "us",
+        REFERENCE["Python round trip (263 raw, calculate, 3 outputs)"])
+    controls = np.tile(rig.initial_controls, (1, 1))
+    controls[:, :rig.layout.raw] = x
+    add("numpy baseline: joints only, 1 frame", median_us(lambda: numpy_joints(rig, controls, 0), repeat), "us",
+        note="pure-numpy joint groups, for comparison")
+    X = rng.random((batch, rig.layout.raw)).astype(np.float32)
+    t = median_us(lambda: rig.evaluate(raw=X, lod=0), 3)
+    add(f"batch {batch} frames LOD 0", batch / t * 1e6, "frames/s", REFERENCE["batch frames/s (1 / calculate LOD 0)"],
+        higher_is_better=True, note=f"target {TARGET_BATCH_FPS:,.0f} frames/s (5x reference)")
+    CX = np.tile(rig.initial_controls, (batch, 1))
+    CX[:, :rig.layout.raw] = X
+    t = median_us(lambda: numpy_joints(rig, CX, 0), 3)
+    add(f"numpy baseline: joints only, batch {batch}", batch / t * 1e6, "frames/s",
+        note="BLAS matmul per group (summation order depends on the batch)")
+    for k in (0, 3, 7):
+        small = Rig(dna, max_lod=k)
+        add(f"joint matrix bytes, max_lod={k}", small.linear_groups.values.nbytes / 1e6, "MB")
+    return rows
+
+
+def print_table(rows: list[dict]) -> None:
+    print(f"{RIG.name}: 263 raw controls, 545 PSDs, 870 joints in 122 groups, 2 M joint values")
+    print(f"{'figure':<42} {'ours':>14} {'reference':>12} {'ratio':>7}   note")
+    for r in rows:
+        ref = f"{r['reference']:,.1f}" if r["reference"] else "-"
+        ratio = f"{r['ratio']:.2f}x" if r["ratio"] else "-"
+        print(f"{r['figure']:<42} {r['ours']:>10,.1f} {r['unit']:<3} {ref:>12} {ratio:>7}   {r['note']}")
+    print("ratio: reference time / ours, or our frames/s / reference's (> 1: dnarig is faster)")
+
+
+def main(argv: Optional[list] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeat", type=int, default=51)
+    ap.add_argument("--batch", type=int, default=4096)
+    ap.add_argument("--json", metavar="PATH", help="also write the figures to PATH")
+    args = ap.parse_args(argv)
+    rows = run(args.repeat, args.batch)
+    print_table(rows)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rig": str(RIG), "rows": rows}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
