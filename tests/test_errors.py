@@ -24,7 +24,6 @@ import dnarig
 from reference_view import corpus_dir
 from dnarig import DNAFormatError, DNASignatureError, DNAValidationError, DNAVersionError
 from dnarig.binary import read_binary
-from dnarig.model import copy_dna
 
 CORPUS = corpus_dir()
 if not (CORPUS / "manifest.json").exists():
@@ -614,7 +613,7 @@ TINY_CASES = [
 
 @pytest.mark.parametrize("rule,mutate,expected", TINY_CASES, ids=[c[0] for c in TINY_CASES])
 def test_validate_catches_broken_tiny(base_tiny: dnarig.DNA, rule: str, mutate, expected: str) -> None:
-    dna = copy_dna(base_tiny)
+    dna = base_tiny.copy()
     mutate(dna)
     problems = dnarig.validate(dna)
     assert any(p.startswith(expected) for p in problems), problems
@@ -658,14 +657,14 @@ ML_EXT_CASES = [
 
 @pytest.mark.parametrize("rule,mutate,expected", ML_EXT_CASES, ids=[c[0] for c in ML_EXT_CASES])
 def test_validate_catches_broken_ml_ext(base_ml_ext: dnarig.DNA, rule: str, mutate, expected: str) -> None:
-    dna = copy_dna(base_ml_ext)
+    dna = base_ml_ext.copy()
     mutate(dna)
     problems = dnarig.validate(dna)
     assert any(p.startswith(expected) for p in problems), problems
 
 
 def test_validate_reports_many_errors_compactly(base_tiny: dnarig.DNA) -> None:
-    dna = copy_dna(base_tiny)
+    dna = base_tiny.copy()
     group = dna.behavior.joint_groups[1]
     group.output_indices = np.full_like(group.output_indices, 9000)
     problems = [p for p in dnarig.validate(dna) if "output_indices" in p]
@@ -676,7 +675,7 @@ def test_validate_reports_many_errors_compactly(base_tiny: dnarig.DNA) -> None:
 
 
 def test_validation_error_message(base_tiny: dnarig.DNA) -> None:
-    dna = copy_dna(base_tiny)
+    dna = base_tiny.copy()
     dna.behavior.psd_rows = dna.behavior.psd_rows + 100
     with pytest.raises(DNAValidationError, match=r"validation problem\(s\): behavior\.psd_rows\[0\] = 112") as info:
         dnarig.validate(dna, raise_on_error=True)
@@ -685,14 +684,14 @@ def test_validation_error_message(base_tiny: dnarig.DNA) -> None:
 
 def test_validate_survives_wrong_structure(base_tiny: dnarig.DNA) -> None:
     """A layer whose attributes have the wrong type is reported, not a crash."""
-    dna = copy_dna(base_tiny)
+    dna = base_tiny.copy()
     dna.behavior.joint_groups = [None]
     problems = dnarig.validate(dna)
     assert len(problems) == 1 and problems[0].startswith("behavior: cannot be checked")
 
 
 def test_control_vector_beyond_u16(base_tiny: dnarig.DNA) -> None:
-    dna = copy_dna(base_tiny)
+    dna = base_tiny.copy()
     dna.behavior.psd_count = 65535
     assert any("more than u16 indices can address" in p for p in dnarig.validate(dna))
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable, Optional
 
 from .codecs import Cursor, FieldSpec, Out, ReadContext, field_specs, read_fields, write_fields
-from .errors import DNAFormatError, DNASignatureError, DNAVersionError, DNAWarning
+from .errors import DNASignatureError, DNAVersionError, DNAWarning
 from .model import (BEHAVIOR_PARTS, DNA, Behavior, Definition, Descriptor, FileVersion, Geometry,
                     JointBehaviorMetadata, LayerEntry, MachineLearnedBehavior, RBFBehavior,
                     RBFPoseControls, TwistSwingBehavior)

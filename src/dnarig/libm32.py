@@ -21,6 +21,7 @@ them where agreement with the reference to the bit matters.
 
 from __future__ import annotations
 
+import decimal
 from typing import Optional
 
 import numpy as np
@@ -374,3 +375,129 @@ def _acosf_flat(x: np.ndarray) -> np.ndarray:
         out = np.where(ix == 0x3F800000, np.where(hx > 0, F32(0), _AC_PI + two * _AC_PIO2_LO), out)
         out = np.where(ix > 0x3F800000, (x - x) / (x - x), out)
     return out
+
+
+# ---------------------------------------------------------------------- exp, expm1, tanh
+# The reference applies ``std::tanh`` and ``std::exp`` to float32 values, i.e. glibc's
+# ``tanhf`` and ``expf``. numpy's float32 versions (and correctly rounded float64 ones) differ
+# from those in the last bit for a few percent of the arguments, so the two algorithms of
+# glibc 2.36 are repeated here: ``expf`` evaluates in double with a 32-entry table of 2^(i/32),
+# ``tanhf`` is the fdlibm one on top of fdlibm's float ``expm1f``. Both agree bit for bit with
+# the C library on large random samples (see tests/test_ml.py); RigLogic's ML activations use them.
+
+_U32 = np.uint32
+_EXP_N = 32
+_EXP_SHIFT = float.fromhex("0x1.8p+52")
+_EXP_INVLN2N = float.fromhex("0x1.71547652b82fep+0") * _EXP_N
+_EXP_POLY = (float.fromhex("0x1.c6af84b912394p-5") / _EXP_N ** 3, float.fromhex("0x1.ebfce50fac4f3p-3") / _EXP_N ** 2,
+             float.fromhex("0x1.62e42ff0c52d6p-1") / _EXP_N)
+_EXP_HI = F32(float.fromhex("0x1.62e42ep6"))  # above: overflow to +inf
+_EXP_LO = F32(float.fromhex("-0x1.9fe368p6"))  # below: underflow to 0
+
+
+def _exp_table() -> np.ndarray:
+    """``bits(2^(i/32)) - (i << 47)`` with 2^(i/32) correctly rounded to double."""
+    ctx = decimal.Context(prec=60)
+    ln2 = ctx.ln(decimal.Decimal(2))
+    bits = [int(np.float64(float(ctx.exp(ctx.multiply(decimal.Decimal(i) / _EXP_N, ln2)))).view(np.uint64))
+            for i in range(_EXP_N)]
+    return np.array([(b - (i << 47)) % (1 << 64) for i, b in enumerate(bits)], np.uint64)
+
+
+_EXP_TABLE = _exp_table()
+
+
+def expf(x: np.ndarray) -> np.ndarray:
+    """glibc's ``expf`` (float32 in and out)."""
+    x = np.asarray(x, F32)
+    c0, c1, c2 = _EXP_POLY
+    with np.errstate(all="ignore"):
+        z = _EXP_INVLN2N * x.astype(np.float64)
+        kd = z + _EXP_SHIFT  # rounds z to an integer held in the low mantissa bits
+        ki = kd.view(np.uint64)
+        r = z - (kd - _EXP_SHIFT)
+        scale = (_EXP_TABLE[ki % np.uint64(_EXP_N)] + (ki << np.uint64(47))).view(np.float64)
+        y = (c0 * r + c1) * (r * r) + (c2 * r + 1.0)
+        out = (y * scale).astype(F32)
+    out = np.where(x > _EXP_HI, F32(np.inf), out)
+    out = np.where(x < _EXP_LO, F32(0), out)
+    return np.where(np.isnan(x), x, out)
+
+
+def _f32_bits(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, F32).view(_U32)
+
+
+def _bits_f32(b: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(b, np.int64) & 0xFFFFFFFF).astype(_U32).view(F32)
+
+
+def expm1f(x: np.ndarray) -> np.ndarray:
+    """fdlibm's float ``expm1f`` as glibc 2.36 has it (float32 in and out)."""
+    x = np.ascontiguousarray(x, F32)
+    shape, x = x.shape, x.reshape(-1)
+    hx = _f32_bits(x) & _U32(0x7FFFFFFF)
+    neg = np.signbit(x)
+    one, half = F32(1), F32(0.5)
+    ln2_hi, ln2_lo, invln2 = F32(6.9313812256e-01), F32(9.0580006145e-06), F32(1.4426950216e+00)
+    q = (F32(-3.3333335072e-02), F32(1.5873016091e-03), F32(-7.9365076090e-05), F32(4.0082177293e-06),
+         F32(-2.0109921195e-07))
+    with np.errstate(all="ignore"):
+        # argument reduction x = k ln2 + r, with r = hi - lo and c its rounding error
+        k = np.zeros(x.shape, np.int64)
+        red = hx > _U32(0x3EB17218)  # |x| > ln2 / 2
+        near = red & (hx < _U32(0x3F851592))  # ... and < 3 ln2 / 2: k = +-1
+        far = red & ~near
+        k[near] = np.where(neg[near], -1, 1)
+        kf = np.trunc(invln2 * x + np.where(neg, -half, half))
+        k[far] = np.nan_to_num(kf[far], posinf=0, neginf=0).astype(np.int64)
+        t = k.astype(F32)
+        hi = np.where(near, np.where(neg, x + ln2_hi, x - ln2_hi), x - t * ln2_hi)
+        lo = np.where(near, np.where(neg, -ln2_lo, ln2_lo), t * ln2_lo)
+        r = np.where(red, hi - lo, x)
+        c = np.where(red, (hi - r) - lo, F32(0))
+        # the rational approximation on the reduced range
+        hfx = half * r
+        hxs = r * hfx
+        r1 = one + hxs * (q[0] + hxs * (q[1] + hxs * (q[2] + hxs * (q[3] + hxs * q[4]))))
+        t3 = F32(3) - r1 * hfx
+        e = hxs * ((r1 - t3) / (F32(6) - r * t3))
+        out = r - (r * e - hxs)  # k == 0
+        e = (r * (e - c) - c) - hxs
+        out = np.where(k == -1, half * (r - e) - half, out)
+        out = np.where(k == 1, np.where(r < F32(-0.25), F32(-2) * (e - (r + half)), one + F32(2) * (r - e)), out)
+        y = one - (e - r)  # k <= -2 or k > 56: exp(x) - 1 from exp(x)
+        ext = np.where(k == 128, y * F32(2) * F32(2.0 ** 127), _bits_f32(_f32_bits(y).astype(np.int64) + (k << 23)))
+        out = np.where((k <= -2) | (k > 56), ext - one, out)
+        kc = np.clip(k, 0, 63)
+        small = _bits_f32(0x3F800000 - (0x1000000 >> np.minimum(kc, 24)))  # 1 - 2^-k (k < 23)
+        large = _bits_f32((0x7F - kc) << 23)  # 2^-k
+        y = np.where(kc < 23, small - (e - r), (r - (e + large)) + one)
+        mid = (k >= 2) & (k <= 56)
+        out = np.where(mid, _bits_f32(_f32_bits(y).astype(np.int64) + (k << 23)), out)
+        # special arguments
+        out = np.where(hx < _U32(0x33000000), x, out)  # |x| < 2^-25: x
+        big = hx >= _U32(0x4195B844)  # |x| >= 27 ln2
+        out = np.where(big & neg, F32(1e-30) - one, out)
+        out = np.where(big & ~neg & (x > F32(8.8721679688e+01)), F32(np.inf), out)
+        out = np.where(hx == _U32(0x7F800000), np.where(neg, -one, x), out)
+        out = np.where(hx > _U32(0x7F800000), x + x, out)
+    return out.reshape(shape)
+
+
+def tanhf(x: np.ndarray) -> np.ndarray:
+    """fdlibm's float ``tanhf`` as glibc 2.36 has it (float32 in and out)."""
+    x = np.asarray(x, F32)
+    ix = _f32_bits(x) & _U32(0x7FFFFFFF)
+    neg = np.signbit(x)
+    one, two = F32(1), F32(2)
+    with np.errstate(all="ignore"):
+        ax = np.abs(x)
+        ge1 = ix >= _U32(0x3F800000)
+        t = expm1f(np.where(ge1, two * ax, -two * ax))
+        z = np.where(ge1, one - two / (t + two), -t / (t + two))
+        z = np.where(ix < _U32(0x41B00000), z, one - F32(1e-30))  # |x| >= 22: 1
+        z = np.where(neg, -z, z)
+        z = np.where(ix < _U32(0x24000000), x * (one + x), z)  # tiny (and +-0)
+        z = np.where(ix >= _U32(0x7F800000), np.where(neg, one / x - one, one / x + one), z)
+    return z.astype(F32)

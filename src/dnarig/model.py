@@ -11,7 +11,6 @@ Index arrays are ``uint16`` (``uint32`` for geometry layouts and vertex indices)
 
 from __future__ import annotations
 
-import dataclasses
 import struct
 from dataclasses import dataclass, field
 from typing import NamedTuple, Optional
@@ -484,6 +483,11 @@ class DNA:
     def rbf_pose_control_count(self) -> int:
         return len(self.rbf.pose_control_names) if self.rbf else 0
 
+    def copy(self) -> "DNA":
+        """A deep copy (arrays included), e.g. to edit or filter without touching the original."""
+        import copy
+        return copy.deepcopy(self)
+
     def __repr__(self) -> str:
         present = [n for n in LAYER_ATTRIBUTES if getattr(self, n) is not None]
         name = self.descriptor.name if self.descriptor else "?"
@@ -493,12 +497,3 @@ class DNA:
 #: the DNA attributes that hold layers, in the order the API lists them
 LAYER_ATTRIBUTES = ("descriptor", "definition", "behavior", "geometry", "ml", "rbf", "twist_swing",
                     "joint_behavior_metadata")
-
-
-def copy_dna(dna: DNA) -> DNA:
-    """A deep copy (arrays copied) so that filters can work without touching the input."""
-    import copy
-    return copy.deepcopy(dna)
-
-
-__all__ = [n for n in dir() if not n.startswith("_") and n not in ("annotations", "dataclasses", "np")]

@@ -19,8 +19,11 @@ from .rotations import DEG2RAD, euler_to_quaternion
 from .stages.base import F32, Frame, Layout
 from .stages.conditional import CompiledTable
 from .stages.joint_groups import build_joint_groups
+from .stages.ml import MLJoints, MLNetworks
 from .stages.outputs import AnimatedMaps, BlendShapes
 from .stages.psd import PSDs
+from .stages.twist_swing import TwistSwing
+from .stages.rbf import RBFSolvers
 
 ArrayLike = Union[np.ndarray, Sequence[float], Mapping[str, float]]
 
@@ -86,30 +89,33 @@ class Rig:
         self._gui_index = {n: i for i, n in enumerate(self.gui_names)}
         self._raw_index = {n: i for i, n in enumerate(self.raw_names)}
         self._lod_joints = [np.asarray(dfn.lod_joint_mapping.for_lod(l), np.intp) for l in range(layout.lod_count)]
-        self._lod_blend_shapes = [np.asarray(dfn.lod_blend_shape_mapping.for_lod(l), np.intp)
-                                  for l in range(layout.lod_count)]
-        self._lod_animated_maps = [np.asarray(dfn.lod_animated_map_mapping.for_lod(l), np.intp)
-                                   for l in range(layout.lod_count)]
 
         cfg = self.config
         self.gui_to_raw_table = CompiledTable(bhv.gui_to_raw, layout.raw)
         thresholds = (cfg.translation_pruning_threshold, cfg.rotation_pruning_threshold, cfg.scale_pruning_threshold)
         live = layout.lod_count > 0
-        self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds)
+        self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds, self.max_lod)
         self.load_joints = cfg.load_joints and live and layout.joints > 0
         self.blend_shapes = BlendShapes(bhv, layout) if cfg.load_blend_shapes and live and len(bhv.blend_shape_lods) else None
         self.animated_maps = AnimatedMaps(bhv, layout) if cfg.load_animated_maps and live and len(bhv.animated_map_lods) else None
+        self.ml_networks = MLNetworks.build(dna, layout) if cfg.load_ml and live else None
+        self.twist_swing = TwistSwing.build(dna, layout) if cfg.load_twist_swing and self.load_joints else None
+        self.ml_joints = MLJoints.build(dna, layout) if self.load_joints else None  # not gated by load_ml (2)
         registered = []
         for lod in range(layout.lod_count):
             regs = []
             if self.load_joints:
                 regs += self.linear_groups.registered_inputs(lod) + self.quaternion_groups.registered_inputs(lod)
+                if self.ml_joints is not None:
+                    regs.append(self.ml_joints.registered_inputs(lod))
             if self.blend_shapes is not None:
                 regs.append(self.blend_shapes.registered_inputs(lod))
             if self.animated_maps is not None:
                 regs.append(self.animated_maps.registered_inputs(lod))
             registered.append(regs)
         self.psds = PSDs(bhv, layout, registered) if layout.psd > 0 else None
+        has_rbf = dna.rbf is not None and len(dna.rbf.solvers) > 0 and dna.rbf_pose_control_count > 0
+        self.rbf = RBFSolvers(dna, layout) if cfg.load_rbf and live and has_rbf else None
         self.initial_controls = self._initial_controls(dna)
         self.neutral_joints = self._neutral_joints(dna)
 
@@ -158,10 +164,18 @@ class Rig:
         return self._lod_joints[lod]
 
     def blend_shape_channel_indices(self, lod: int) -> np.ndarray:
-        return self._lod_blend_shapes[lod]
+        """Channels written at ``lod``, in row order (RigLogic's ``getBlendShapeChannelIndicesForLOD``)."""
+        return self.blend_shapes.outputs[:self.blend_shapes.rows[lod]] if self.blend_shapes else np.zeros(0, np.intp)
 
     def animated_map_indices(self, lod: int) -> np.ndarray:
-        return self._lod_animated_maps[lod]
+        """Animated map of each row used at ``lod`` (RigLogic's ``getAnimatedMapIndicesForLOD``)."""
+        if self.animated_maps is None:
+            return np.zeros(0, np.intp)
+        return self.animated_maps.table.outputs[:self.animated_maps.rows[lod]]
+
+    def rbf_solver_indices(self, lod: int) -> np.ndarray:
+        """RBF solvers evaluated at ``lod`` (none when the RBF stage is not loaded)."""
+        return self.rbf.solver_indices(lod) if self.rbf is not None else np.zeros(0, np.intp)
 
     def psd_indices(self, lod: int) -> np.ndarray:
         """PSDs (0-based within the PSD block) computed at ``lod``."""
@@ -208,6 +222,10 @@ class Rig:
     def calculate(self, frame: Frame, lod: int) -> None:
         """RigLogic's ``calculate()`` on a batch of frames, in place (stage order of 4)."""
         lod = self._lod(lod)
+        if self.ml_networks is not None:  # first: reads PSD/RBF values of the previous call (4)
+            self.ml_networks.run(frame, lod)
+        if self.rbf is not None:  # after the ML networks, before the PSDs (4)
+            self.rbf.run(frame, lod)
         if self.psds is not None:
             self.psds.run(frame, lod)
         if self.load_joints:
@@ -216,6 +234,10 @@ class Rig:
                 frame.joints.reshape(frame.count, -1, 10)[..., 6] = 1
             self.linear_groups.run(frame, lod)
             self.quaternion_groups.run(frame, lod)
+            if self.twist_swing is not None:
+                self.twist_swing.run(frame, lod)
+            if self.ml_joints is not None:
+                self.ml_joints.run(frame, lod)
         if self.blend_shapes is not None:
             self.blend_shapes.run(frame, lod)
         if self.animated_maps is not None:

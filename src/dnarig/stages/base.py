@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Optional
+from dataclasses import dataclass
+from typing import Any, Optional
 
 import numpy as np
 
@@ -81,6 +81,7 @@ class Frame:
     joints: np.ndarray  # (N, joints * attributes); (N, 0) when joints are not loaded
     blend_shapes: np.ndarray  # (N, channels)
     animated_maps: np.ndarray  # (N, maps)
+    ml_work: Optional[Any] = None  # the ML operations' per-frame buffers (stateful, riglogic-eval 8.3)
 
     @property
     def count(self) -> int:
