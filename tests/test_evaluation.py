@@ -124,3 +124,104 @@ def test_batch_equals_single_frames(rig_name: str) -> None:
                 single = rig.evaluate(raw=x[f], lod=int(lod))
                 for name in ("psd", "ml", "rbf", "joints", "blend_shapes", "animated_maps"):
                     np.testing.assert_array_equal(getattr(batch, name)[f], getattr(single, name))
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_joint_variable_attribute_indices(rig_name: str) -> None:
+    z, _ = golden(rig_name)
+    for rotation in ROTATIONS:
+        rig = compiled(rig_name, rotation)
+        for lod in z["eval_lods"]:
+            np.testing.assert_array_equal(rig.joint_variable_attribute_indices(int(lod)),
+                                          z[f"lod{lod}/joint_variable_attribute_indices_{rotation}"])
+
+
+FLAGS = {"loadJoints": "load_joints", "loadBlendShapes": "load_blend_shapes", "loadAnimatedMaps": "load_animated_maps",
+         "loadRBFBehavior": "load_rbf", "loadTwistSwingBehavior": "load_twist_swing",
+         "loadMachineLearnedBehavior": "load_ml"}
+
+
+def _sequence(rig: Rig, frames: np.ndarray, lod: int) -> dict:
+    inst = rig.instance()
+    inst.set_lod(lod)
+    rows: dict = {k: [] for k in ("raw", "psd", "ml", "rbf", "joints", "blend_shapes", "animated_maps")}
+    for x in frames:
+        inst.set_raw(x)
+        out = inst.calculate()
+        for k in rows:
+            rows[k].append(getattr(out, k).reshape(-1))
+    return {k: np.array(v).reshape(len(frames), -1) for k, v in rows.items()}
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+@pytest.mark.parametrize("flag", sorted(FLAGS))
+def test_load_flags(rig_name: str, flag: str) -> None:
+    """Each Configuration load flag off: the stage is a no-op, its outputs empty or initial."""
+    z, meta = golden(rig_name)
+    dna = dnarig.read(CORPUS / f"{rig_name}.dna")
+    rig = Rig(dna, **{FLAGS[flag]: False})
+    frames = z["raw/inputs"][z["flags/raw_frame_indices"]]
+    ours = _sequence(rig, frames, int(meta["flag_frames"]["lod"]))
+    for name in ("raw", "psd", "ml", "rbf", "blend_shapes", "animated_maps", "joints"):
+        ref = z[f"flags/{flag}_off/{'joints_euler' if name == 'joints' else name}"]
+        assert ours[name].shape == ref.shape, name
+        np.testing.assert_allclose(ours[name], ref, rtol=1e-5, atol=1e-4 if name == "joints" else 1e-6, err_msg=name)
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_pruning_thresholds(rig_name: str) -> None:
+    z, meta = golden(rig_name)
+    dna = dnarig.read(CORPUS / f"{rig_name}.dna")
+    thresholds = {k.replace("PruningThreshold", "_pruning_threshold"): v for k, v in meta["pruning"]["thresholds"].items()}
+    for rotation in ROTATIONS:
+        rig = Rig(dna, rotation=rotation, **thresholds)
+        for lod in meta["pruning"]["lods"]:
+            ours = _sequence(rig, z["raw/inputs"], lod)["joints"]
+            ref = z[f"pruning/raw/lod{lod}/joints_{rotation}"]
+            assert (np.abs(ours - ref) <= 1e-4 + 1e-5 * np.abs(ref)).all(), (rotation, lod)
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_lod_switch_resets_state(rig_name: str) -> None:
+    """fresh; frame k at LOD 0; setLOD(last); calculate; setLOD(lodCount + 5); calculate."""
+    z, _ = golden(rig_name)
+    rig = compiled(rig_name, "euler")
+    last = rig.layout.lod_count - 1
+    inst = rig.instance()
+    steps = []
+
+    def record() -> None:
+        out = inst.outputs
+        steps.append({"raw": out.raw, "psd": out.psd, "ml": out.ml, "rbf": out.rbf, "joints_euler": out.joints.reshape(-1),
+                      "blend_shapes": out.blend_shapes, "animated_maps": out.animated_maps, "lod": [inst.lod]})
+
+    record()
+    inst.set_raw(z["raw/inputs"][int(z["lod_switch/raw_frame_index"][0])])
+    inst.calculate()
+    record()
+    inst.set_lod(last)
+    record()
+    inst.calculate()
+    record()
+    inst.set_lod(rig.layout.lod_count + 5)
+    record()
+    inst.calculate()
+    record()
+    for key in steps[0]:
+        ours = np.array([np.asarray(s[key], np.float32) for s in steps])
+        np.testing.assert_allclose(ours, z[f"lod_switch/{key}"].reshape(ours.shape), rtol=1e-5, atol=1e-4, err_msg=key)
+
+
+def test_names_and_shapes() -> None:
+    rig = compiled("tiny", "euler")
+    name = rig.gui_names[2]
+    by_name = rig.evaluate(gui={name: 0.7})
+    g = np.zeros(len(rig.gui_names), np.float32)
+    g[rig.gui_index(name)] = 0.7
+    np.testing.assert_array_equal(by_name.raw, rig.evaluate(gui=g).raw)
+    x = golden("tiny")[0]["raw/inputs"][:6].reshape(2, 3, -1)
+    out = rig.evaluate(raw=x)
+    assert out.joints.shape == (2, 3, rig.layout.joints, 9) and out.blend_shapes.shape == (2, 3, 4)
+    assert out.joints.dtype == np.float32 and out.raw.dtype == np.float32
+    with pytest.raises(KeyError, match="unknown GUI control"):
+        rig.evaluate(gui={"CTRL_nope": 1.0})

@@ -14,6 +14,7 @@ from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
 
+from .derived import joint_variable_attribute_indices
 from .model import DNA
 from .rotations import DEG2RAD, euler_to_quaternion
 from .stages.base import F32, Frame, Layout
@@ -116,6 +117,7 @@ class Rig:
         self.psds = PSDs(bhv, layout, registered) if layout.psd > 0 else None
         has_rbf = dna.rbf is not None and len(dna.rbf.solvers) > 0 and dna.rbf_pose_control_count > 0
         self.rbf = RBFSolvers(dna, layout) if cfg.load_rbf and live and has_rbf else None
+        self._variable_attributes = joint_variable_attribute_indices(dna)
         self.initial_controls = self._initial_controls(dna)
         self.neutral_joints = self._neutral_joints(dna)
 
@@ -176,6 +178,26 @@ class Rig:
     def rbf_solver_indices(self, lod: int) -> np.ndarray:
         """RBF solvers evaluated at ``lod`` (none when the RBF stage is not loaded)."""
         return self.rbf.solver_indices(lod) if self.rbf is not None else np.zeros(0, np.intp)
+
+    def joint_variable_attribute_indices(self, lod: int) -> np.ndarray:
+        """Joint output slots the rig can change at ``lod`` (RigLogic's
+        ``getJointVariableAttributeIndices``): the reader's list, and with quaternion output
+        each rotated joint's four slots ``qx qy qz qw`` once, at its first rotation attribute."""
+        attrs = np.asarray(self._variable_attributes[lod], np.intp)
+        if not self.layout.quaternion:
+            return attrs
+        joint, a = np.divmod(attrs, 9)
+        out, seen = [], set()
+        for j, k in zip(joint.tolist(), a.tolist()):
+            if k < 3:
+                out.append(j * 10 + k)
+            elif k < 6:
+                if j not in seen:
+                    seen.add(j)
+                    out.extend(j * 10 + q for q in range(3, 7))
+            else:
+                out.append(j * 10 + k + 1)
+        return np.array(out, np.intp)
 
     def psd_indices(self, lod: int) -> np.ndarray:
         """PSDs (0-based within the PSD block) computed at ``lod``."""
