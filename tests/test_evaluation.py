@@ -111,7 +111,7 @@ def test_lod_index_sets(rig_name: str) -> None:
         np.testing.assert_array_equal(rig.psd_indices(lod), z[f"lod{lod}/psd_computed_indices"])
 
 
-@pytest.mark.parametrize("rig_name", ["tiny", "medium"])
+@pytest.mark.parametrize("rig_name", ["tiny", "medium", "metahuman_scale_behavior"])
 def test_batch_equals_single_frames(rig_name: str) -> None:
     """N frames in one functional call give exactly the numbers of N single calls."""
     z, _ = golden(rig_name)

@@ -1,7 +1,8 @@
 """Compiled per-frame kernels (numba) for the stages whose cost is a large matrix.
 
-Each kernel loops over frames on the outside and runs exactly the same arithmetic for every
-frame, so a batch of N frames gives bit for bit the numbers of N single-frame calls.
+Every kernel computes each frame's values with the same arithmetic in the same order,
+whatever the batch around it, so a batch of N frames gives bit for bit the numbers of N
+single-frame calls (``tests/test_evaluation.py`` checks it).
 """
 
 from __future__ import annotations
@@ -11,54 +12,79 @@ import numpy as np
 
 
 @numba.njit(cache=True, fastmath=True, boundscheck=False, nogil=True)
+def _dot4(a0, a1, a2, a3, x0, x1, x2, x3, n):  # pragma: no cover - compiled
+    """Four independent dot products ``a_k[:n] . x_k[:n]``.
+
+    Both joint-group paths below reduce through this one loop, four accumulators at a time
+    (four rows of one frame, or one row of four frames), so every (row, frame) value is
+    summed in the same order whichever path computed it: batches equal single frames.
+    """
+    s0 = np.float32(0)
+    s1 = np.float32(0)
+    s2 = np.float32(0)
+    s3 = np.float32(0)
+    for j in range(n):
+        s0 += a0[j] * x0[j]
+        s1 += a1[j] * x1[j]
+        s2 += a2[j] * x2[j]
+        s3 += a3[j] * x3[j]
+    return s0, s1, s2, s3
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
 def linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, n_cols, inputs,
                         input_offsets, targets, target_offsets, rows, cols, max_cols):  # pragma: no cover - compiled
     """``out[f, target[r]] = values[r, :c] . controls[f, inputs[:c]]`` for the first ``rows``
-    rows and ``cols`` columns of each part at ``lod``; four rows share one pass over x."""
-    x = np.empty(max_cols, np.float32)  # per call: the kernel is safe to run from many threads
-    for f in range(controls.shape[0]):
+    rows and ``cols`` columns of each part at ``lod`` (row-major values per part).
+
+    Frames come in tiles of four: a full tile shares each matrix row between its four
+    frames; the frames of a last partial tile (and a single frame) share one pass over the
+    gathered inputs between four rows instead.
+    """
+    n_frames = controls.shape[0]
+    x = np.empty((4, max_cols), np.float32)  # per call: the kernel is safe to run from many threads
+    for f0 in range(0, n_frames, 4):
+        tile = min(4, n_frames - f0)
         for p in range(part_begin, part_end):
             r = rows[p, lod]
             c = cols[p, lod]
             if r == 0:
                 continue
             ib = input_offsets[p]
-            for j in range(c):
-                x[j] = controls[f, inputs[ib + j]]
-            xs = x[:c]
+            for t in range(tile):
+                for j in range(c):
+                    x[t, j] = controls[f0 + t, inputs[ib + j]]
             nc = n_cols[p]
             o = value_offsets[p]
-            t = target_offsets[p]
-            i = 0
-            while i + 4 <= r:
-                a = values[o:o + c]
-                b = values[o + nc:o + nc + c]
-                d = values[o + 2 * nc:o + 2 * nc + c]
-                e = values[o + 3 * nc:o + 3 * nc + c]
-                s0 = np.float32(0)
-                s1 = np.float32(0)
-                s2 = np.float32(0)
-                s3 = np.float32(0)
-                for j in range(c):
-                    xj = xs[j]
-                    s0 += a[j] * xj
-                    s1 += b[j] * xj
-                    s2 += d[j] * xj
-                    s3 += e[j] * xj
-                out[f, targets[t + i]] = s0
-                out[f, targets[t + i + 1]] = s1
-                out[f, targets[t + i + 2]] = s2
-                out[f, targets[t + i + 3]] = s3
-                i += 4
-                o += 4 * nc
-            while i < r:
-                a = values[o:o + c]
-                s0 = np.float32(0)
-                for j in range(c):
-                    s0 += a[j] * xs[j]
-                out[f, targets[t + i]] = s0
-                i += 1
-                o += nc
+            tg = target_offsets[p]
+            if tile == 4:
+                x0, x1, x2, x3 = x[0, :c], x[1, :c], x[2, :c], x[3, :c]
+                for i in range(r):
+                    a = values[o + i * nc:o + i * nc + c]
+                    s0, s1, s2, s3 = _dot4(a, a, a, a, x0, x1, x2, x3, c)
+                    g = targets[tg + i]
+                    out[f0, g] = s0
+                    out[f0 + 1, g] = s1
+                    out[f0 + 2, g] = s2
+                    out[f0 + 3, g] = s3
+                continue
+            for t in range(tile):
+                xs = x[t, :c]
+                i = 0
+                while i < r:
+                    a0 = values[o + i * nc:o + i * nc + c]
+                    a1 = values[o + (i + 1) * nc:o + (i + 1) * nc + c] if i + 1 < r else a0
+                    a2 = values[o + (i + 2) * nc:o + (i + 2) * nc + c] if i + 2 < r else a0
+                    a3 = values[o + (i + 3) * nc:o + (i + 3) * nc + c] if i + 3 < r else a0
+                    s0, s1, s2, s3 = _dot4(a0, a1, a2, a3, xs, xs, xs, xs, c)
+                    out[f0 + t, targets[tg + i]] = s0
+                    if i + 1 < r:
+                        out[f0 + t, targets[tg + i + 1]] = s1
+                    if i + 2 < r:
+                        out[f0 + t, targets[tg + i + 2]] = s2
+                    if i + 3 < r:
+                        out[f0 + t, targets[tg + i + 3]] = s3
+                    i += 4
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True)
