@@ -17,10 +17,22 @@ from .validate import validate
 
 __version__ = "0.1.0"
 
+#: evaluation names, imported on first use (they load numba; reading and writing DNA does not)
+_EVALUATION = {"Rig": "rig", "RigInstance": "rig", "Outputs": "rig", "Configuration": "rig"}
+
+
+def __getattr__(name: str):
+    if name in _EVALUATION:
+        import importlib
+        value = getattr(importlib.import_module(f".{_EVALUATION[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 __all__ = [
     "read", "write", "to_bytes", "DNA", "FileVersion", "LATEST", "Descriptor", "Definition", "Behavior",
     "Geometry", "Mesh", "SkinWeights", "BlendShapeTarget", "JointGroup", "ConditionalTable", "LODMapping",
     "MachineLearnedBehavior", "NeuralNetwork", "RBFBehavior", "RBFSolver", "TwistSwingBehavior",
     "JointBehaviorMetadata", "LayerEntry", "Ragged", "DNAError", "DNAFormatError", "DNASignatureError",
-    "DNAVersionError", "DNAValidationError", "DNAWarning", "validate",
+    "DNAVersionError", "DNAValidationError", "DNAWarning", "Rig", "RigInstance", "Outputs", "Configuration", "validate",
 ]
