@@ -224,7 +224,7 @@ def base_controls(d, n: int = 1) -> np.ndarray:
     return v
 
 
-def test_sequential_path_when_a_pose_reads_an_output() -> None:
+def test_a_pose_reading_an_output_sees_the_live_value() -> None:
     """A pose whose input is another pose's output sees the value written just before it
     (9.2, ``iw`` reads the live vector), pose by pose."""
     d0 = dna("tiny")
@@ -235,7 +235,6 @@ def test_sequential_path_when_a_pose_reads_an_output() -> None:
     d = variant(pose_controls=pcs)
     st = RBFSolvers(d, Layout.of(d, False))
     solver = st.solvers[0]
-    assert solver.sequential
     rng = np.random.default_rng(3)
     v = base_controls(d, 6)
     q = rng.normal(size=(6, 4)).astype(F32)
@@ -255,20 +254,6 @@ def test_sequential_path_when_a_pose_reads_an_output() -> None:
             expected[:, c] = expected[:, c] + (om * w[:, t]) * iw
     np.testing.assert_array_equal(ours, expected)
     assert (ours[:, out0] != 0).any()
-
-
-def test_vectorised_and_sequential_paths_agree() -> None:
-    z, _ = golden("metahuman_scale_behavior")
-    st = stage("metahuman_scale_behavior")
-    v = golden_controls(z, "raw", 0)
-    a = frame_of(v)
-    st.run(a, 0)
-    solver = st.solvers[0]
-    assert not solver.sequential
-    slow = dataclasses.replace(solver, sequential=True)
-    b = np.array(v, F32)
-    slow.run(b)
-    np.testing.assert_array_equal(a.controls.view(np.uint32), b.view(np.uint32))
 
 
 def test_zero_radius_gives_zero_weights() -> None:

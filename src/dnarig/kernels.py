@@ -1,4 +1,5 @@
-"""Compiled per-frame kernels (numba) for the stages whose cost is a large matrix.
+"""Compiled per-frame kernels (numba) for the evaluation stages whose cost would otherwise be
+Python or numpy call overhead per frame (joint groups, PSDs, conditional tables, RBF solvers).
 
 Every kernel computes each frame's values with the same arithmetic in the same order,
 whatever the batch around it, so a batch of N frames gives bit for bit the numbers of N
@@ -6,6 +7,8 @@ single-frame calls (``tests/test_evaluation.py`` checks it).
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -153,3 +156,246 @@ def lod_column_order(used_by, n_lods):  # pragma: no cover - compiled
             lod += 1
             scan = start
     return order, counts
+
+
+# ------------------------------------------------------------------------------ RBF solvers
+# riglogic-eval 9, per frame. Every value is float32 and every operation is the reference's, in
+# its order (see dnarig.stages.rbf). ``math.acos`` / ``math.exp`` of a float32 lower to calls of
+# the C library's ``acosf`` / ``expf`` (glibc, what the reference calls) and ``math.sqrt`` to
+# ``sqrtss``; error_model="numpy" gives IEEE results for x/0 (inf, NaN) instead of exceptions.
+# No fastmath: NaN tests and the summation order must stay as written. The helpers are inlined
+# (a call taking arrays costs atomic reference-count updates) and take offsets, not slices.
+
+RBF_EUCLIDEAN, RBF_QUATERNION, RBF_SWING, RBF_TWIST = 0, 1, 2, 3  # distance methods (DNA enumeration)
+RBF_GAUSSIAN, RBF_EXPONENTIAL, RBF_LINEAR, RBF_CUBIC, RBF_QUINTIC = 0, 1, 2, 3, 4  # function types
+
+# Packed solvers (built by dnarig.stages.rbf.pack_solvers) are two flat arrays, ``ints``
+# (int64) and ``floats`` (float32). Solver s's header is ints[s * RBF_HEADER + field] for the
+# fields below; those marked [ints] / [floats] are offsets into the two arrays.
+RBF_INPUTS = 0  # n: input controls
+RBF_TARGETS = 1  # K: targets (poses)
+RBF_DISTANCE = 2
+RBF_FUNCTION = 3
+RBF_AXIS = 4  # twist axis
+RBF_ALWAYS = 5  # 1: always normalise, 0: only when the weights sum above 1
+RBF_INTERPOLATIVE = 6  # 1: weights = clamp01(coefficients @ phi)
+RBF_INPUT_AT = 7  # [ints] n input control indices
+RBF_OUTPUT_AT = 8  # [ints] the distinct controls the poses write (zeroed first)
+RBF_OUTPUT_COUNT = 9
+RBF_POSE_INPUT_AT = 10  # [ints] K + 1 positions in ints: pose t multiplies controls ints[p[t]:p[t+1]]
+RBF_POSE_OUTPUT_AT = 11  # [ints] K + 1 positions in ints: pose t adds to controls ints[p[t]:p[t+1]]
+RBF_TARGET_AT = 12  # [floats] K x n targets, row-major
+RBF_SCALE_AT = 13  # [floats] K pose scales
+RBF_COEFFICIENT_AT = 14  # [floats] K x K inverse kernel matrix, transposed: [j * K + i] = C[i][j]
+RBF_PARAMETER_AT = 15  # [floats] radius, threshold
+RBF_OMEGA_AT = 16  # [floats] one output weight per pose output entry, in the same order
+RBF_HEADER = 17
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_convert(q, qa, n, method, axis, out):  # pragma: no cover - compiled
+    """9.3: ``out[:n]`` = the swing or twist part of each quaternion of ``q[qa:qa + n]``; other
+    methods copy. Zero quaternions (for twist: no axis/w part) give NaN (0/0)."""
+    if method != RBF_SWING and method != RBF_TWIST:
+        for i in range(n):
+            out[i] = q[qa + i]
+        return
+    zero = np.float32(0)
+    for c in range(0, n - 3, 4):
+        x = q[qa + c]
+        y = q[qa + c + 1]
+        z = q[qa + c + 2]
+        w = q[qa + c + 3]
+        out[c] = zero
+        out[c + 1] = zero
+        out[c + 2] = zero
+        if method == RBF_TWIST:
+            a = q[qa + c + axis]
+            m = math.sqrt(a * a + w * w)
+            out[c + axis] = a / m
+            out[c + 3] = w / m
+        elif axis == 0:
+            wn = -math.sqrt(x * x + w * w)
+            out[c + 1] = (w * y - x * z) / wn
+            out[c + 2] = (w * z + x * y) / wn
+            out[c + 3] = wn
+        elif axis == 1:
+            wn = -math.sqrt(y * y + w * w)
+            out[c] = (w * x + y * z) / wn
+            out[c + 2] = (w * z - y * x) / wn
+            out[c + 3] = wn
+        else:
+            wn = -math.sqrt(z * z + w * w)
+            out[c] = (w * x - z * y) / wn
+            out[c + 1] = (w * y + z * x) / wn
+            out[c + 3] = wn
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_distance(t, ta, x, xa, n, method):  # pragma: no cover - compiled
+    """9.4: distance of the (converted) input ``x[xa:xa + n]`` to the target ``t[ta:ta + n]``;
+    the target is the left operand. Quaternion-like: ``sqrt(sum_g acos(2 d_g^2 - 1)^2)`` over
+    whole quaternions (trailing values ignored), ``acos`` taken as 0 where ``d_g^2 > 1``."""
+    acc = np.float32(0)
+    if method == RBF_EUCLIDEAN:
+        for i in range(n):
+            diff = t[ta + i] - x[xa + i]
+            acc = acc + diff * diff
+        return math.sqrt(acc)
+    one = np.float32(1)
+    for c in range(0, n - 3, 4):
+        dot = t[ta + c] * x[xa + c]
+        dot = dot + t[ta + c + 1] * x[xa + c + 1]
+        dot = dot + t[ta + c + 2] * x[xa + c + 2]
+        dot = dot + t[ta + c + 3] * x[xa + c + 3]
+        dsq = dot * dot
+        arc = np.float32(0) if dsq > one else math.acos(np.float32(2) * dsq - one)
+        acc = acc + arc * arc
+    return math.sqrt(acc)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_phi(d, radius, function):  # pragma: no cover - compiled
+    """9.5: the kernel weight of distance ``d`` (the polynomial kernels' ``max(u, 0)`` maps NaN to 0)."""
+    if function == RBF_GAUSSIAN:
+        return math.exp(-d / (radius * radius))
+    if function == RBF_EXPONENTIAL:
+        return math.exp((np.float32(-2) * d) / radius)
+    one = np.float32(1)
+    b = d / radius
+    if function == RBF_LINEAR:
+        u = one - b
+    elif function == RBF_CUBIC:
+        u = one - b * (b * b)
+    else:
+        u = one - b * (b * (b * (b * b)))
+    return u if u > np.float32(0) else np.float32(0)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_pose_weights(ints, floats, s, x, xc, phi, w):  # pragma: no cover - compiled
+    """9.2 up to the cut-off for solver ``s`` and one frame: ``w[:K]`` from its raw inputs
+    ``x[:n]``; ``xc`` (converted inputs) and ``phi`` are scratch of at least n and K values."""
+    h = s * RBF_HEADER
+    n = ints[h + RBF_INPUTS]
+    k = ints[h + RBF_TARGETS]
+    method = ints[h + RBF_DISTANCE]
+    function = ints[h + RBF_FUNCTION]
+    interpolative = ints[h + RBF_INTERPOLATIVE] != 0
+    ta = ints[h + RBF_TARGET_AT]
+    radius = floats[ints[h + RBF_PARAMETER_AT]]
+    threshold = floats[ints[h + RBF_PARAMETER_AT] + 1]
+    zero = np.float32(0)
+    one = np.float32(1)
+    rbf_convert(x, 0, n, method, ints[h + RBF_AXIS], xc)  # swing / twist parts; a copy for the other methods
+    kw = phi if interpolative else w  # kernel weights; two passes, so that targets overlap
+    for t in range(k):
+        kw[t] = rbf_distance(floats, ta + t * n, xc, 0, n, method)
+    for t in range(k):
+        kw[t] = rbf_phi(kw[t], radius, function)
+    if interpolative:
+        # w_i = sum_j C[i][j] phi_j from 0, j ascending (j outside: the rows are independent, and
+        # with range indices into a 2-D view the inner loop is a contiguous SIMD loop)
+        ca = ints[h + RBF_COEFFICIENT_AT]
+        coefficients = floats[ca:ca + k * k].reshape((k, k))  # [j, i] = C[i][j]
+        for i in range(k):
+            w[i] = zero
+        for j in range(k):
+            p = phi[j]
+            for i in range(k):
+                w[i] = w[i] + coefficients[j, i] * p
+        for i in range(k):  # clamp to [0, 1]; NaN stays NaN
+            v = w[i]
+            if v < zero:
+                w[i] = zero
+            elif v > one:
+                w[i] = one
+    total = zero
+    for t in range(k):
+        total = total + w[t]
+    ratio = one / total if (total > one or ints[h + RBF_ALWAYS] != 0) else one
+    sa = ints[h + RBF_SCALE_AT]
+    for t in range(k):
+        v = (w[t] * ratio) * floats[sa + t]
+        w[t] = v if v > threshold else zero  # NaN fails: 0
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_solvers(controls, solvers, ints, floats):  # pragma: no cover - compiled
+    """The RBF stage on each frame of ``controls (N, C)`` in place: for each solver of
+    ``solvers`` in order, zero its outputs, read its inputs, compute its pose weights and, pose
+    by pose, add ``omega * w * prod(pose input controls)`` to the pose's outputs (a pose reads
+    the live vector, so it sees what earlier poses and solvers wrote)."""
+    max_n = 0
+    max_k = 0
+    for s in solvers:
+        max_n = max(max_n, ints[s * RBF_HEADER + RBF_INPUTS])
+        max_k = max(max_k, ints[s * RBF_HEADER + RBF_TARGETS])
+    x = np.empty(max_n, np.float32)  # per call: the kernel is safe to run from many threads
+    xc = np.empty(max_n, np.float32)
+    phi = np.empty(max_k, np.float32)
+    w = np.empty(max_k, np.float32)
+    for f in range(controls.shape[0]):
+        for s in solvers:
+            h = s * RBF_HEADER
+            oa = ints[h + RBF_OUTPUT_AT]
+            for j in range(ints[h + RBF_OUTPUT_COUNT]):
+                controls[f, ints[oa + j]] = np.float32(0)
+            k = ints[h + RBF_TARGETS]
+            if k == 0:
+                continue
+            ia = ints[h + RBF_INPUT_AT]
+            for i in range(ints[h + RBF_INPUTS]):
+                x[i] = controls[f, ints[ia + i]]
+            rbf_pose_weights(ints, floats, s, x, xc, phi, w)
+            pin = ints[h + RBF_POSE_INPUT_AT]
+            pout = ints[h + RBF_POSE_OUTPUT_AT]
+            omega = ints[h + RBF_OMEGA_AT] - ints[pout]  # floats[omega + p]: the weight of entry ints[p]
+            for t in range(k):
+                iw = np.float32(1)
+                for p in range(ints[pin + t], ints[pin + t + 1]):
+                    iw = iw * controls[f, ints[p]]
+                wt = w[t]
+                for p in range(ints[pout + t], ints[pout + t + 1]):
+                    c = ints[p]
+                    controls[f, c] = controls[f, c] + (floats[omega + p] * wt) * iw
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_weights(x, solver, ints, floats, out):  # pragma: no cover - compiled
+    """``out[f, :K]`` = the final pose weights of ``solver`` for its raw inputs ``x[f, :n]``."""
+    n = ints[solver * RBF_HEADER + RBF_INPUTS]
+    k = ints[solver * RBF_HEADER + RBF_TARGETS]
+    xf = np.empty(n, np.float32)
+    xc = np.empty(n, np.float32)
+    phi = np.empty(k, np.float32)
+    w = np.empty(k, np.float32)
+    for f in range(x.shape[0]):
+        for i in range(n):
+            xf[i] = x[f, i]
+        rbf_pose_weights(ints, floats, solver, xf, xc, phi, w)
+        for t in range(k):
+            out[f, t] = w[t]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_distances(targets, x, n, method, out):  # pragma: no cover - compiled
+    """``out[f, t]`` = distance of input ``f`` to target ``t``; ``targets`` and ``x`` are the
+    flattened ``(K, n)`` and ``(N, n)`` arrays (both already converted)."""
+    for f in range(out.shape[0]):
+        for t in range(out.shape[1]):
+            out[f, t] = rbf_distance(targets, t * n, x, f * n, n, method)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_kernel(d, radius, function, out):  # pragma: no cover - compiled
+    """``out[i]`` = kernel weight of distance ``d[i]`` (1-D)."""
+    for i in range(len(d)):
+        out[i] = rbf_phi(d[i], radius, function)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_convert_rows(q, n, method, axis, out):  # pragma: no cover - compiled
+    """:func:`rbf_convert` on each row of the flattened ``(M, n)`` array ``q`` into ``out (M, n)``."""
+    for r in range(out.shape[0]):
+        rbf_convert(q, r * n, n, method, axis, out[r])

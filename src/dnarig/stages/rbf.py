@@ -9,11 +9,17 @@ to every control its poses write (having zeroed that output set first).
 Everything is float32 and follows the reference's operation order, because some of it is
 ill-conditioned: the quaternion distance ``acos(2 d^2 - 1)`` near ``d^2 = 1`` and the kernel
 matrix inverse when targets lie close together. Sums run in the reference's order (never
-numpy's pairwise or BLAS summation), ``acos`` is glibc's (:func:`dnarig.libm32.acosf`), ``exp``
-is glibc's (:func:`expf`, which is not correctly rounded) and the inverse is the reference's
-float32 Crout LU (9.6), not ``numpy.linalg.inv``. With all of that the stage reproduces the
-golden corpus bit for bit. Frames are evaluated together, pose-major (``(K, N)`` arrays), with
-one Python-level loop over solvers, input components and targets.
+numpy's pairwise or BLAS summation), ``acos`` and ``exp`` are the C library's ``acosf`` and
+``expf`` (glibc, which the reference calls too; its ``expf`` is not correctly rounded) and the
+inverse is the reference's float32 Crout LU (9.6), not ``numpy.linalg.inv``. With all of that
+the stage reproduces the golden corpus bit for bit.
+
+Building a rig does the per-solver work here (converted targets, radius, inverse kernel
+matrix, output sets, per-LOD solver lists) and packs the solvers into flat arrays
+(:func:`pack_solvers`); evaluation is one compiled kernel, :func:`dnarig.kernels.rbf_solvers`,
+which runs frame by frame, solver by solver in LOD order, pose by pose in target order. The
+build-time helpers :func:`convert_input`, :func:`distances` and :func:`kernel` call the same
+compiled per-value functions, so there is one implementation of the maths.
 
 Degenerate data, and what happens (the reference's behaviour, reproduced):
 
@@ -31,6 +37,9 @@ Degenerate data, and what happens (the reference's behaviour, reproduced):
   (or, if a row is all zero, keeps the matrix un-inverted), which the reference does too.
   Such solvers are flagged (:attr:`CompiledSolver.singular`) and a
   :class:`RBFConditioningWarning` is issued when the rig is built.
+* A pose that reads a control written by its own solver (or an earlier one) sees the live
+  value: the output set is zeroed before the solver's inputs are read, and poses add their
+  contributions in order. Solvers sharing outputs: the later one zeroes and rewrites them.
 * Malformed data the reference would read out of bounds (indices past the control vector,
   target values that do not fill ``poses x inputs``, swing/twist inputs not a multiple of 4,
   unknown enumeration values) raises ``ValueError`` at build time.
@@ -40,28 +49,29 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Optional, Sequence
 
 import numpy as np
 
-from ..libm32 import acosf, expf
+from .. import kernels as K
 from ..model import DNA, RBFBehavior, RBFSolver
 from ..rotations import DEG2RAD
 from .base import F32, Frame, Layout
 
 __all__ = ["RBFSolvers", "CompiledSolver", "RBFConditioningWarning", "lu_inverse", "convert_input",
-           "distances", "kernel"]
+           "distances", "kernel", "pack_solvers"]
 
-# DNA enumerations (dna-format / riglogic-eval 9)
+# DNA enumerations (dna-format / riglogic-eval 9); the kernel's are the same numbers
 ADDITIVE, INTERPOLATIVE = 0, 1
 AUTOMATIC_RADIUS_ON = 0
-EUCLIDEAN, QUATERNION, SWING, TWIST = 0, 1, 2, 3
+EUCLIDEAN, QUATERNION, SWING, TWIST = K.RBF_EUCLIDEAN, K.RBF_QUATERNION, K.RBF_SWING, K.RBF_TWIST
 ONLY_ABOVE_ONE, ALWAYS = 0, 1
-GAUSSIAN, EXPONENTIAL, LINEAR, CUBIC, QUINTIC = 0, 1, 2, 3, 4
+GAUSSIAN, EXPONENTIAL, LINEAR, CUBIC, QUINTIC = (K.RBF_GAUSSIAN, K.RBF_EXPONENTIAL, K.RBF_LINEAR, K.RBF_CUBIC,
+                                                 K.RBF_QUINTIC)
 
 _ZERO, _ONE, _TWO = F32(0), F32(1), F32(2)
 _TINY = F32(1e-20)
-_SMALL = 1 << 16  # up to this many products, one 3-D pass beats a loop over targets
 
 
 class RBFConditioningWarning(RuntimeWarning):
@@ -78,84 +88,33 @@ def convert_input(q: np.ndarray, method: int, axis: int) -> np.ndarray:
     q = np.asarray(q, F32)
     if method not in (SWING, TWIST):
         return q
-    g = q.reshape(q.shape[:-1] + (-1, 4))
-    x, y, z, w = g[..., 0], g[..., 1], g[..., 2], g[..., 3]
-    out = np.zeros_like(g)
-    with np.errstate(all="ignore"):
-        if method == TWIST:
-            c = g[..., axis]
-            m = np.sqrt(c * c + w * w)
-            out[..., axis] = c / m
-            out[..., 3] = w / m
-        elif axis == 0:
-            wn = -np.sqrt(x * x + w * w)
-            out[..., 1] = (w * y - x * z) / wn
-            out[..., 2] = (w * z + x * y) / wn
-            out[..., 3] = wn
-        elif axis == 1:
-            wn = -np.sqrt(y * y + w * w)
-            out[..., 0] = (w * x + y * z) / wn
-            out[..., 2] = (w * z - y * x) / wn
-            out[..., 3] = wn
-        else:
-            wn = -np.sqrt(z * z + w * w)
-            out[..., 0] = (w * x - z * y) / wn
-            out[..., 1] = (w * y + z * x) / wn
-            out[..., 3] = wn
+    n = q.shape[-1]
+    out = np.empty((q.size // n if n else 0, n), F32)
+    K.rbf_convert_rows(np.ascontiguousarray(q).reshape(-1), n, int(method), int(axis), out)
     return out.reshape(q.shape)
-
-
-def _distances_t(targets: np.ndarray, xt: np.ndarray, method: int) -> np.ndarray:
-    """``(K, N)`` distances of the inputs ``xt (n, N)`` (one column per frame) to ``targets
-    (K, n)``; pose-major so that every step is one pass over contiguous rows."""
-    k, n = targets.shape
-    frames = xt.shape[1]
-    acc = np.zeros((k, frames), F32)
-    with np.errstate(all="ignore"):
-        if method == EUCLIDEAN:
-            for i in range(n):
-                diff = targets[:, i:i + 1] - xt[i]
-                acc = acc + diff * diff
-            return np.sqrt(acc)
-        for g in range(n // 4):  # trailing values that do not fill a quaternion are ignored, as in the reference
-            c = 4 * g
-            dot = targets[:, c:c + 1] * xt[c]
-            for i in range(c + 1, c + 4):
-                dot = dot + targets[:, i:i + 1] * xt[i]
-            dsq = dot * dot
-            arc = np.where(dsq > _ONE, _ZERO, acosf(_TWO * dsq - _ONE))
-            acc = acc + arc * arc
-        return np.sqrt(acc)
 
 
 def distances(targets: np.ndarray, x: np.ndarray, method: int) -> np.ndarray:
     """9.4: ``(N, K)`` distances of inputs ``x (N, n)`` to ``targets (K, n)``, float32, summed
     in the reference's order (the target is the left operand of every difference/product)."""
-    t = np.asarray(targets, F32)
-    xt = np.ascontiguousarray(np.asarray(x, F32).T)
-    return _distances_t(t, xt, method).T
+    t = np.ascontiguousarray(targets, F32)
+    xs = np.ascontiguousarray(x, F32)
+    if t.ndim != 2 or xs.ndim != 2 or t.shape[1] != xs.shape[1]:
+        raise ValueError(f"distances: expected targets (K, n) and inputs (N, n), got {t.shape} and {xs.shape}")
+    out = np.empty((xs.shape[0], t.shape[0]), F32)
+    K.rbf_distances(t.reshape(-1), xs.reshape(-1), t.shape[1], int(method), out)
+    return out
 
 
 def kernel(d: np.ndarray, radius: F32, function: int) -> np.ndarray:
     """9.5: kernel weights of distances ``d`` (float32, NaN-safe as the reference: the
     ``max(u, 0)`` of the polynomial kernels maps NaN to 0)."""
-    d = np.asarray(d, F32)
-    r = F32(radius)
-    with np.errstate(all="ignore"):
-        if function == GAUSSIAN:
-            return expf(-d / (r * r))
-        if function == EXPONENTIAL:
-            return expf((F32(-2) * d) / r)
-        b = d / r
-        if function == LINEAR:
-            u = _ONE - b
-        elif function == CUBIC:
-            u = _ONE - b * (b * b)
-        elif function == QUINTIC:
-            u = _ONE - b * (b * (b * (b * b)))
-        else:
-            raise ValueError(f"unknown RBF function type {function}")
-        return np.where(u > _ZERO, u, _ZERO)
+    if function not in (GAUSSIAN, EXPONENTIAL, LINEAR, CUBIC, QUINTIC):
+        raise ValueError(f"unknown RBF function type {function}")
+    d = np.array(d, F32, order="C")
+    out = np.empty_like(d)
+    K.rbf_kernel(d.reshape(-1), F32(radius), int(function), out.reshape(-1))
+    return out
 
 
 def lu_inverse(matrix: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -234,84 +193,97 @@ class CompiledSolver:
     coefficients: Optional[np.ndarray]  # (K, K) inverse kernel matrix (interpolative), else None
     singular: bool
     outputs: np.ndarray  # (O,) sorted distinct controls the poses write
-    pose_inputs: np.ndarray  # (K, A) control indices multiplied into each pose's input weight
-    pose_input_used: np.ndarray  # (K, A) bool
-    slot_pose: np.ndarray  # (O, B) target index k of each contribution to output o, in order
-    slot_weight: np.ndarray  # (O, B) its output weight
-    slot_used: np.ndarray  # (O, B) bool
-    sequential: bool  # a pose reads a control this solver writes: evaluate pose by pose
     pose_lists: tuple  # per target: (input indices, output indices, output weights)
 
     @property
     def interpolative(self) -> bool:
         return self.coefficients is not None
 
+    @cached_property
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """This solver alone, packed for the kernels (:func:`pack_solvers`)."""
+        return pack_solvers([self])
+
+    @cached_property
+    def controls(self) -> int:
+        """Length a control vector needs for this solver (1 + the largest index it uses)."""
+        used = [self.inputs, self.outputs] + [i for i, _, _ in self.pose_lists]
+        return 1 + max((int(a.max()) for a in used if len(a)), default=-1)
+
     def weights(self, x: np.ndarray) -> np.ndarray:
         """Final pose weights ``(N, K)`` for raw inputs ``x (N, n)`` (9.2 up to the cut-off)."""
-        return self._weights_t(np.ascontiguousarray(np.asarray(x, F32).T)).T
-
-    def _weights_t(self, xt: np.ndarray) -> np.ndarray:
-        """``(K, N)`` weights for inputs ``xt (n, N)``."""
-        k = len(self.targets)
-        if self.distance in (SWING, TWIST):
-            xt = np.ascontiguousarray(convert_input(xt.T, self.distance, self.twist_axis).T)
-        phi = kernel(_distances_t(self.targets, xt, self.distance), self.radius, self.function)
-        with np.errstate(all="ignore"):
-            if self.coefficients is not None:
-                # w_i = sum_j C[i][j] phi_j from 0.0, j ascending. Summing without the leading
-                # 0.0 differs at most in the sign of a zero result, which '+ 0' then fixes.
-                if k * k * phi.shape[1] <= _SMALL:
-                    prod = self.coefficients[:, :, None] * phi[None, :, :]
-                    w = np.add.accumulate(prod, axis=1)[:, -1] + _ZERO
-                else:
-                    w = np.zeros_like(phi)
-                    for j in range(k):
-                        w = w + self.coefficients[:, j:j + 1] * phi[j]
-                w = np.minimum(np.maximum(w, _ZERO), _ONE)  # NaN stays NaN, as std::min/max here
-            else:
-                w = phi
-            total = np.add.accumulate(w, axis=0)[-1] + _ZERO  # sequential, as the reference's loop
-            ratio = np.where((total > _ONE) | self.always_normalize, _ONE / total, _ONE)
-            w = (w * ratio) * self.scales[:, None]
-            return np.where(w > self.threshold, w, _ZERO)
+        x = np.ascontiguousarray(x, F32)
+        if x.ndim != 2 or x.shape[1] != len(self.inputs):
+            raise ValueError(f"RBF solver {self.name!r}: expected inputs (N, {len(self.inputs)}), got {x.shape}")
+        out = np.empty((x.shape[0], len(self.targets)), F32)
+        K.rbf_weights(x, 0, *self.packed, out)
+        return out
 
     def run(self, v: np.ndarray) -> None:
-        """Evaluate on the control vectors ``v (N, C)`` in place."""
-        frames = v.shape[0]
-        v[:, self.outputs] = 0
-        k = len(self.targets)
-        if k == 0:
-            return
-        w = self._weights_t(np.ascontiguousarray(v[:, self.inputs].T))
-        with np.errstate(all="ignore"):
-            if self.sequential:
-                for t, (ins, outs, omegas) in enumerate(self.pose_lists):
-                    iw = np.ones(frames, F32)
-                    for c in ins:
-                        iw = iw * v[:, c]
-                    for c, om in zip(outs, omegas):
-                        v[:, c] = v[:, c] + (om * w[t]) * iw
-                return
-            iw = np.ones((k, frames), F32)
-            for a in range(self.pose_inputs.shape[1]):
-                col = np.ascontiguousarray(v[:, self.pose_inputs[:, a]].T)
-                iw = np.where(self.pose_input_used[:, a:a + 1], iw * col, iw)
-            acc = np.zeros((len(self.outputs), frames), F32)
-            for b in range(self.slot_pose.shape[1]):
-                kk = self.slot_pose[:, b]
-                term = (self.slot_weight[:, b:b + 1] * w[kk]) * iw[kk]
-                acc = acc + np.where(self.slot_used[:, b:b + 1], term, _ZERO)
-            v[:, self.outputs] = acc.T
+        """Evaluate this solver alone on the control vectors ``v (N, C)`` (float32) in place."""
+        K.rbf_solvers(_checked(v, self.controls), _FIRST, *self.packed)
 
 
-def _padded(rows: Sequence[Sequence], dtype) -> tuple[np.ndarray, np.ndarray]:
-    width = max((len(r) for r in rows), default=0)
-    out = np.zeros((len(rows), width), dtype)
-    used = np.zeros((len(rows), width), bool)
-    for i, r in enumerate(rows):
-        out[i, :len(r)] = r
-        used[i, :len(r)] = True
-    return out, used
+_FIRST = np.zeros(1, np.intp)
+_FIRST.flags.writeable = False
+
+
+_F32 = np.dtype(F32)
+
+
+def _checked(v: np.ndarray, width: int) -> np.ndarray:
+    """``v`` if it holds float32 control vectors ``(N, >= width)``: the kernel does not check
+    bounds (other shapes and read-only arrays fail in the kernel's typing)."""
+    if v.dtype is not _F32 or v.shape[-1] < width:
+        raise ValueError(f"RBF: expected float32 control vectors (N, >= {width}), got {v.dtype} {v.shape}")
+    return v
+
+
+def pack_solvers(solvers: Sequence[CompiledSolver]) -> tuple[np.ndarray, np.ndarray]:
+    """``(ints int64, floats float32)``: the solvers laid out for :func:`dnarig.kernels.rbf_solvers`,
+    a header of ``RBF_HEADER`` values per solver first (fields: the ``RBF_*`` constants there)."""
+    header = np.zeros((len(solvers), K.RBF_HEADER), np.int64)
+    ints: list[np.ndarray] = [header.reshape(-1)]  # a view: the rows are filled in below
+    floats: list[np.ndarray] = []
+    n_ints, n_floats = header.size, 0
+
+    def put(chunks: list, at: int, *arrays) -> int:
+        for a in arrays:
+            chunks.append(a)
+            at += len(a)
+        return at
+
+    for s, sol in enumerate(solvers):
+        h = header[s]
+        k, n = sol.targets.shape
+        h[K.RBF_INPUTS], h[K.RBF_TARGETS] = n, k
+        h[K.RBF_DISTANCE], h[K.RBF_FUNCTION], h[K.RBF_AXIS] = sol.distance, sol.function, sol.twist_axis
+        h[K.RBF_ALWAYS], h[K.RBF_INTERPOLATIVE] = sol.always_normalize, sol.interpolative
+        ins = [i for i, _, _ in sol.pose_lists]
+        outs = [o for _, o, _ in sol.pose_lists]
+        h[K.RBF_INPUT_AT] = n_ints
+        h[K.RBF_OUTPUT_AT] = n_ints + n
+        h[K.RBF_OUTPUT_COUNT] = len(sol.outputs)
+        n_ints = put(ints, n_ints, sol.inputs, sol.outputs)
+        # pose CSR: K + 1 positions of the input lists, K + 1 of the output lists, then the lists
+        h[K.RBF_POSE_INPUT_AT] = n_ints
+        h[K.RBF_POSE_OUTPUT_AT] = n_ints + k + 1
+        lists_at = n_ints + 2 * (k + 1)
+        in_ptr = lists_at + np.concatenate([[0], np.cumsum([len(i) for i in ins], dtype=np.int64)])
+        out_ptr = in_ptr[-1] + np.concatenate([[0], np.cumsum([len(o) for o in outs], dtype=np.int64)])
+        n_ints = put(ints, n_ints, in_ptr, out_ptr, *ins, *outs)
+        coefficients = sol.coefficients if sol.coefficients is not None else np.zeros((0, 0), F32)
+        h[K.RBF_TARGET_AT] = n_floats
+        h[K.RBF_SCALE_AT] = n_floats + k * n
+        h[K.RBF_COEFFICIENT_AT] = n_floats + k * n + k
+        h[K.RBF_PARAMETER_AT] = h[K.RBF_COEFFICIENT_AT] + coefficients.size
+        h[K.RBF_OMEGA_AT] = h[K.RBF_PARAMETER_AT] + 2
+        n_floats = put(floats, n_floats, sol.targets.reshape(-1), sol.scales, coefficients.T.reshape(-1),
+                       np.array([sol.radius, sol.threshold], F32), *[om for _, _, om in sol.pose_lists])
+    packed = (np.concatenate([np.asarray(a, np.int64) for a in ints]),
+              np.concatenate([np.asarray(a, F32) for a in floats]) if floats else np.zeros(0, F32))
+    _freeze(*packed)
+    return packed
 
 
 def _check(value: int, allowed: range, what: str, name: str) -> int:
@@ -390,27 +362,16 @@ def compile_solver(solver: RBFSolver, rbf: RBFBehavior, layout: Layout) -> Compi
             raise ValueError(f"RBF pose {rbf.poses[p].name!r}: control index beyond the {controls} controls")
         pose_lists.append((ins, outs, oms))
     outputs = np.unique(np.concatenate([o for _, o, _ in pose_lists] or [np.zeros(0, np.intp)])).astype(np.intp)
-    read = np.concatenate([i for i, _, _ in pose_lists] or [np.zeros(0, np.intp)])
-    sequential = bool(np.isin(read, outputs).any())
 
-    pose_inputs, pose_input_used = _padded([i for i, _, _ in pose_lists], np.intp)
-    slot = {int(o): [] for o in outputs}
-    for t, (_, outs, oms) in enumerate(pose_lists):
-        for c, om in zip(outs, oms):
-            slot[int(c)].append((t, om))
-    slot_pose, slot_used = _padded([[t for t, _ in slot[int(o)]] for o in outputs], np.intp)
-    slot_weight, _ = _padded([[om for _, om in slot[int(o)]] for o in outputs], F32)
-    _freeze(inputs, targets, scales, coefficients, outputs, pose_inputs, pose_input_used, slot_pose, slot_used,
-            slot_weight)
+    _freeze(inputs, targets, scales, coefficients, outputs)
 
     for group in pose_lists:
         _freeze(*group)
     return CompiledSolver(name=name, inputs=inputs, targets=targets, scales=scales, radius=radius,
                           threshold=F32(solver.weight_threshold), distance=method, function=function,
                           twist_axis=axis, always_normalize=normalize == ALWAYS, coefficients=coefficients,
-                          singular=singular, outputs=outputs, pose_inputs=pose_inputs,
-                          pose_input_used=pose_input_used, slot_pose=slot_pose, slot_weight=slot_weight,
-                          slot_used=slot_used, sequential=sequential, pose_lists=tuple(pose_lists))
+                          singular=singular, outputs=outputs,
+                          pose_lists=tuple(pose_lists))
 
 
 def _freeze(*arrays: Optional[np.ndarray]) -> None:
@@ -438,6 +399,8 @@ class RBFSolvers:
             _freeze(idx)
             lods.append(idx)
         self.lod_solvers = tuple(lods)
+        self.packed = pack_solvers(self.solvers)
+        self.controls = layout.controls
 
     def solver_indices(self, lod: int) -> np.ndarray:
         """Solvers evaluated at ``lod``, in evaluation order."""
@@ -445,6 +408,4 @@ class RBFSolvers:
 
     def run(self, frame: Frame, lod: int) -> None:
         """Evaluate the LOD's solvers on all frames of ``frame.controls`` in place."""
-        v = frame.controls
-        for s in self.lod_solvers[lod]:
-            self.solvers[s].run(v)
+        K.rbf_solvers(_checked(frame.controls, self.controls), self.lod_solvers[lod], *self.packed)
