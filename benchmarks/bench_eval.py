@@ -106,7 +106,29 @@ def run(repeat: int, batch: int) -> list[dict]:
     for k in (0, 3, 7):
         small = Rig(dna, max_lod=k)
         add(f"joint matrix bytes, max_lod={k}", small.linear_groups.values.nbytes / 1e6, "MB")
+    rows += body_rows(repeat, batch)
     return rows
+
+
+def body_rows(repeat: int, batch: int) -> list[dict]:
+    """The synthetic MetaHuman-5-like body: 72 RBF solvers on joint quaternions, twist/swing."""
+    from dnarig.synth import synthesize
+    body = synthesize("metahuman-body", seed=0)
+    rng = np.random.default_rng(1)
+    out = []
+    for rotation in ("euler", "quaternion"):
+        rig = Rig(body, rotation=rotation)
+        q = rng.normal(size=(batch, rig.layout.raw // 4, 4)).astype(np.float32)
+        q /= np.linalg.norm(q, axis=-1, keepdims=True)
+        X = q.reshape(batch, -1)
+        for lod in (0, 3):
+            t = median_us(lambda: rig.evaluate(raw=X[0], lod=lod), repeat)
+            out.append({"figure": f"body ({rotation}) evaluate 1 frame LOD {lod}", "ours": round(t, 2), "unit": "us",
+                        "reference": None, "ratio": None, "note": "72 RBF solvers, 12 twist/swing"})
+        t = median_us(lambda: rig.evaluate(raw=X, lod=0), 3)
+        out.append({"figure": f"body ({rotation}) batch {batch} LOD 0", "ours": round(batch / t * 1e6, 1),
+                    "unit": "frames/s", "reference": None, "ratio": None, "note": ""})
+    return out
 
 
 def print_table(rows: list[dict]) -> None:

@@ -399,3 +399,47 @@ def rbf_convert_rows(q, n, method, axis, out):  # pragma: no cover - compiled
     """:func:`rbf_convert` on each row of the flattened ``(M, n)`` array ``q`` into ``out (M, n)``."""
     for r in range(out.shape[0]):
         rbf_convert(q, r * n, n, method, axis, out[r])
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
+def quaternion_joint_groups(controls, acc, lod, quats, quat_offsets, n_cols, inputs, input_offsets, cols,
+                            joint_counts, acc_offsets):  # pragma: no cover - compiled
+    """Quaternion-represented joints (riglogic-eval 7.5): per joint, for each used column,
+    the column's quaternion lerped from identity by its control (shortest arc), normalised,
+    and multiplied onto the accumulator from the left. ``acc[f, acc_offsets[p, lod] + j]``
+    receives joint ``j`` of part ``p``; ``quats`` holds each part's (joint, column, xyzw)."""
+    one = np.float32(1)
+    for f in range(controls.shape[0]):
+        for p in range(len(n_cols)):
+            nj = joint_counts[p, lod]
+            nc = cols[p, lod]
+            base = acc_offsets[p, lod]
+            ib = input_offsets[p]
+            for j in range(nj):
+                ax = np.float32(0)
+                ay = np.float32(0)
+                az = np.float32(0)
+                aw = one
+                for c in range(nc):
+                    w = controls[f, inputs[ib + c]]
+                    q = quat_offsets[p] + (j * n_cols[p] + c) * 4
+                    qw = quats[q + 3]
+                    s = one if qw >= 0 else -one
+                    tx = quats[q] * w
+                    ty = quats[q + 1] * w
+                    tz = quats[q + 2] * w
+                    tw = qw * w + s * (one - w)
+                    inv = one / np.sqrt(tx * tx + ty * ty + tz * tz + tw * tw)
+                    tx *= inv
+                    ty *= inv
+                    tz *= inv
+                    tw *= inv
+                    nx = tw * ax + tx * aw + ty * az - tz * ay
+                    ny = tw * ay + ty * aw + tz * ax - tx * az
+                    nz = tw * az + tz * aw + tx * ay - ty * ax
+                    aw = tw * aw - tx * ax - ty * ay - tz * az
+                    ax, ay, az = nx, ny, nz
+                acc[f, base + j, 0] = ax
+                acc[f, base + j, 1] = ay
+                acc[f, base + j, 2] = az
+                acc[f, base + j, 3] = aw

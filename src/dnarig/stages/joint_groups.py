@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import kernels
 from ..model import DNA, JointGroup
-from ..rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_multiply, quaternion_to_euler
+from ..rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
 from .base import F32, Frame, Layout
 
 
@@ -163,11 +163,13 @@ class LinearGroups:
 
 class QuaternionGroups:
     """Rotation rows of quaternion-represented joints (7.5): per column a quaternion, lerped
-    from identity by the column's control, normalised and multiplied onto an accumulator."""
+    from identity by the column's control, normalised and multiplied onto an accumulator
+    (compiled kernel); the results are written as quaternions or converted to Euler angles."""
 
     def __init__(self, parts: list[GroupPart], layout: Layout) -> None:
         self.layout = layout
-        self.parts = []
+        lods = max(layout.lod_count, 1)
+        quats, orders, counts, kept = [], [], [], []
         for p in parts:
             if not len(p.outputs):
                 continue
@@ -179,38 +181,42 @@ class QuaternionGroups:
             euler[joint_pos, :, p.outputs % 9 - 3] = p.matrix
             if layout.degrees:
                 euler = euler * DEG2RAD
-            quats = euler_to_quaternion(euler, layout.rotation_sequence, layout.rotation_sign)
-            self.parts.append((p, order, quats, _joints_up_to(order, row_joints, p.rows)))
+            quats.append(euler_to_quaternion(euler, layout.rotation_sequence, layout.rotation_sign).reshape(-1))
+            orders.append(order)
+            counts.append(_joints_up_to(order, row_joints, p.rows))
+            kept.append(p)
+        self.parts = kept
+        sizes = [len(q) for q in quats]
+        self.quats = np.concatenate(quats).astype(F32) if quats else np.zeros(0, F32)
+        self.quat_offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+        self.n_cols = np.array([p.matrix.shape[1] for p in kept], np.int64)
+        self.inputs = np.concatenate([p.inputs for p in kept]).astype(np.int64) if kept else np.zeros(0, np.int64)
+        self.input_offsets = np.concatenate(([0], np.cumsum([len(p.inputs) for p in kept]))).astype(np.int64)
+        self.cols = np.array([p.cols for p in kept], np.int64).reshape(len(kept), lods)
+        self.joint_counts = np.array(counts, np.int64).reshape(len(kept), lods)
+        self.acc_offsets = np.zeros((len(kept), lods), np.int64)
+        self.acc_offsets[1:] = np.cumsum(self.joint_counts, axis=0)[:-1]
+        # output slot of every accumulated joint, per LOD (parts in order: a later part wins)
+        self.slots = [np.concatenate([o[:n[lod]] for o, n in zip(orders, counts)] or [np.zeros(0, np.intp)])
+                      * layout.attributes + 3 for lod in range(lods)]
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
-        return [p.registered_inputs(lod) for p, *_ in self.parts]
+        return [p.registered_inputs(lod) for p in self.parts]
 
     def run(self, frame: Frame, lod: int) -> None:
-        v, out = frame.controls, frame.joints
-        n, a = v.shape[0], self.layout.attributes
-        one = F32(1)
-        for p, order, quats, counts in self.parts:
-            nj, nc = counts[lod], p.cols[lod]
-            if nj == 0:
-                continue
-            acc = np.zeros((n, nj, 4), F32)
-            acc[..., 3] = one
-            for c in range(nc):
-                w = v[:, p.inputs[c]][:, None]
-                q = quats[:nj, c]
-                s = np.where(q[:, 3] >= 0, one, -one)
-                t = np.empty((n, nj, 4), F32)
-                t[..., :3] = q[:, :3] * w[..., None]
-                t[..., 3] = q[:, 3] * w + s * (one - w)
-                norm2 = t[..., 0] * t[..., 0] + t[..., 1] * t[..., 1] + t[..., 2] * t[..., 2] + t[..., 3] * t[..., 3]
-                t *= (one / np.sqrt(norm2))[..., None]
-                acc = quaternion_multiply(t, acc)
-            base = order[:nj] * a + 3
-            if self.layout.quaternion:
-                out[:, base[:, None] + np.arange(4)] = acc
-            else:
-                e = quaternion_to_euler(acc, self.layout.rotation_sequence, self.layout.rotation_sign)
-                out[:, base[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
+        slots = self.slots[lod]
+        if not len(slots):
+            return
+        acc = np.empty((frame.count, len(slots), 4), F32)
+        kernels.quaternion_joint_groups(frame.controls, acc, lod, self.quats, self.quat_offsets, self.n_cols,
+                                        self.inputs, self.input_offsets, self.cols, self.joint_counts,
+                                        self.acc_offsets)
+        out = frame.joints
+        if self.layout.quaternion:
+            out[:, slots[:, None] + np.arange(4)] = acc
+        else:
+            e = quaternion_to_euler(acc, self.layout.rotation_sequence, self.layout.rotation_sign)
+            out[:, slots[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
 
 
 def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float],
