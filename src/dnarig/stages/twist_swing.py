@@ -120,22 +120,42 @@ class TwistSwing:
         return np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.intp)
 
     def run(self, frame: Frame, lod: int) -> None:
-        """Overwrite the rotation of every output joint (``lod`` is ignored, as in the reference)."""
+        """Overwrite the rotation of every output joint (``lod`` is ignored, as in the reference).
+
+        The per-set-up decompositions are cheap; the slerps, products and Euler conversions of
+        all output joints then run as one batch, in set-up order (a later write wins)."""
         v = frame.controls
+        sources, lefts, joints, weights, swing = [], [], [], [], []
         for s in self.setups:
             q = v[:, s.inputs]  # (N, 4), not normalised
             if s.swing is not None:
                 inv_t = inverse(twist_of(q, s.swing_axis))
                 with np.errstate(divide="ignore", invalid="ignore"):
                     inv_s = inverse(quaternion_multiply(q, inv_t))
-                    blended = slerp(inv_s[:, None, :], _IDENTITY, s.swing.weights[None, :])
-                self._write(frame, s.swing.joints, quaternion_multiply(inv_t[:, None, :], blended))
+                k = len(s.swing.joints)
+                sources.append(np.repeat(inv_s[:, None, :], k, axis=1))
+                lefts.append(np.repeat(inv_t[:, None, :], k, axis=1))
+                joints.append(s.swing.joints)
+                weights.append(s.swing.weights)
+                swing.append(np.ones(k, bool))
                 twist = inv_t
             else:
                 twist = twist_of(q, s.twist_axis)
             if s.twist is not None:
-                with np.errstate(invalid="ignore"):
-                    self._write(frame, s.twist.joints, slerp(twist[:, None, :], _IDENTITY, s.twist.weights[None, :]))
+                k = len(s.twist.joints)
+                sources.append(np.repeat(twist[:, None, :], k, axis=1))
+                lefts.append(np.broadcast_to(_IDENTITY, (len(v), k, 4)))
+                joints.append(s.twist.joints)
+                weights.append(s.twist.weights)
+                swing.append(np.zeros(k, bool))
+        if not joints:
+            return
+        w = np.concatenate(weights)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            blended = slerp(np.concatenate(sources, axis=1), _IDENTITY, w[None, :])
+            swung = quaternion_multiply(np.concatenate(lefts, axis=1), blended)
+        result = np.where(np.concatenate(swing)[None, :, None], swung, blended)
+        self._write(frame, np.concatenate(joints), result)
 
     def _write(self, frame: Frame, joints: np.ndarray, q: np.ndarray) -> None:
         """Assign rotations ``q`` (N, K, 4) to ``joints`` (K,); the last of duplicates wins."""
