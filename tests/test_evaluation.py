@@ -225,3 +225,16 @@ def test_names_and_shapes() -> None:
     assert out.joints.dtype == np.float32 and out.raw.dtype == np.float32
     with pytest.raises(KeyError, match="unknown GUI control"):
         rig.evaluate(gui={"CTRL_nope": 1.0})
+
+
+def test_parallel_joint_groups_give_the_same_numbers() -> None:
+    """Spreading the joint groups over threads changes no bit (same kernel source per row)."""
+    z, _ = golden("metahuman_scale_behavior")
+    dna = dnarig.read(CORPUS / "metahuman_scale_behavior.dna")
+    serial, spread = Rig(dna, parallel=False), Rig(dna, parallel=True)
+    assert not serial.linear_groups.parallel_lods.any()
+    x = z["raw/inputs"][:6]
+    for lod in (0, 3):
+        for frames in (x[:1], x):
+            a, b = serial.evaluate(raw=frames, lod=lod), spread.evaluate(raw=frames, lod=lod)
+            np.testing.assert_array_equal(a.joints.view(np.uint32), b.joints.view(np.uint32))

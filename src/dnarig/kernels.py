@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import types
+
 import numba
 import numpy as np
 
@@ -34,9 +36,8 @@ def _dot4(a0, a1, a2, a3, x0, x1, x2, x3, n):  # pragma: no cover - compiled
     return s0, s1, s2, s3
 
 
-@numba.njit(cache=True, boundscheck=False, nogil=True)
-def linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, n_cols, inputs,
-                        input_offsets, targets, target_offsets, rows, cols, max_cols):  # pragma: no cover - compiled
+def _linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, n_cols, inputs,
+                         input_offsets, targets, target_offsets, rows, cols):  # pragma: no cover - compiled
     """``out[f, target[r]] = values[r, :c] . controls[f, inputs[:c]]`` for the first ``rows``
     rows and ``cols`` columns of each part at ``lod`` (row-major values per part).
 
@@ -45,14 +46,14 @@ def linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_
     gathered inputs between four rows instead.
     """
     n_frames = controls.shape[0]
-    x = np.empty((4, max_cols), np.float32)  # per call: the kernel is safe to run from many threads
     for f0 in range(0, n_frames, 4):
         tile = min(4, n_frames - f0)
-        for p in range(part_begin, part_end):
+        for p in numba.prange(part_begin, part_end):  # a plain loop unless compiled parallel
             r = rows[p, lod]
             c = cols[p, lod]
             if r == 0:
                 continue
+            x = np.empty((4, c), np.float32)  # per part: safe from many threads and in parallel
             ib = input_offsets[p]
             for t in range(tile):
                 for j in range(c):
@@ -88,6 +89,49 @@ def linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_
                     if i + 3 < r:
                         out[f0 + t, targets[tg + i + 3]] = s3
                     i += 4
+
+
+#: the joint-group kernel, one thread
+linear_joint_groups = numba.njit(cache=True, boundscheck=False, nogil=True)(_linear_joint_groups)
+
+
+def _renamed(fn, name: str):
+    """``fn`` under another name, so that numba caches its second compilation separately."""
+    code = fn.__code__.replace(co_name=name, co_qualname=name) if hasattr(fn.__code__, "co_qualname") \
+        else fn.__code__.replace(co_name=name)
+    twin = types.FunctionType(code, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = name
+    return twin
+
+
+#: the same source with the parts spread over threads: every (row, frame) value is computed by
+#: the same code, so the numbers are identical; used only for parts with disjoint outputs
+linear_joint_groups_parallel = numba.njit(cache=True, boundscheck=False, nogil=True, parallel=True)(
+    _renamed(_linear_joint_groups, "_linear_joint_groups_parallel"))
+
+
+@numba.njit(cache=True, parallel=True)
+def _parallel_probe(n):  # pragma: no cover - compiled
+    s = 0
+    for i in numba.prange(n):
+        s += i
+    return s
+
+
+def parallel_is_safe() -> bool:
+    """Whether parallel kernels may run here: more than one core, and a threading layer that
+    tolerates calls from several Python threads at once (OpenMP or TBB, not workqueue)."""
+    global _PARALLEL_SAFE
+    if _PARALLEL_SAFE is None:
+        try:
+            _parallel_probe(4)
+            _PARALLEL_SAFE = numba.config.NUMBA_NUM_THREADS > 1 and numba.threading_layer() in ("omp", "tbb")
+        except Exception:  # noqa: BLE001 - no usable threading layer: run serially
+            _PARALLEL_SAFE = False
+    return _PARALLEL_SAFE
+
+
+_PARALLEL_SAFE = None
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True)

@@ -43,6 +43,7 @@ class Configuration:
     translation_pruning_threshold: float = 0.0
     rotation_pruning_threshold: float = 0.0
     scale_pruning_threshold: float = 0.0
+    parallel: bool = True  # spread big joint matrices over the cores (same numbers either way)
 
     def __post_init__(self) -> None:
         if self.rotation not in ("euler", "quaternion"):
@@ -95,7 +96,8 @@ class Rig:
         self.gui_to_raw_table = CompiledTable(bhv.gui_to_raw, layout.raw)
         thresholds = (cfg.translation_pruning_threshold, cfg.rotation_pruning_threshold, cfg.scale_pruning_threshold)
         live = layout.lod_count > 0
-        self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds, self.max_lod)
+        self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds, self.max_lod,
+                                                                         cfg.parallel)
         self.load_joints = cfg.load_joints and live and layout.joints > 0
         self.blend_shapes = BlendShapes(bhv, layout) if cfg.load_blend_shapes and live and len(bhv.blend_shape_lods) else None
         self.animated_maps = AnimatedMaps(bhv, layout) if cfg.load_animated_maps and live and len(bhv.animated_map_lods) else None

@@ -92,6 +92,10 @@ def _joints_up_to(order: np.ndarray, row_joints: np.ndarray, rows: np.ndarray) -
     return out
 
 
+#: joint-matrix values a LOD must use before its parts are spread over threads
+PARALLEL_WORK = 200_000
+
+
 class LinearGroups:
     """The linear parts of all joint groups, plus the Euler -> quaternion conversion of their
     joints in quaternion output mode (7.3, 7.4).
@@ -100,7 +104,7 @@ class LinearGroups:
     and column counts) evaluated by one compiled kernel (:mod:`dnarig.kernels`).
     """
 
-    def __init__(self, parts: list[GroupPart], layout: Layout) -> None:
+    def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True) -> None:
         self.layout = layout
         self.parts = [p for p in parts if len(p.outputs)]
         lods = max(layout.lod_count, 1)
@@ -119,7 +123,13 @@ class LinearGroups:
         self.target_offsets = offsets([len(p.outputs) for p in ps])
         self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
         self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
-        self.max_cols = int(self.n_cols.max()) if ps else 0
+        # spread the parts over threads where a LOD has enough work, if outputs are disjoint
+        # (else "the later group wins" needs the serial order) and the machine allows it
+        disjoint = len(np.unique(self.targets)) == len(self.targets)
+        work = (self.rows * self.cols).sum(axis=0) if ps else np.zeros(lods, np.int64)
+        big = work >= PARALLEL_WORK
+        usable = bool(disjoint and parallel and big.any() and kernels.parallel_is_safe())
+        self.parallel_lods = big & usable
         # quaternion output: joints to convert per part and LOD; one batched conversion per LOD
         # when no joint is written by two parts (else part by part, as the reference re-converts)
         self.convert = []
@@ -136,9 +146,9 @@ class LinearGroups:
         return [p.registered_inputs(lod) for p in self.parts]
 
     def _kernel(self, frame: Frame, lod: int, begin: int, end: int) -> None:
-        kernels.linear_joint_groups(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets,
-                            self.n_cols, self.inputs, self.input_offsets, self.targets, self.target_offsets,
-                            self.rows, self.cols, self.max_cols)
+        kernel = kernels.linear_joint_groups_parallel if self.parallel_lods[lod] else kernels.linear_joint_groups
+        kernel(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets, self.n_cols,
+               self.inputs, self.input_offsets, self.targets, self.target_offsets, self.rows, self.cols)
 
     def run(self, frame: Frame, lod: int) -> None:
         if not self.parts:
@@ -219,8 +229,8 @@ class QuaternionGroups:
             out[:, slots[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
 
 
-def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float],
-                       first_lod: int = 0) -> tuple[LinearGroups, QuaternionGroups]:
+def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], first_lod: int = 0,
+                       parallel: bool = True) -> tuple[LinearGroups, QuaternionGroups]:
     """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
     jbmd = dna.joint_behavior_metadata
     quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
@@ -229,4 +239,4 @@ def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float],
         lin, qua = split_group(g, quat, layout.lod_count, thresholds, first_lod)
         linear.append(lin)
         quaternion.append(qua)
-    return LinearGroups(linear, layout), QuaternionGroups(quaternion, layout)
+    return LinearGroups(linear, layout, parallel), QuaternionGroups(quaternion, layout)
