@@ -8,8 +8,6 @@ Tolerances are the issue's: joints 1e-4 + 1e-5 |ref|, everything else 1e-6 (RBF 
 
 from __future__ import annotations
 
-import json
-from functools import lru_cache
 
 import numpy as np
 import pytest
@@ -17,20 +15,11 @@ import pytest
 import dnarig
 from dnarig.rig import Rig
 from reference_view import corpus_dir
+from golden import compiled, golden
 
 CORPUS = corpus_dir()
 RIGS = ["tiny", "small", "medium", "ml_ext", "metahuman_scale_behavior"]
 ROTATIONS = ["euler", "quaternion"]
-
-
-@lru_cache(maxsize=None)
-def golden(rig: str):
-    return np.load(CORPUS / f"{rig}.eval.npz"), json.loads((CORPUS / f"{rig}.eval.json").read_text())
-
-
-@lru_cache(maxsize=None)
-def compiled(rig: str, rotation: str) -> Rig:
-    return Rig(dnarig.read(CORPUS / f"{rig}.dna"), rotation=rotation)
 
 
 def run_protocol(rig: Rig, z, mode: str, lod: int) -> dict:
@@ -61,6 +50,8 @@ CASES = [(rig, rot, mode) for rig in RIGS for rot in ROTATIONS for mode in ("raw
 
 
 @pytest.mark.parametrize("rig_name,rotation,mode", CASES, ids=[f"{r}-{o}-{m}" for r, o, m in CASES])
+
+
 def test_matches_golden_at_every_lod(rig_name: str, rotation: str, mode: str) -> None:
     z, meta = golden(rig_name)
     rig = compiled(rig_name, rotation)
@@ -93,6 +84,8 @@ def test_matches_golden_at_every_lod(rig_name: str, rotation: str, mode: str) ->
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 def test_neutral_joints(rig_name: str) -> None:
     z, _ = golden(rig_name)
     for rotation in ROTATIONS:
@@ -101,6 +94,8 @@ def test_neutral_joints(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 def test_lod_index_sets(rig_name: str) -> None:
     z, _ = golden(rig_name)
     rig = compiled(rig_name, "euler")
@@ -112,6 +107,8 @@ def test_lod_index_sets(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ["tiny", "medium", "metahuman_scale_behavior"])
+
+
 def test_batch_equals_single_frames(rig_name: str) -> None:
     """N frames in one functional call give exactly the numbers of N single calls."""
     z, _ = golden(rig_name)
@@ -127,6 +124,8 @@ def test_batch_equals_single_frames(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 def test_joint_variable_attribute_indices(rig_name: str) -> None:
     z, _ = golden(rig_name)
     for rotation in ROTATIONS:
@@ -154,7 +153,11 @@ def _sequence(rig: Rig, frames: np.ndarray, lod: int) -> dict:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 @pytest.mark.parametrize("flag", sorted(FLAGS))
+
+
 def test_load_flags(rig_name: str, flag: str) -> None:
     """Each Configuration load flag off: the stage is a no-op, its outputs empty or initial."""
     z, meta = golden(rig_name)
@@ -169,6 +172,8 @@ def test_load_flags(rig_name: str, flag: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 def test_pruning_thresholds(rig_name: str) -> None:
     z, meta = golden(rig_name)
     dna = dnarig.read(CORPUS / f"{rig_name}.dna")
@@ -182,6 +187,8 @@ def test_pruning_thresholds(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 def test_lod_switch_resets_state(rig_name: str) -> None:
     """fresh; frame k at LOD 0; setLOD(last); calculate; setLOD(lodCount + 5); calculate."""
     z, _ = golden(rig_name)

@@ -14,14 +14,10 @@ from __future__ import annotations
 
 import copy
 import ctypes
-import json
-import platform
-from functools import lru_cache
 
 import numpy as np
 import pytest
 
-import dnarig
 from dnarig.coordsys import change_of_basis
 from dnarig.rig import Rig
 from dnarig.rotations import (DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_multiply, quaternion_normalize,
@@ -29,26 +25,12 @@ from dnarig.rotations import (DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_
 from dnarig.libm32 import expf, expm1f, tanhf
 from dnarig.stages.ml import MLJoints, MLNetworks, activate, dense
 from reference_view import corpus_dir
+from golden import compiled, dna_of, golden, system_glibc_236 as _system_glibc_236
 
 F32 = np.float32
 CORPUS = corpus_dir()
 ML_RIGS = ["tiny", "small", "medium", "ml_ext"]
 RIGS = ML_RIGS + ["metahuman_scale_behavior"]
-
-
-@lru_cache(maxsize=None)
-def dna_of(rig: str):
-    return dnarig.read(CORPUS / f"{rig}.dna")
-
-
-@lru_cache(maxsize=None)
-def golden(rig: str):
-    return np.load(CORPUS / f"{rig}.eval.npz"), json.loads((CORPUS / f"{rig}.eval.json").read_text())
-
-
-@lru_cache(maxsize=None)
-def compiled(rig: str, rotation: str = "euler", **options) -> Rig:
-    return Rig(dna_of(rig), rotation=rotation, **options)
 
 
 def bits(a) -> np.ndarray:
@@ -65,8 +47,13 @@ def ml_stage_inputs(rig: Rig, z, key: str) -> np.ndarray:
 
 # ------------------------------------------------------------------------------ golden
 
+
 @pytest.mark.parametrize("rig_name", RIGS)
+
+
 @pytest.mark.parametrize("exact", [True, False], ids=["reference-order", "matmul"])
+
+
 def test_ml_controls_match_golden(rig_name: str, exact: bool) -> None:
     z, _ = golden(rig_name)
     rig = compiled(rig_name)
@@ -89,6 +76,8 @@ def test_ml_controls_match_golden(rig_name: str, exact: bool) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ML_RIGS)
+
+
 def test_active_operations_per_lod_match_golden(rig_name: str) -> None:
     """Sets without MLP / weighted-sum ops are dropped; the rest keep their LOD lists."""
     z, meta = golden(rig_name)
@@ -103,6 +92,8 @@ def test_active_operations_per_lod_match_golden(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ML_RIGS)
+
+
 def test_load_ml_off_matches_golden(rig_name: str) -> None:
     """``flags/loadMachineLearnedBehavior_off``: ML controls keep their initial values (1 for
     ``*.qw``), everything they drive follows."""
@@ -167,23 +158,20 @@ FUNCTIONS = {"tanhf": tanhf, "expf": expf, "expm1f": expm1f}
 
 
 @pytest.mark.parametrize("name", sorted(LIBM_VECTORS))
+
+
 def test_libm_known_results(name: str) -> None:
     args = np.array([a for a, _ in LIBM_VECTORS[name]], np.uint32).view(F32)
     expected = np.array([r for _, r in LIBM_VECTORS[name]], np.uint32)
     np.testing.assert_array_equal(bits(FUNCTIONS[name](args)), expected)
 
 
-def _system_glibc_236():
-    if platform.machine() != "x86_64" or platform.libc_ver() != ("glibc", "2.36"):
-        return None
-    try:
-        return ctypes.CDLL("libm.so.6")
-    except OSError:
-        return None
-
-
 @pytest.mark.skipif(_system_glibc_236() is None, reason="needs the system C library to be glibc 2.36 x86-64")
+
+
 @pytest.mark.parametrize("name", sorted(FUNCTIONS))
+
+
 def test_libm_matches_the_system_glibc(name: str) -> None:
     fn = getattr(_system_glibc_236(), name)
     fn.restype, fn.argtypes = ctypes.c_float, [ctypes.c_float]
@@ -209,6 +197,8 @@ def test_activation_functions() -> None:
 
 
 @pytest.mark.parametrize("rows,cols", [(1, 1), (3, 5), (5, 6), (8, 4), (12, 9), (13, 17), (40, 33)])
+
+
 def test_dense_is_batch_invariant_and_close_to_matmul(rows: int, cols: int) -> None:
     rng = np.random.default_rng(rows * 100 + cols)
     x = rng.standard_normal((9, cols)).astype(F32)
@@ -221,6 +211,7 @@ def test_dense_is_batch_invariant_and_close_to_matmul(rows: int, cols: int) -> N
 
 
 # ------------------------------------------------------------------------------ masks and LOD rows
+
 
 def test_masked_network_writes_zeros_and_unmasked_is_unscaled() -> None:
     dna = dna_of("small")
@@ -309,6 +300,7 @@ def test_hidden_rows_not_computed_keep_stale_buffer_values() -> None:
 
 # ------------------------------------------------------------------------------ ML-driven joints
 
+
 def _ml_joints_dna(keys, values, inputs, outputs, rotation_unit=None):
     dna = copy.deepcopy(dna_of("ml_ext"))
     ml = dna.ml
@@ -339,6 +331,8 @@ OTHER = 4  # in LODs 0 and 1 only
 
 
 @pytest.mark.parametrize("degrees", [False, True])
+
+
 def test_quaternion_ml_joints(degrees: bool) -> None:
     """ML rotation type quaternion (B = 10): qx..qw pairs, a translation and a scale pair."""
     c, ct, cs = M0 + 1, M0 + 6, M0 + 7
@@ -369,6 +363,8 @@ def test_quaternion_ml_joints(degrees: bool) -> None:
 
 
 @pytest.mark.parametrize("degrees", [False, True])
+
+
 def test_euler_ml_joints_in_quaternion_output(degrees: bool) -> None:
     c = M0 + 2
     dna = _ml_joints_dna([1], [0], [c, c + 1, c + 2], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5],

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import itertools
-import platform
 
 import numpy as np
 import pytest
@@ -21,6 +20,7 @@ from dnarig.rotations import (DEG2RAD, euler_to_matrix, euler_to_quaternion, fas
                               quaternion_inverse, quaternion_multiply, quaternion_normalize,
                               quaternion_to_euler, slerp)
 from reference_view import corpus_dir
+from golden import system_glibc_236 as _system_glibc_236
 
 F32 = np.float32
 F64 = np.float64
@@ -48,6 +48,7 @@ def assert_bits(ours, expected, what: str) -> None:
 
 # ------------------------------------------------------------------------------ reference values
 
+
 def test_spec_case_d_jaw_quaternion():
     """README worked example, case D: jaw Euler (2.2, 0, -1.44) degrees, xyz."""
     e = np.array([2.2, 0.0, -1.44], F32) * DEG2RAD
@@ -65,6 +66,8 @@ def _rig(name: str):
 
 
 @pytest.mark.parametrize("rig", RIGS)
+
+
 def test_neutral_joint_quaternions(rig):
     """``neutral/joints_quaternion`` = tx ty tz + e2q(neutral rotation) + 1 1 1, bit for bit."""
     dna, golden = _rig(rig)
@@ -81,6 +84,8 @@ def test_neutral_joint_quaternions(rig):
 
 
 @pytest.mark.parametrize("rig", RIGS)
+
+
 def test_neutral_joint_euler(rig):
     """``neutral/joints_euler`` = neutral translation, neutral rotation (DNA unit), scale 1."""
     dna, golden = _rig(rig)
@@ -101,6 +106,7 @@ def test_corpus_covers_several_conventions():
 
 # ------------------------------------------------------------------------------ round trips
 
+
 def _angles(seed: int, sequence: int, n: int = 400, middle_limit: float = 1.4) -> np.ndarray:
     """Random Euler angles with the middle one kept away from +-pi/2 (gimbal lock)."""
     rng = np.random.default_rng(seed)
@@ -110,7 +116,11 @@ def _angles(seed: int, sequence: int, n: int = 400, middle_limit: float = 1.4) -
 
 
 @pytest.mark.parametrize("sequence", SEQUENCES)
+
+
 @pytest.mark.parametrize("signs", SIGNS, ids=["".join("+" if s > 0 else "-" for s in sg) for sg in SIGNS])
+
+
 def test_quaternion_round_trip(sequence, signs):
     e = _angles(100 + sequence, sequence)
     q = euler_to_quaternion(e, sequence, signs)
@@ -122,6 +132,8 @@ def test_quaternion_round_trip(sequence, signs):
 
 
 @pytest.mark.parametrize("sequence", SEQUENCES)
+
+
 def test_matrix_round_trip_and_agreement_with_quaternions(sequence):
     """Euler -> matrix -> Euler recovers the angles, and the matrix is the quaternion's rotation."""
     e = _angles(200 + sequence, sequence)
@@ -137,6 +149,8 @@ def test_matrix_round_trip_and_agreement_with_quaternions(sequence):
 
 
 @pytest.mark.parametrize("sequence", SEQUENCES)
+
+
 def test_gimbal_lock_gives_the_same_rotation(sequence):
     """With a middle angle of +-90 degrees about half the float32 quaternions reach the
     locked branch (abs(pivot) >= 1): the middle angle is then +-fastasin(1), one outer angle
@@ -199,6 +213,7 @@ def test_quaternion_helpers_and_slerp():
 
 # ------------------------------------------------------------------------------ libm32
 
+
 def _ulps(ours: np.ndarray, exact: np.ndarray) -> np.ndarray:
     """Error of float32 results against a float64 reference, in float32 ulps at the reference."""
     return np.abs(ours.astype(F64) - exact) / np.spacing(np.abs(exact).astype(F32)).astype(F64)
@@ -254,6 +269,8 @@ LIBM_VECTORS = {
 
 
 @pytest.mark.parametrize("name", sorted(LIBM_VECTORS))
+
+
 def test_libm32_known_c_library_results(name):
     fn = getattr(libm32, name)
     for arg, expected in LIBM_VECTORS[name]:
@@ -261,17 +278,9 @@ def test_libm32_known_c_library_results(name):
         assert int(bits(got)[0]) == expected, (name, hex(arg))
 
 
-def _system_glibc_236():
-    """The system's libm when it is the glibc 2.36 x86-64 the golden data was made with."""
-    if platform.machine() != "x86_64" or platform.libc_ver() != ("glibc", "2.36"):
-        return None
-    try:
-        return ctypes.CDLL("libm.so.6")
-    except OSError:
-        return None
-
-
 @pytest.mark.skipif(_system_glibc_236() is None, reason="needs the system C library to be glibc 2.36 x86-64")
+
+
 def test_libm32_matches_the_system_glibc_bit_for_bit():
     libm = _system_glibc_236()
     rng = np.random.default_rng(17)

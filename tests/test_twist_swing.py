@@ -10,38 +10,21 @@ reference's arithmetic is reproduced operation by operation, so the comparison i
 from __future__ import annotations
 
 import copy
-import json
-from functools import lru_cache
 
 import numpy as np
 import pytest
 
-import dnarig
 from dnarig.model import TwistSwingBehavior, TwistSwingSetup
 from dnarig.rig import Rig
 from dnarig.rotations import quaternion_multiply
 from dnarig.stages.twist_swing import inverse, twist_of
 from reference_view import corpus_dir
+from golden import compiled, dna_of, golden
 
 F32 = np.float32
 CORPUS = corpus_dir()
 RIGS = ["tiny", "small", "medium", "ml_ext", "metahuman_scale_behavior"]
 ROTATIONS = ["euler", "quaternion"]
-
-
-@lru_cache(maxsize=None)
-def dna_of(rig: str):
-    return dnarig.read(CORPUS / f"{rig}.dna")
-
-
-@lru_cache(maxsize=None)
-def golden(rig: str):
-    return np.load(CORPUS / f"{rig}.eval.npz"), json.loads((CORPUS / f"{rig}.eval.json").read_text())
-
-
-@lru_cache(maxsize=None)
-def compiled(rig: str, rotation: str, **options) -> Rig:
-    return Rig(dna_of(rig), rotation=rotation, **options)
 
 
 def golden_controls(z, key: str) -> np.ndarray:
@@ -74,6 +57,8 @@ CASES = [(rig, rot) for rig in RIGS for rot in ROTATIONS]
 
 
 @pytest.mark.parametrize("rig_name,rotation", CASES, ids=[f"{r}-{o}" for r, o in CASES])
+
+
 def test_twist_swing_joints_match_golden(rig_name: str, rotation: str) -> None:
     z, _ = golden(rig_name)
     rig = compiled(rig_name, rotation)
@@ -96,6 +81,8 @@ def test_twist_swing_joints_match_golden(rig_name: str, rotation: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ["tiny", "small", "medium", "ml_ext"])
+
+
 def test_load_twist_swing_off_matches_golden(rig_name: str) -> None:
     """``flags/loadTwistSwingBehavior_off``: the output joints keep their joint-group values."""
     z, meta = golden(rig_name)
