@@ -50,8 +50,6 @@ CASES = [(rig, rot, mode) for rig in RIGS for rot in ROTATIONS for mode in ("raw
 
 
 @pytest.mark.parametrize("rig_name,rotation,mode", CASES, ids=[f"{r}-{o}-{m}" for r, o, m in CASES])
-
-
 def test_matches_golden_at_every_lod(rig_name: str, rotation: str, mode: str) -> None:
     z, meta = golden(rig_name)
     rig = compiled(rig_name, rotation)
@@ -84,8 +82,6 @@ def test_matches_golden_at_every_lod(rig_name: str, rotation: str, mode: str) ->
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 def test_neutral_joints(rig_name: str) -> None:
     z, _ = golden(rig_name)
     for rotation in ROTATIONS:
@@ -94,8 +90,6 @@ def test_neutral_joints(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 def test_lod_index_sets(rig_name: str) -> None:
     z, _ = golden(rig_name)
     rig = compiled(rig_name, "euler")
@@ -107,8 +101,6 @@ def test_lod_index_sets(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ["tiny", "medium", "metahuman_scale_behavior"])
-
-
 def test_batch_equals_single_frames(rig_name: str) -> None:
     """N frames in one functional call give exactly the numbers of N single calls."""
     z, _ = golden(rig_name)
@@ -124,8 +116,6 @@ def test_batch_equals_single_frames(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 def test_joint_variable_attribute_indices(rig_name: str) -> None:
     z, _ = golden(rig_name)
     for rotation in ROTATIONS:
@@ -153,11 +143,7 @@ def _sequence(rig: Rig, frames: np.ndarray, lod: int) -> dict:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 @pytest.mark.parametrize("flag", sorted(FLAGS))
-
-
 def test_load_flags(rig_name: str, flag: str) -> None:
     """Each Configuration load flag off: the stage is a no-op, its outputs empty or initial."""
     z, meta = golden(rig_name)
@@ -172,8 +158,6 @@ def test_load_flags(rig_name: str, flag: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 def test_pruning_thresholds(rig_name: str) -> None:
     z, meta = golden(rig_name)
     dna = dnarig.read(CORPUS / f"{rig_name}.dna")
@@ -187,8 +171,6 @@ def test_pruning_thresholds(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 def test_lod_switch_resets_state(rig_name: str) -> None:
     """fresh; frame k at LOD 0; setLOD(last); calculate; setLOD(lodCount + 5); calculate."""
     z, _ = golden(rig_name)

@@ -49,11 +49,7 @@ def ml_stage_inputs(rig: Rig, z, key: str) -> np.ndarray:
 
 
 @pytest.mark.parametrize("rig_name", RIGS)
-
-
 @pytest.mark.parametrize("exact", [True, False], ids=["reference-order", "matmul"])
-
-
 def test_ml_controls_match_golden(rig_name: str, exact: bool) -> None:
     z, _ = golden(rig_name)
     rig = compiled(rig_name)
@@ -76,8 +72,6 @@ def test_ml_controls_match_golden(rig_name: str, exact: bool) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ML_RIGS)
-
-
 def test_active_operations_per_lod_match_golden(rig_name: str) -> None:
     """Sets without MLP / weighted-sum ops are dropped; the rest keep their LOD lists."""
     z, meta = golden(rig_name)
@@ -92,8 +86,6 @@ def test_active_operations_per_lod_match_golden(rig_name: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ML_RIGS)
-
-
 def test_load_ml_off_matches_golden(rig_name: str) -> None:
     """``flags/loadMachineLearnedBehavior_off``: ML controls keep their initial values (1 for
     ``*.qw``), everything they drive follows."""
@@ -158,8 +150,6 @@ FUNCTIONS = {"tanhf": tanhf, "expf": expf, "expm1f": expm1f}
 
 
 @pytest.mark.parametrize("name", sorted(LIBM_VECTORS))
-
-
 def test_libm_known_results(name: str) -> None:
     args = np.array([a for a, _ in LIBM_VECTORS[name]], np.uint32).view(F32)
     expected = np.array([r for _, r in LIBM_VECTORS[name]], np.uint32)
@@ -167,11 +157,7 @@ def test_libm_known_results(name: str) -> None:
 
 
 @pytest.mark.skipif(_system_glibc_236() is None, reason="needs the system C library to be glibc 2.36 x86-64")
-
-
 @pytest.mark.parametrize("name", sorted(FUNCTIONS))
-
-
 def test_libm_matches_the_system_glibc(name: str) -> None:
     fn = getattr(_system_glibc_236(), name)
     fn.restype, fn.argtypes = ctypes.c_float, [ctypes.c_float]
@@ -197,8 +183,6 @@ def test_activation_functions() -> None:
 
 
 @pytest.mark.parametrize("rows,cols", [(1, 1), (3, 5), (5, 6), (8, 4), (12, 9), (13, 17), (40, 33)])
-
-
 def test_dense_is_batch_invariant_and_close_to_matmul(rows: int, cols: int) -> None:
     rng = np.random.default_rng(rows * 100 + cols)
     x = rng.standard_normal((9, cols)).astype(F32)
@@ -331,8 +315,6 @@ OTHER = 4  # in LODs 0 and 1 only
 
 
 @pytest.mark.parametrize("degrees", [False, True])
-
-
 def test_quaternion_ml_joints(degrees: bool) -> None:
     """ML rotation type quaternion (B = 10): qx..qw pairs, a translation and a scale pair."""
     c, ct, cs = M0 + 1, M0 + 6, M0 + 7
@@ -363,8 +345,6 @@ def test_quaternion_ml_joints(degrees: bool) -> None:
 
 
 @pytest.mark.parametrize("degrees", [False, True])
-
-
 def test_euler_ml_joints_in_quaternion_output(degrees: bool) -> None:
     c = M0 + 2
     dna = _ml_joints_dna([1], [0], [c, c + 1, c + 2], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5],

@@ -66,8 +66,6 @@ def _rig(name: str):
 
 
 @pytest.mark.parametrize("rig", RIGS)
-
-
 def test_neutral_joint_quaternions(rig):
     """``neutral/joints_quaternion`` = tx ty tz + e2q(neutral rotation) + 1 1 1, bit for bit."""
     dna, golden = _rig(rig)
@@ -84,8 +82,6 @@ def test_neutral_joint_quaternions(rig):
 
 
 @pytest.mark.parametrize("rig", RIGS)
-
-
 def test_neutral_joint_euler(rig):
     """``neutral/joints_euler`` = neutral translation, neutral rotation (DNA unit), scale 1."""
     dna, golden = _rig(rig)
@@ -116,11 +112,7 @@ def _angles(seed: int, sequence: int, n: int = 400, middle_limit: float = 1.4) -
 
 
 @pytest.mark.parametrize("sequence", SEQUENCES)
-
-
 @pytest.mark.parametrize("signs", SIGNS, ids=["".join("+" if s > 0 else "-" for s in sg) for sg in SIGNS])
-
-
 def test_quaternion_round_trip(sequence, signs):
     e = _angles(100 + sequence, sequence)
     q = euler_to_quaternion(e, sequence, signs)
@@ -132,8 +124,6 @@ def test_quaternion_round_trip(sequence, signs):
 
 
 @pytest.mark.parametrize("sequence", SEQUENCES)
-
-
 def test_matrix_round_trip_and_agreement_with_quaternions(sequence):
     """Euler -> matrix -> Euler recovers the angles, and the matrix is the quaternion's rotation."""
     e = _angles(200 + sequence, sequence)
@@ -149,8 +139,6 @@ def test_matrix_round_trip_and_agreement_with_quaternions(sequence):
 
 
 @pytest.mark.parametrize("sequence", SEQUENCES)
-
-
 def test_gimbal_lock_gives_the_same_rotation(sequence):
     """With a middle angle of +-90 degrees about half the float32 quaternions reach the
     locked branch (abs(pivot) >= 1): the middle angle is then +-fastasin(1), one outer angle
@@ -269,8 +257,6 @@ LIBM_VECTORS = {
 
 
 @pytest.mark.parametrize("name", sorted(LIBM_VECTORS))
-
-
 def test_libm32_known_c_library_results(name):
     fn = getattr(libm32, name)
     for arg, expected in LIBM_VECTORS[name]:
@@ -279,8 +265,6 @@ def test_libm32_known_c_library_results(name):
 
 
 @pytest.mark.skipif(_system_glibc_236() is None, reason="needs the system C library to be glibc 2.36 x86-64")
-
-
 def test_libm32_matches_the_system_glibc_bit_for_bit():
     libm = _system_glibc_236()
     rng = np.random.default_rng(17)

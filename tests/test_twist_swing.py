@@ -57,8 +57,6 @@ CASES = [(rig, rot) for rig in RIGS for rot in ROTATIONS]
 
 
 @pytest.mark.parametrize("rig_name,rotation", CASES, ids=[f"{r}-{o}" for r, o in CASES])
-
-
 def test_twist_swing_joints_match_golden(rig_name: str, rotation: str) -> None:
     z, _ = golden(rig_name)
     rig = compiled(rig_name, rotation)
@@ -81,8 +79,6 @@ def test_twist_swing_joints_match_golden(rig_name: str, rotation: str) -> None:
 
 
 @pytest.mark.parametrize("rig_name", ["tiny", "small", "medium", "ml_ext"])
-
-
 def test_load_twist_swing_off_matches_golden(rig_name: str) -> None:
     """``flags/loadTwistSwingBehavior_off``: the output joints keep their joint-group values."""
     z, meta = golden(rig_name)
