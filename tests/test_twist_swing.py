@@ -35,15 +35,7 @@ def joint_stage(rig: Rig, controls: np.ndarray, lod: int) -> np.ndarray:
     """The joint stage alone on given control vectors (the order of ``Rig.calculate``)."""
     frame = rig.new_frame(len(controls))
     frame.controls[:] = controls
-    frame.joints[:] = 0
-    if rig.layout.quaternion:
-        frame.joints.reshape(frame.count, -1, 10)[..., 6] = 1
-    rig.linear_groups.run(frame, lod)
-    rig.quaternion_groups.run(frame, lod)
-    if rig.twist_swing is not None:
-        rig.twist_swing.run(frame, lod)
-    if rig.ml_joints is not None:
-        rig.ml_joints.run(frame, lod)
+    rig.calculate_joints(frame, lod)
     return frame.joints
 
 

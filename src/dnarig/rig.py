@@ -253,19 +253,24 @@ class Rig:
         if self.psds is not None:
             self.psds.run(frame, lod)
         if self.load_joints:
-            frame.joints[:] = 0
-            if self.layout.quaternion:
-                frame.joints.reshape(frame.count, -1, 10)[..., 6] = 1
-            self.linear_groups.run(frame, lod)
-            self.quaternion_groups.run(frame, lod)
-            if self.twist_swing is not None:
-                self.twist_swing.run(frame, lod)
-            if self.ml_joints is not None:
-                self.ml_joints.run(frame, lod)
+            self.calculate_joints(frame, lod)
         if self.blend_shapes is not None:
             self.blend_shapes.run(frame, lod)
         if self.animated_maps is not None:
             self.animated_maps.run(frame, lod)
+
+    def calculate_joints(self, frame: Frame, lod: int) -> None:
+        """The joint stage alone (7.1): reset, joint groups, quaternion joints, twist/swing,
+        ML joints, reading ``frame.controls`` as they are."""
+        frame.joints[:] = 0
+        if self.layout.quaternion:
+            frame.joints.reshape(frame.count, -1, 10)[..., 6] = 1
+        self.linear_groups.run(frame, lod)
+        self.quaternion_groups.run(frame, lod)
+        if self.twist_swing is not None:
+            self.twist_swing.run(frame, lod)
+        if self.ml_joints is not None:
+            self.ml_joints.run(frame, lod)
 
     def outputs(self, frame: Frame, batch_shape: tuple = ()) -> Outputs:
         """Copies of a frame's results shaped ``batch_shape + ...``."""
