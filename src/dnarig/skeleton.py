@@ -1,0 +1,166 @@
+"""Joint hierarchy and forward kinematics for a DNA skeleton, batched with numpy.
+
+Matrix convention
+-----------------
+Every 4x4 matrix here acts on **column vectors**: a point ``p`` maps to ``M @ [p, 1]``, the
+translation sits in the last column, and transforms chain right to left, so a joint's world
+matrix is ``world[parent] @ local[joint]``. That is what glTF and most renderers expect.
+
+The DNA itself (dna-format.md 5.2 and 12) writes rotations for **row vectors**:
+``v' = v . R`` with ``R = Rx . Ry . Rz`` for sequence xyz, which is what
+:func:`dnarig.rotations.euler_to_matrix` returns. The same rotation for column vectors is the
+transpose, ``R_col = R_row.T``, and a row-vector local transform
+``v_parent = (v * s) . R_row + t`` becomes the column-vector matrix ::
+
+    [ R_row.T @ diag(s)   t ]
+    [ 0  0  0             1 ]
+
+A joint's local pose composes the neutral values with RigLogic's Euler-mode deltas
+(riglogic-eval.md 7.1): ``t = neutral_t + dt``, ``euler = neutral_euler + d_euler`` (in the
+DNA rotation unit, turned into radians before the matrix is built), ``s = 1 + ds``.
+
+Forward kinematics runs level by level over the hierarchy (all joints at depth ``d`` in one
+vectorised matrix product), so the Python loop is over the depth of the tree, never over joints
+or frames. Matrices are float64.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Sequence
+
+import numpy as np
+
+from .rotations import euler_to_matrix
+
+__all__ = ["Skeleton", "hierarchy_levels"]
+
+_DEG2RAD = np.pi / 180.0
+
+
+def hierarchy_levels(parents: np.ndarray) -> list[np.ndarray]:
+    """Joint indices grouped by depth (roots first). ``parents[j] == -1`` marks a root.
+
+    Raises ValueError for a parent index out of range or a cycle."""
+    parents = np.asarray(parents, np.int64)
+    n = len(parents)
+    if np.any((parents < -1) | (parents >= n)):
+        raise ValueError("joint parent index out of range")
+    depth = np.full(n, -1, np.int64)
+    current = np.flatnonzero(parents < 0)
+    levels: list[np.ndarray] = []
+    d = 0
+    while current.size:
+        depth[current] = d
+        levels.append(current)
+        d += 1
+        current = np.flatnonzero(np.isin(parents, current) & (depth < 0))
+    if np.any(depth < 0):
+        raise ValueError("joint hierarchy has a cycle (or joints unreachable from a root)")
+    return levels
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """The rest pose and hierarchy of a DNA's joints.
+
+    ``parents`` is ``(J,)`` int64 with ``-1`` for roots (the DNA stores a root as its own
+    parent); ``neutral_translations``/``neutral_rotations`` are ``(J, 3)`` in the DNA's units;
+    ``levels`` lists the joint indices per depth and ``order`` is their concatenation (a
+    topological order: every parent comes before its children)."""
+
+    parents: np.ndarray
+    neutral_translations: np.ndarray
+    neutral_rotations: np.ndarray
+    rotation_sequence: int = 0
+    rotation_signs: tuple = (1, 1, 1)
+    rotation_in_degrees: bool = True
+    levels: tuple = ()
+    order: np.ndarray = None  # type: ignore[assignment]
+
+    @classmethod
+    def from_arrays(cls, parents: Sequence[int], neutral_translations, neutral_rotations,
+                    rotation_sequence: int = 0, rotation_signs: Sequence[float] = (1, 1, 1),
+                    rotation_in_degrees: bool = True) -> "Skeleton":
+        """Build from raw arrays; a parent equal to the joint's own index (or negative) is a root."""
+        p = np.asarray(parents, np.int64).copy()
+        p[(p == np.arange(len(p))) | (p < 0)] = -1
+        levels = tuple(hierarchy_levels(p))
+        t = np.asarray(neutral_translations, np.float32).reshape(len(p), 3)
+        r = np.asarray(neutral_rotations, np.float32).reshape(len(p), 3)
+        order = np.concatenate(levels) if levels else np.zeros(0, np.int64)
+        return cls(p, t, r, int(rotation_sequence), tuple(float(s) for s in rotation_signs),
+                   bool(rotation_in_degrees), levels, order)
+
+    @classmethod
+    def from_dna(cls, dna) -> "Skeleton":
+        """The skeleton of a :class:`dnarig.DNA` (definition + descriptor units/sequence/signs)."""
+        d, desc = dna.definition, dna.descriptor
+        return cls.from_arrays(d.joint_hierarchy, d.neutral_joint_translations, d.neutral_joint_rotations,
+                               desc.rotation_sequence, desc.rotation_sign, desc.rotation_unit == 0)
+
+    @property
+    def joint_count(self) -> int:
+        return len(self.parents)
+
+    # ------------------------------------------------------------------ local transforms
+
+    def _radians(self, euler: np.ndarray) -> np.ndarray:
+        return euler * _DEG2RAD if self.rotation_in_degrees else euler
+
+    def rotation_matrices(self, euler: np.ndarray) -> np.ndarray:
+        """Euler angles ``(..., 3)`` in the DNA unit -> column-vector rotations ``(..., 3, 3)``
+        (the transpose of the DNA's row-vector matrix)."""
+        e = self._radians(np.asarray(euler, np.float64))
+        row = euler_to_matrix(e.astype(np.float32), self.rotation_sequence, self.rotation_signs)
+        return np.swapaxes(row, -1, -2).astype(np.float64)
+
+    def local_matrices(self, joint_deltas=None) -> np.ndarray:
+        """Local joint matrices ``(..., J, 4, 4)`` from Euler-mode deltas ``(..., J, 9)``
+        (``tx ty tz rx ry rz sx sy sz``, as :class:`dnarig.Outputs.joints`); ``None`` gives the
+        neutral pose ``(J, 4, 4)``."""
+        n = self.joint_count
+        if joint_deltas is None:
+            joint_deltas = np.zeros((n, 9), np.float64)
+        d = np.asarray(joint_deltas, np.float64)
+        if d.shape[-2:] != (n, 9):
+            raise ValueError(f"joint deltas must have shape (..., {n}, 9), got {d.shape}")
+        t = self.neutral_translations.astype(np.float64) + d[..., 0:3]
+        rot = self.rotation_matrices(self.neutral_rotations.astype(np.float64) + d[..., 3:6])
+        s = 1.0 + d[..., 6:9]
+        m = np.zeros(d.shape[:-1] + (4, 4), np.float64)
+        m[..., :3, :3] = rot * s[..., None, :]        # R @ diag(s): scale column k by s_k
+        m[..., :3, 3] = t
+        m[..., 3, 3] = 1.0
+        return m
+
+    # ------------------------------------------------------------------ forward kinematics
+
+    def world_matrices(self, local: np.ndarray) -> np.ndarray:
+        """Forward kinematics: ``world[j] = world[parent[j]] @ local[j]``, batched over the
+        leading axes of ``local`` ``(..., J, 4, 4)``."""
+        local = np.asarray(local, np.float64)
+        world = np.empty_like(local)
+        for k, idx in enumerate(self.levels):
+            if k == 0:
+                world[..., idx, :, :] = local[..., idx, :, :]
+            else:
+                world[..., idx, :, :] = world[..., self.parents[idx], :, :] @ local[..., idx, :, :]
+        return world
+
+    def neutral_world_matrices(self) -> np.ndarray:
+        """World matrices ``(J, 4, 4)`` of the bind (neutral) pose."""
+        return self.world_matrices(self.local_matrices())
+
+    @cached_property
+    def _inverse_bind(self) -> np.ndarray:
+        return np.linalg.inv(self.neutral_world_matrices())
+
+    def inverse_bind_matrices(self) -> np.ndarray:
+        """Inverses of the neutral world matrices ``(J, 4, 4)`` (glTF's inverseBindMatrices)."""
+        return self._inverse_bind.copy()
+
+    def skin_matrices(self, joint_deltas=None) -> np.ndarray:
+        """``world(pose) @ inverse_bind`` ``(..., J, 4, 4)``: maps bind-pose points to posed ones."""
+        return self.world_matrices(self.local_matrices(joint_deltas)) @ self._inverse_bind
