@@ -12,20 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import statistics
 import sys
-import time
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
 import dnarig
+from harness import RIG, median_seconds
 from dnarig.rig import Rig
 
-CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / ".." / "shared" / "conformance"))
-RIG = CORPUS / "metahuman_scale_behavior.dna"
 
 #: OpenRigLogic on this machine (source: this project's evaluation issue, measured with its
 #: Python bindings and C++ core; microseconds unless the name says otherwise)
@@ -42,13 +38,7 @@ TARGET_BATCH_FPS = 5 * 1e6 / 322.0  # the issue's target: 5x the reference's fra
 
 
 def median_us(fn: Callable[[], object], repeat: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times) * 1e6
+    return median_seconds(fn, repeat) * 1e6
 
 
 def numpy_joints(rig: Rig, controls: np.ndarray, lod: int) -> np.ndarray:

@@ -11,19 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import statistics
 import sys
-import time
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
 import dnarig
+from harness import RIG, median_seconds
 
-CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / ".." / "shared" / "conformance"))
-RIG = CORPUS / "metahuman_scale_behavior.dna"
 
 #: measured on this machine with OpenRigLogic's Python bindings (issue #2 / #3 of this project):
 #: the reference reads the whole file (all layers) in 17 ms, median.
@@ -33,13 +29,7 @@ TARGET_MS = {"write binary": 100.0}
 
 
 def median_ms(fn: Callable[[], object], repeat: int) -> float:
-    fn()  # warm caches (page cache, imports)
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times) * 1e3
+    return median_seconds(fn, repeat) * 1e3
 
 
 def big_mesh(vertices: int = 24049, targets: int = 700, deltas: int = 2000, seed: int = 0) -> dnarig.Mesh:
