@@ -1,10 +1,17 @@
 #!/usr/bin/env bash
 # Run the test suite on a fresh machine: set up a virtual environment, install dnarig with its
-# test extras, and run pytest. The golden corpus is expected at ../shared/conformance
+# test extras, the Khronos glTF validator (npm, into tools/) and Debian's Chromium for the
+# browser tests, then run pytest. The golden corpus is expected at ../shared/conformance
 # (override with DNARIG_CONFORMANCE). Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")"
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
+[ -d tools/node_modules/gltf-validator ] || npm ci --prefix tools --no-audit --no-fund --silent
+if [ ! -x /usr/bin/chromium ]; then
+    if [ "$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi
+    $SUDO apt-get install -y -qq chromium >/dev/null \
+        || { $SUDO apt-get update -qq && $SUDO apt-get install -y -qq chromium >/dev/null; }
+fi
 exec .venv/bin/python -m pytest -q "$@"
