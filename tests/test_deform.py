@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import dnarig
-from dnarig.deform import DeformableMesh, deform, fan_triangles, pad_skin_weights, vertex_normals
-from dnarig.rotations import euler_to_matrix
-from dnarig.skeleton import Skeleton, hierarchy_levels
+from dnarig.deform import (DeformableMesh, apply_blend_shapes, deform, fan_triangles, linear_blend_skinning,
+                           pad_skin_weights, pose, vertex_normals)
+from dnarig.rotations import euler_to_matrix, euler_to_quaternion
+from dnarig.skeleton import Skeleton, hierarchy_levels, quaternion_matrices
 from reference_view import corpus_dir
 
 RIGS = ["tiny", "small", "medium"]
@@ -283,3 +284,179 @@ def test_normals_rotate_with_mesh(rig):
     n0 = vertex_normals(dm.positions, dm.triangles)
     n1 = vertex_normals(dm.positions.astype(np.float64) @ rot.T, dm.triangles)
     np.testing.assert_allclose(n1, n0 @ rot.T, atol=1e-5)
+
+
+def test_batch_shapes_broadcast_and_match_single_calls_exactly(rig):
+    """Shared blend weights with per-frame skin matrices (and the reverse) broadcast; every
+    frame of a batch is bit-identical to the frame run alone; zero-weight channels and frames
+    with all-zero weights are handled like the single call."""
+    dna, sk = rig
+    rng = np.random.default_rng(3)
+    n, joints, channels = 4, len(sk.parents), _channels(dna)
+    deltas = (rng.normal(size=(n, joints, 9)) * [1, 1, 1, 15, 15, 15, 0.05, 0.05, 0.05]).astype(np.float32)
+    weights = rng.uniform(0, 1, size=(n, channels)).astype(np.float32)
+    weights[rng.uniform(size=weights.shape) < 0.5] = 0
+    weights[1] = 0
+    skin = sk.skin_matrices(deltas)
+    for i in range(len(dna.geometry.meshes)):
+        dm = DeformableMesh.from_dna(dna, i)
+        pos, nrm = dm.deform(weights, skin)
+        shared_w, _ = dm.deform(weights[2], skin)
+        shared_s, _ = dm.deform(weights, skin[3])
+        for f in range(n):
+            p1, n1 = dm.deform(weights[f], skin[f])
+            np.testing.assert_array_equal(pos[f], p1)
+            np.testing.assert_array_equal(nrm[f], n1)
+            np.testing.assert_array_equal(shared_w[f], dm.deform(weights[2], skin[f])[0])
+            np.testing.assert_array_equal(shared_s[f], dm.deform(weights[f], skin[3])[0])
+        blended = apply_blend_shapes(dm.positions, dm.delta_values, dm.delta_vertices, dm.delta_channels, weights)
+        np.testing.assert_array_equal(linear_blend_skinning(blended, dm.skin_joints, dm.skin_weights, skin), pos)
+        np.testing.assert_array_equal(vertex_normals(pos, dm.triangles), nrm)
+        p3, n3 = dm.deform(weights, skin[:, :, :3, :], normals=False)
+        np.testing.assert_array_equal(p3, pos)
+        assert n3 is None
+
+
+def test_blend_shapes_and_skinning_match_dense_float64_reference(rig):
+    """All channels at once against a dense float64 computation from the DNA's targets
+    (``p + sum_t w[c_t] * deltas_t``) and LBS written out per influence."""
+    dna, sk = rig
+    rng = np.random.default_rng(11)
+    weights = rng.uniform(-1, 1, size=_channels(dna))
+    deltas = (rng.normal(size=(len(sk.parents), 9)) * [1, 1, 1, 15, 15, 15, 0.05, 0.05, 0.05])
+    skin = sk.skin_matrices(deltas)
+    for i, mesh in enumerate(dna.geometry.meshes):
+        dm = DeformableMesh.from_dna(dna, i)
+        expected = np.array(mesh.positions, np.float64)
+        for t in mesh.blend_shape_targets:
+            np.add.at(expected, np.asarray(t.vertex_indices), weights[t.blend_shape_channel_index]
+                      * np.asarray(t.deltas, np.float64))
+        pos, _ = dm.deform(weights, None)
+        np.testing.assert_allclose(pos, expected, rtol=1e-6, atol=1e-4)
+        sw = mesh.skin_weights
+        skinned = expected.copy()
+        for v in range(len(expected)):
+            lo, hi = sw.weights.offsets[v], sw.weights.offsets[v + 1]
+            if hi > lo:
+                skinned[v] = sum(w * (skin[j] @ np.append(expected[v], 1))[:3]
+                                 for w, j in zip(sw.weights.values[lo:hi], sw.joint_indices.values[lo:hi]))
+        pos, _ = dm.deform(weights, skin)
+        np.testing.assert_allclose(pos, skinned, rtol=1e-5, atol=2e-3)
+
+
+def test_invalid_inputs_rejected():
+    pos = np.zeros((3, 3), np.float32)
+    tris = np.array([[0, 1, 2]])
+    mesh = DeformableMesh(pos, tris, np.ones((1, 3), np.float32), np.array([2]), np.array([4]),
+                          np.array([[0], [1], [5]]), np.ones((3, 1), np.float32))
+    with pytest.raises(ValueError):
+        deform(mesh, np.zeros(4, np.float32))               # channel 4 needs 5 weights
+    with pytest.raises(ValueError):
+        deform(mesh, None, np.broadcast_to(np.eye(4), (5, 4, 4)))   # joint 5 needs 6 matrices
+    with pytest.raises(ValueError):
+        vertex_normals(pos, np.array([[0, 1, 3]]))
+    with pytest.raises(ValueError):
+        apply_blend_shapes(pos, np.ones((1, 3)), np.array([3]), np.array([0]), np.ones(1))
+
+
+# ------------------------------------------------------------------------------- quaternion mode
+
+def test_quaternion_matrices_match_euler_matrices(rig):
+    dna, sk = rig
+    desc = dna.descriptor
+    e = np.random.default_rng(5).uniform(-180, 180, size=(50, 3))
+    q = euler_to_quaternion(_radians(dna, e).astype(np.float32), desc.rotation_sequence, desc.rotation_sign)
+    np.testing.assert_allclose(quaternion_matrices(q), sk.rotation_matrices(e), atol=1e-6)
+    np.testing.assert_allclose(quaternion_matrices(3 * q.astype(np.float64)), quaternion_matrices(q), atol=1e-12)
+    np.testing.assert_allclose(quaternion_matrices([0, 0, 0, 1.0]), np.eye(3), atol=0)
+
+
+def test_quaternion_delta_composes_on_the_joint_side(rig):
+    """Quaternion deltas compose as ``R_neutral @ R(dq)``: identical to the Euler composition
+    when the delta turns only the first axis of the sequence (closed form), with translations
+    and scales as in Euler mode, and for a general delta equal to the product of the naive
+    matrices."""
+    dna, sk = rig
+    desc = dna.descriptor
+    first = "xyz".index(_SEQ[desc.rotation_sequence][0])
+    rng = np.random.default_rng(2)
+    j = len(sk.parents)
+    euler = np.zeros((j, 9))
+    euler[:, :3] = rng.normal(size=(j, 3))
+    euler[:, 6:] = rng.normal(size=(j, 3)) * 0.05
+    euler[:, 3 + first] = rng.uniform(-60, 60, size=j) * (1 if desc.rotation_unit == 0 else math.pi / 180)
+    quat = np.concatenate([euler[:, :3], euler_to_quaternion(_radians(dna, euler[:, 3:6]).astype(np.float32),
+                                                             desc.rotation_sequence, desc.rotation_sign),
+                           euler[:, 6:]], axis=1)
+    np.testing.assert_allclose(sk.local_matrices(quat), sk.local_matrices(euler), atol=2e-5)
+    np.testing.assert_allclose(sk.skin_matrices(quat), sk.skin_matrices(euler), atol=1e-3)
+    general = rng.uniform(-40, 40, size=3) * (1 if desc.rotation_unit == 0 else math.pi / 180)
+    q = euler_to_quaternion(_radians(dna, general).astype(np.float32), desc.rotation_sequence, desc.rotation_sign)
+    delta = np.zeros((j, 10))
+    delta[:, 6] = 1
+    delta[-1, 3:7] = q
+    expected = (_naive_row_rotation(dna, general) @ _naive_row_rotation(dna, sk.neutral_rotations[-1])).T
+    np.testing.assert_allclose(sk.local_matrices(delta)[-1, :3, :3], expected, atol=2e-6)
+
+
+def _golden(name: str, dna, sk):
+    """Raw controls (as the reference's ``calculate`` saw them in its GUI frames) and its
+    blend-shape and joint outputs (both modes) at LOD 0."""
+    z = np.load(corpus_dir() / f"{name}.eval.npz")
+    j = len(sk.parents)
+    return (z["gui/lod0/raw"], z["gui/lod0/blend_shapes"], z["gui/lod0/joints_euler"].reshape(-1, j, 9),
+            z["gui/lod0/joints_quaternion"].reshape(-1, j, 10))
+
+
+def _naive_skin(dna, sk, translation, euler_delta, scale):
+    """Skin matrices with local rotations ``R_neutral_col @ R_delta_col`` built from the naive
+    spec matrices of the Euler deltas, chained joint by joint up the hierarchy."""
+    d = dna.definition
+    parents = d.joint_hierarchy
+    world: dict = {}
+
+    def get(j: int) -> np.ndarray:
+        if j not in world:
+            local = np.eye(4)
+            rot = (_naive_row_rotation(dna, euler_delta[j]) @ _naive_row_rotation(dna, d.neutral_joint_rotations[j])).T
+            local[:3, :3] = rot * (1 + scale[j])
+            local[:3, 3] = np.asarray(d.neutral_joint_translations[j], np.float64) + translation[j]
+            world[j] = local if parents[j] == j else get(int(parents[j])) @ local
+        return world[j]
+
+    return np.stack([get(j) for j in range(len(parents))]) @ sk.inverse_bind_matrices()
+
+
+@pytest.mark.parametrize("name", RIGS)
+def test_pose_quaternion_mode_against_reference_outputs(name: str):
+    """``pose`` with a quaternion-mode Rig equals skinning by matrices built independently from
+    the reference's *Euler*-mode outputs on the same controls (RigLogic's quaternion delta is
+    the Euler delta converted, 7.4/7.5), with the documented joint-side composition; Euler
+    mode through ``pose`` equals ``deform`` with the Euler skin matrices; the Rig's outputs
+    are the golden ones."""
+    path = corpus_dir() / f"{name}.dna"
+    if not path.exists():
+        pytest.skip(f"conformance rig {path} not present")
+    dna = dnarig.read(str(path))
+    sk = Skeleton.from_dna(dna)
+    raw, bs, je, jq = _golden(name, dna, sk)
+    frames = raw[:6]
+    out_q = dnarig.Rig(dna, rotation="quaternion").evaluate(raw=frames)
+    out_e = dnarig.Rig(dna, rotation="euler").evaluate(raw=frames)
+    np.testing.assert_allclose(out_q.joints, jq[:6], atol=1e-4, rtol=1e-5)
+    np.testing.assert_allclose(out_e.joints, je[:6], atol=1e-4, rtol=1e-5)
+    meshes = [DeformableMesh.from_dna(dna, i) for i in range(len(dna.geometry.meshes))]
+    for f in range(len(frames)):
+        skin = _naive_skin(dna, sk, je[f, :, :3], je[f, :, 3:6], je[f, :, 6:])
+        for dm in meshes:
+            expected, _ = dm.deform(bs[f], skin)
+            got, normals = pose(dm, sk, out_q)
+            scale = max(1.0, float(np.abs(dm.positions).max()))
+            np.testing.assert_allclose(got[f], expected, atol=2e-5 * scale)
+            np.testing.assert_array_equal(normals[f], vertex_normals(got[f], dm.triangles))
+    for dm in meshes:
+        np.testing.assert_array_equal(pose(dm, sk, out_e)[0], dm.deform(out_e.blend_shapes,
+                                                                        sk.skin_matrices(out_e.joints))[0])
+        # any batch shape: (2, 3) frames give the (6,) results
+        shaped = dnarig.Rig(dna, rotation="quaternion").evaluate(raw=frames.reshape(2, 3, -1))
+        np.testing.assert_array_equal(pose(dm, sk, shaped)[0].reshape(6, -1, 3), pose(dm, sk, out_q)[0])

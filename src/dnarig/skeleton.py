@@ -15,9 +15,19 @@ transpose, ``R_col = R_row.T``, and a row-vector local transform
     [ R_row.T @ diag(s)   t ]
     [ 0  0  0             1 ]
 
-A joint's local pose composes the neutral values with RigLogic's Euler-mode deltas
-(riglogic-eval.md 7.1): ``t = neutral_t + dt``, ``euler = neutral_euler + d_euler`` (in the
-DNA rotation unit, turned into radians before the matrix is built), ``s = 1 + ds``.
+A joint's local pose composes the neutral values with RigLogic's deltas (riglogic-eval.md
+7.1): ``t = neutral_t + dt`` and ``s = 1 + ds`` in both modes; the rotation is
+
+* Euler mode ``(..., J, 9)``: ``euler = neutral_euler + d_euler`` (in the DNA rotation unit,
+  turned into radians before the matrix is built), the usual composition;
+* quaternion mode ``(..., J, 10)``: ``R = R_neutral @ R(dq)``, i.e. ``q = q_neutral ⊗ dq``.
+  The reference leaves this choice to the host (riglogic-eval.md 14, item 10). This order
+  applies the delta in the joint's own neutral-rotated frame (as a Maya joint's rotate sits
+  under its joint orient) and is the one that coincides with the Euler composition when the
+  delta turns only the first axis of the rotation sequence (row-vector
+  ``R_row = R_a R_b R_c``, so ``R_a(n_a + d) R_b R_c = R_a(d) R_row``). For general deltas no
+  quaternion product reproduces additive Euler angles: the two modes pose a rig differently
+  (RigLogic's quaternion delta of a linear joint is ``e2q(d_euler)``, riglogic-eval.md 7.4).
 
 Forward kinematics runs level by level over the hierarchy (all joints at depth ``d`` in one
 vectorised matrix product), so the Python loop is over the depth of the tree, never over joints
@@ -34,9 +44,26 @@ import numpy as np
 
 from .rotations import euler_to_matrix
 
-__all__ = ["Skeleton", "hierarchy_levels"]
+__all__ = ["Skeleton", "hierarchy_levels", "quaternion_matrices"]
 
 _DEG2RAD = np.pi / 180.0
+
+
+def quaternion_matrices(q: np.ndarray) -> np.ndarray:
+    """Column-vector rotation matrices ``(..., 3, 3)`` float64 of quaternions ``(..., 4)``
+    ``(x, y, z, w)``; a non-unit quaternion is normalised (scaled by ``2 / |q|^2``), so the
+    result is always a rotation (NaN, with a warning, for a zero quaternion). Agrees with the skeleton's
+    Euler matrices: ``quaternion_matrices(e2q(e)) == rotation_matrices(e)``."""
+    q = np.asarray(q, np.float64)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    m = np.stack([1 - (yy + zz), xy - wz, xz + wy,
+                  xy + wz, 1 - (xx + zz), yz - wx,
+                  xz - wy, yz + wx, 1 - (xx + yy)], axis=-1)
+    return m.reshape(q.shape[:-1] + (3, 3))
 
 
 def hierarchy_levels(parents: np.ndarray) -> list[np.ndarray]:
@@ -116,19 +143,27 @@ class Skeleton:
         row = euler_to_matrix(e.astype(np.float32), self.rotation_sequence, self.rotation_signs)
         return np.swapaxes(row, -1, -2).astype(np.float64)
 
+    @cached_property
+    def _neutral_rotation_matrices(self) -> np.ndarray:
+        return self.rotation_matrices(self.neutral_rotations.astype(np.float64))
+
     def local_matrices(self, joint_deltas=None) -> np.ndarray:
-        """Local joint matrices ``(..., J, 4, 4)`` from Euler-mode deltas ``(..., J, 9)``
-        (``tx ty tz rx ry rz sx sy sz``, as :class:`dnarig.Outputs.joints`); ``None`` gives the
-        neutral pose ``(J, 4, 4)``."""
+        """Local joint matrices ``(..., J, 4, 4)`` from RigLogic joint deltas (as
+        :attr:`dnarig.Outputs.joints`): Euler mode ``(..., J, 9)`` ``tx ty tz rx ry rz sx sy
+        sz`` or quaternion mode ``(..., J, 10)`` ``tx ty tz qx qy qz qw sx sy sz`` (composed as
+        in the module docstring); ``None`` gives the neutral pose ``(J, 4, 4)``."""
         n = self.joint_count
         if joint_deltas is None:
             joint_deltas = np.zeros((n, 9), np.float64)
         d = np.asarray(joint_deltas, np.float64)
-        if d.shape[-2:] != (n, 9):
-            raise ValueError(f"joint deltas must have shape (..., {n}, 9), got {d.shape}")
+        if d.ndim < 2 or d.shape[-2] != n or d.shape[-1] not in (9, 10):
+            raise ValueError(f"joint deltas must have shape (..., {n}, 9) or (..., {n}, 10), got {d.shape}")
         t = self.neutral_translations.astype(np.float64) + d[..., 0:3]
-        rot = self.rotation_matrices(self.neutral_rotations.astype(np.float64) + d[..., 3:6])
-        s = 1.0 + d[..., 6:9]
+        if d.shape[-1] == 9:
+            rot = self.rotation_matrices(self.neutral_rotations.astype(np.float64) + d[..., 3:6])
+        else:
+            rot = self._neutral_rotation_matrices @ quaternion_matrices(d[..., 3:7])
+        s = 1.0 + d[..., -3:]
         m = np.zeros(d.shape[:-1] + (4, 4), np.float64)
         m[..., :3, :3] = rot * s[..., None, :]        # R @ diag(s): scale column k by s_k
         m[..., :3, 3] = t
@@ -162,5 +197,6 @@ class Skeleton:
         return self._inverse_bind.copy()
 
     def skin_matrices(self, joint_deltas=None) -> np.ndarray:
-        """``world(pose) @ inverse_bind`` ``(..., J, 4, 4)``: maps bind-pose points to posed ones."""
+        """``world(pose) @ inverse_bind`` ``(..., J, 4, 4)`` for Euler- or quaternion-mode
+        deltas (:meth:`local_matrices`): maps bind-pose points to posed ones."""
         return self.world_matrices(self.local_matrices(joint_deltas)) @ self._inverse_bind
