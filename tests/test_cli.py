@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import dnarig
@@ -101,3 +102,98 @@ def test_usage_errors_exit_2_and_help_works() -> None:
         assert r.returncode == 0 and "usage: dnarig" in r.stdout
     r = subprocess.run(cmd + ["convert", "a.dna", "b.dna", "--version", "3.1"], capture_output=True, text=True)
     assert r.returncode == 2 and "generation 2" in r.stderr
+
+
+# -------------------------------------------------------------------------------- eval
+
+def _raw_pairs(rig: str, frame: int) -> list[str]:
+    z = np.load(CORPUS / f"{rig}.eval.npz")
+    names = dnarig.read(CORPUS / f"{rig}.dna", layers="definition").definition.raw_control_names
+    return [f"{n}={float(v)!r}" for n, v in zip(names, z["raw/inputs"][frame])]
+
+
+@pytest.mark.parametrize("lod", [0, 2])
+def test_eval_raw_pose_csv_matches_reference(capsys, tmp_path: Path, lod: int) -> None:
+    """A raw pose given as NAME=VALUE pairs, written as CSV, holds the reference's outputs."""
+    z = np.load(CORPUS / "medium.eval.npz")
+    out_path = tmp_path / "pose.csv"
+    code, out, _ = run(capsys, "eval", str(CORPUS / "medium.dna"), *_raw_pairs("medium", 5), "--raw",
+                       "--lod", str(lod), "-o", str(out_path))
+    assert code == 0 and "1 frame(s)" in out
+    header = out_path.read_text().splitlines()[0].split(",")
+    row = np.loadtxt(out_path, delimiter=",", skiprows=1, ndmin=2)[0]
+    assert header[0] == "frame" and row[0] == 0
+    joints = row[[i for i, h in enumerate(header) if h.endswith((".tx", ".ty", ".tz", ".rx", ".ry", ".rz",
+                                                                  ".sx", ".sy", ".sz")) and not h.startswith("raw.")]]
+    ref = z[f"raw/lod{lod}/joints_euler"][5]
+    np.testing.assert_array_less(np.abs(joints - ref), 1e-4 + 1e-5 * np.abs(ref))
+    bs = np.array([row[header.index(n)] for n in dnarig.read(CORPUS / "medium.dna", layers="definition")
+                   .definition.blend_shape_channel_names])
+    np.testing.assert_allclose(bs, z[f"raw/lod{lod}/blend_shapes"][5], atol=1e-6)
+
+
+def test_eval_json_and_npz(capsys, tmp_path: Path) -> None:
+    z = np.load(CORPUS / "medium.eval.npz")
+    code, out, _ = run(capsys, "eval", str(CORPUS / "medium.dna"), *_raw_pairs("medium", 2), "--raw",
+                       "--outputs", "animated_maps", "--json")
+    doc = json.loads(out)
+    assert code == 0 and list(doc["sections"]) == ["animated_maps"]
+    np.testing.assert_allclose(list(doc["sections"]["animated_maps"].values()), z["raw/lod0/animated_maps"][2],
+                               atol=1e-6)
+    npz = tmp_path / "pose.npz"
+    assert run(capsys, "eval", str(CORPUS / "medium.dna"), *_raw_pairs("medium", 2), "--raw", "-o", str(npz))[0] == 0
+    got = np.load(npz)
+    assert got["joints"].shape == (1, 1800) and len(got["joints_names"]) == 1800
+    np.testing.assert_allclose(got["psd"][0], z["raw/lod0/psd"][2], atol=1e-6)
+
+
+def test_eval_errors(capsys) -> None:
+    code, _, err = run(capsys, "eval", str(CORPUS / "medium.dna"), "CTRL_nope=1")
+    assert code == 1 and "unknown GUI control(s): CTRL_nope" in err
+    with pytest.raises(SystemExit) as e:
+        main(["eval", str(CORPUS / "medium.dna"), "CTRL_L_ear_tighten.tx=inf"])
+    assert e.value.code == 2 and "finite number" in capsys.readouterr().err
+
+
+# -------------------------------------------------------------------------------- diff
+
+def test_diff_identical_files(capsys) -> None:
+    code, out, err = run(capsys, "diff", str(CORPUS / "medium.dna"), str(CORPUS / "medium.dna"))
+    assert code == 0 and out == "" and "no differences" in err
+
+
+def test_diff_reports_values_names_and_tolerance(capsys, tmp_path: Path) -> None:
+    dna = dnarig.read(CORPUS / "medium.dna")
+    before = dna.behavior.joint_groups[4].values.copy()
+    dna.behavior.joint_groups[4].values[[3, 9]] += np.float32(0.25)
+    old_name = dna.definition.joint_names[7]
+    dna.definition.joint_names[7] = "FACIAL_renamed"
+    edited = tmp_path / "edited.dna"
+    dnarig.write(dna, edited)
+    code, out, _ = run(capsys, "diff", str(CORPUS / "medium.dna"), str(edited), "--json")
+    doc = json.loads(out)
+    by_path = {(d["path"], d["kind"]): d for d in doc["differences"]}
+    assert code == 1 and not doc["same"] and len(doc["differences"]) == 3
+    values = by_path[("behavior.joint_groups[4].values", "changed")]
+    gap = np.abs(dna.behavior.joint_groups[4].values.astype(np.float64) - before.astype(np.float64))
+    assert values["count"] == 2 and values["max_abs"] == pytest.approx(gap.max(), rel=1e-12)
+    assert by_path[("definition.joint_names", "added")]["detail"] == "FACIAL_renamed"
+    assert by_path[("definition.joint_names", "removed")]["detail"] == old_name
+    code, out, _ = run(capsys, "diff", str(CORPUS / "medium.dna"), str(edited), "--atol", "0.3", "--json")
+    assert [d["path"] for d in json.loads(out)["differences"]] == ["definition.joint_names"] * 2
+
+
+def test_diff_version_downgrade_lists_dropped_layers(capsys) -> None:
+    code, out, _ = run(capsys, "diff", str(CORPUS / "tiny.dna"), str(CORPUS / "tiny.v21.dna"), "--json")
+    kinds = {(d["path"], d["kind"]) for d in json.loads(out)["differences"]}
+    header = {x["id"] for x in MANIFEST["rigs"]["tiny"]["files"]["dna"]["header"]["layers"]}
+    newer = {"mlbh": "ml", "rbfb": "rbf", "twsw": "twist_swing", "jbmd": "joint_behavior_metadata"}
+    assert code == 1 and ("version", "changed") in kinds
+    assert {p for p, k in kinds if k == "removed"} == {newer[t] for t in header if t in newer}
+
+
+def test_diff_unreadable_input_exits_2(capsys, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.dna"
+    bad.write_bytes(b"junk")
+    code, _, err = run(capsys, "diff", str(CORPUS / "tiny.dna"), str(bad))
+    assert code == 2 and "bad.dna" in err

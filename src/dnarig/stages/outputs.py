@@ -15,6 +15,14 @@ def _per_lod(lods: np.ndarray, lod_count: int, rows: int) -> np.ndarray:
     return np.minimum(np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count], rows)
 
 
+def check_inputs(inputs: np.ndarray, layout: Layout, what: str) -> None:
+    """Refuse a table reading past the control vector, e.g. a rig whose blend shapes are
+    driven by ML or RBF outputs read without those layers."""
+    if len(inputs) and int(inputs.max()) >= layout.controls:
+        raise ValueError(f"{what} read control {int(inputs.max())}, but the loaded layers give only "
+                         f"{layout.controls} controls (raw + psd + ml + rbf); read the ml and rbf layers too")
+
+
 class BlendShapes:
     """``bs[out[i]] = v[in[i]]`` for the LOD's rows (no clamping); other channels 0."""
 
@@ -22,6 +30,7 @@ class BlendShapes:
         self.inputs = np.asarray(behavior.blend_shape_input_indices, np.intp)
         self.outputs = np.asarray(behavior.blend_shape_output_indices, np.intp)
         self.rows = _per_lod(behavior.blend_shape_lods, layout.lod_count, min(len(self.inputs), len(self.outputs)))
+        check_inputs(self.inputs[:self.rows.max(initial=0)], layout, "blend shape channels")
 
     def registered_inputs(self, lod: int) -> np.ndarray:
         return self.inputs[:self.rows[lod]]
@@ -38,6 +47,7 @@ class AnimatedMaps:
     def __init__(self, behavior: Behavior, layout: Layout) -> None:
         self.table = CompiledTable(behavior.animated_maps, layout.animated_maps)
         self.rows = _per_lod(behavior.animated_map_lods, layout.lod_count, len(self.table))
+        check_inputs(self.table.inputs[:self.rows.max(initial=0)], layout, "animated maps")
 
     def registered_inputs(self, lod: int) -> np.ndarray:
         return self.table.inputs[:self.rows[lod]]
