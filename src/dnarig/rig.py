@@ -10,13 +10,14 @@ each frame evaluated from a fresh state.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from .derived import joint_variable_attribute_indices
 from .model import DNA
 from .rotations import DEG2RAD, euler_to_quaternion
+from .skeleton import Skeleton
 from .stages.base import F32, Frame, Layout
 from .stages.conditional import CompiledTable
 from .stages.joint_groups import build_joint_groups
@@ -25,6 +26,9 @@ from .stages.outputs import AnimatedMaps, BlendShapes
 from .stages.psd import PSDs
 from .stages.twist_swing import TwistSwing
 from .stages.rbf import RBFSolvers
+
+if TYPE_CHECKING:
+    from .deform import DeformableMesh
 
 ArrayLike = Union[np.ndarray, Sequence[float], Mapping[str, float]]
 
@@ -122,6 +126,9 @@ class Rig:
         self._variable_attributes = joint_variable_attribute_indices(dna)
         self.initial_controls = self._initial_controls(dna)
         self.neutral_joints = self._neutral_joints(dna)
+        self.skeleton = Skeleton.from_dna(dna)
+        #: raw controls no GUI→raw row writes (quaternion inputs fed by the animation, ...)
+        self._undriven = np.setdiff1d(np.arange(layout.raw), np.asarray(bhv.gui_to_raw.output_indices, np.intp))
 
     # ------------------------------------------------------------------ set-up
 
@@ -288,11 +295,16 @@ class Rig:
 
     def evaluate(self, raw: Optional[ArrayLike] = None, gui: Optional[ArrayLike] = None, lod: int = 0) -> Outputs:
         """Evaluate frames from a fresh state: ``raw`` (or ``gui``, mapped to raw first) of
-        shape ``(n,)`` or ``(..., n)``, or a dict of control name -> value."""
+        shape ``(n,)`` or ``(..., n)``, or a dict of control name -> value.
+
+        With ``gui``, raw controls that no GUI control drives keep their rest values (0, and 1
+        for a quaternion's ``w``) instead of the 0 the reference's mapping leaves, so rigs
+        with quaternion inputs (twist/swing, RBF) pose at rest rather than give NaN."""
         if (raw is None) == (gui is None):
             raise ValueError("give exactly one of raw= or gui=")
         if gui is not None:
             values = self.gui_to_raw(gui)
+            values[..., self._undriven] = self.initial_controls[self._undriven]
         else:
             values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
         batch_shape = values.shape[:-1]
@@ -304,6 +316,14 @@ class Rig:
 
     def instance(self, lod: int = 0) -> "RigInstance":
         return RigInstance(self, lod)
+
+    def deform(self, outputs: Outputs, mesh: "DeformableMesh", normals: bool = True):
+        """The posed ``(positions, normals)`` ``(..., V, 3)`` of ``mesh`` (a
+        :class:`dnarig.deform.DeformableMesh` of this rig's DNA) for ``outputs`` of this rig:
+        blend shapes, then skinning by this rig's skeleton, then normals (``None`` when
+        ``normals=False``)."""
+        from .deform import pose
+        return pose(mesh, self.skeleton, outputs, normals)
 
 
 class RigInstance:
