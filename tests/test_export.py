@@ -260,6 +260,16 @@ def test_clip_baked_as_animation(tmp_path, name):
         np.testing.assert_array_equal(weights[node], outputs.blend_shapes[:, channels])
 
 
+def test_gui_clip_on_a_rig_with_quaternion_inputs(tmp_path):
+    """GUI clips leave the quaternion raw inputs (not GUI-driven) at rest: finite poses."""
+    synth = _dna("synth")
+    rig = Rig(synth)
+    assert any(n.endswith(".w") or n.endswith(".qw") for n in rig.raw_names)
+    clip = Clip(30, tuple(rig.gui_names), np.full((3, len(rig.gui_names)), 0.5), "gui")
+    report = validate(export_glb(synth, tmp_path / "gui.glb", clip=clip, rig=rig))
+    assert report["info"]["animationCount"] == 1
+
+
 def test_without_blend_shapes(tmp_path):
     dna = _dna("small")
     path = export_glb(dna, tmp_path / "plain.glb", blend_shapes=False,
@@ -314,8 +324,8 @@ def test_rig_without_joints(tmp_path):
 def test_export_errors(tmp_path):
     synth = _dna("synth")
     rig = Rig(synth)
-    # GUI values leave the rig's quaternion raw inputs at 0: its twist outputs are NaN
-    clip = Clip(30, tuple(rig.gui_names), np.full((2, len(rig.gui_names)), 0.5), "gui")
+    # raw controls all 0 include the quaternion inputs' w: their twist outputs are NaN
+    clip = Clip(30, tuple(rig.raw_names), np.zeros((2, len(rig.raw_names))), "raw")
     with pytest.raises(ClipError, match="non-finite joint or blend shape values at 2 frame"):
         export_glb(synth, tmp_path / "nan.glb", clip=clip, rig=rig)
     with pytest.raises(ValueError, match="Euler-angle"):
@@ -377,3 +387,24 @@ def test_obj_posed(tmp_path):
         export_posed_obj(tmp_path / "batch.obj", dna, 0, rig.evaluate(raw=np.zeros((2, len(rig.raw_names)))))
     with pytest.raises(ValueError, match=r"positions must have shape \(P, 3\)"):
         export_obj(tmp_path / "bad.obj", render, positions=np.zeros((2, 3)))
+
+
+def test_obj_several_meshes_as_objects(tmp_path):
+    """A LOD's meshes go into one file as OBJ objects, each indexing its own vertices."""
+    dna = _dna("medium")
+    rig = Rig(dna)
+    frame = rig.evaluate(raw=np.load(corpus_dir() / "medium.eval.npz")["raw/inputs"][3], lod=1)
+    indices = lod_meshes(dna, 1)
+    path = export_posed_obj(tmp_path / "lod1.obj", dna, indices, frame)
+    text = path.read_text()
+    names = [line[2:] for line in text.splitlines() if line.startswith("o ")]
+    assert names == [dna.definition.mesh_names[i] for i in indices]
+    obj = parse_obj(path)
+    skin = Skeleton.from_dna(dna).skin_matrices(frame.joints)
+    expected = []
+    for i in indices:
+        positions, _ = DeformableMesh.from_dna(dna, i).deform(frame.blend_shapes, skin)
+        render = RenderMesh.from_dna(dna, i)
+        expected.append(positions[render.position_index][render.triangles])
+    corners = obj["f"] - 1
+    np.testing.assert_allclose(obj["v"][corners[..., 0]], np.concatenate(expected), rtol=1e-6, atol=1e-5)

@@ -12,7 +12,9 @@ import json
 import os
 import sys
 import warnings
-from typing import Any, Optional, Sequence
+from typing import Any, NoReturn, Optional, Sequence
+
+import numpy as np
 
 from . import __version__
 from .binary import LAYERS, SELECTIONS, write_fields
@@ -48,11 +50,38 @@ def _enum(kind: str, value: int) -> str:
     return names[value] if 0 <= value < len(names) else f"unknown({value})"
 
 
+DEMO_SOURCE = "<bundled demo head>"
+#: what evaluation needs: everything but geometry
+EVALUATION_LAYERS = ["behavior", "ml", "rbf", "twist_swing", "joint_behavior_metadata"]
+
+
 def _load(path: Optional[str], **options: Any) -> tuple[DNA, str]:
+    """The DNA at ``path``, or the bundled demo head when no file is given."""
     if path is None:
-        from .examples import two_joint_rig
-        return two_joint_rig(), "<built-in two-joint example>"
+        from .demo_head import demo_head
+        return demo_head(), DEMO_SOURCE
     return read(path, **options), path
+
+
+def _rig(dna: DNA, args: argparse.Namespace):
+    from .rig import Rig
+    return Rig(dna, rotation=args.rotation)
+
+
+def _progress(args: argparse.Namespace) -> bool:
+    """Progress bars on long work, when a person is watching (stderr is a terminal)."""
+    return not getattr(args, "quiet", False) and not getattr(args, "no_progress", False) and sys.stderr.isatty()
+
+
+def _usage(message: str) -> NoReturn:
+    """A usage error: one line on stderr, exit code 2 (as argparse does)."""
+    print(f"dnarig: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _dump(data: Any) -> None:
+    json.dump(data, sys.stdout, indent=2, ensure_ascii=False)
+    sys.stdout.write("\n")
 
 
 def layer_sizes(dna: DNA) -> dict[str, Optional[int]]:
@@ -165,8 +194,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     names = list(NAME_LISTS) if args.names == ["all"] else (args.names or [])
     info = summary(dna, source, names)
     if args.json:
-        json.dump(info, sys.stdout, indent=2, ensure_ascii=False)
-        sys.stdout.write("\n")
+        _dump(info)
     else:
         _print_summary(info)
     return 0
@@ -226,6 +254,162 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_diff(args: argparse.Namespace) -> int:
+    """Exit 0 when the files match within the tolerances, 1 when they differ, 2 on trouble
+    (as diff(1) does)."""
+    from .diff import diff
+    try:
+        a, b = read(args.a, layers=args.layers), read(args.b, layers=args.layers)
+    except (DNAError, OSError) as e:
+        print(f"dnarig: error: {e}", file=sys.stderr)
+        return 2
+    found = diff(a, b, atol=args.atol, rtol=args.rtol)
+    if args.json:
+        _dump({"a": args.a, "b": args.b, "atol": args.atol, "rtol": args.rtol, "same": not found,
+               "differences": [d.to_json() for d in found]})
+    else:
+        shown = found if args.limit <= 0 else found[:args.limit]
+        for d in shown:
+            print(d)
+        if len(shown) < len(found):
+            print(f"... {len(found) - len(shown)} more (--limit 0 shows all)")
+        if not args.quiet:
+            print(f"{args.a} and {args.b}: " + ("no differences" if not found else f"{len(found)} difference(s)"),
+                  file=sys.stderr)
+    return 1 if found else 0
+
+
+def _pose(pairs: Sequence[str]) -> dict[str, float]:
+    """``NAME=VALUE`` pairs -> dict; a malformed pair is a usage error."""
+    pose: dict[str, float] = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not sep or not name or number is None or not np.isfinite(number):
+            _usage(f"expected NAME=VALUE with a finite number, got {pair!r}")
+        pose[name] = number
+    return pose
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .results import SECTIONS, result_table, results_format, write_results
+    if args.output:
+        results_format(args.output)  # a bad suffix is reported before any work
+    if args.file and "=" in args.file and not os.path.exists(args.file):
+        args.pose.insert(0, args.file)  # a pose pair, not a file: the demo head is meant
+        args.file = None
+    dna, _ = _load(args.file, layers=EVALUATION_LAYERS)
+    rig = _rig(dna, args)
+    sections = args.outputs or list(SECTIONS)
+    if args.clip:
+        if args.pose:
+            _usage("give a --clip or NAME=VALUE pairs, not both")
+        from .clips import evaluate_clip, read_clip
+        clip = read_clip(args.clip, fps=args.fps)
+        outputs = evaluate_clip(rig, clip, lod=args.lod, progress=_progress(args))
+        frames = len(clip.values)
+    else:
+        pose = _pose(args.pose)
+        unknown = [n for n in pose if n not in (rig.raw_names if args.raw else rig.gui_names)]
+        if unknown:
+            kind = "raw" if args.raw else "GUI"
+            print(f"dnarig: error: unknown {kind} control(s): {', '.join(unknown)}", file=sys.stderr)
+            return 1
+        outputs = rig.evaluate(raw=pose, lod=args.lod) if args.raw else rig.evaluate(gui=pose, lod=args.lod)
+        frames = 1
+    if args.output:
+        write_results(args.output, rig, outputs, sections)
+        if not args.quiet:
+            print(f"wrote {args.output} ({frames} frame(s), LOD {args.lod}: {', '.join(sections)})")
+        return 0
+    table = result_table(rig, outputs, sections)
+    if args.json:
+        _dump({"frames": frames, "lod": args.lod,
+               "sections": {s: dict(zip(names, v.T.tolist() if frames > 1 else v[0].tolist()))
+                            for s, (names, v) in table.items()}})
+        return 0
+    for section, (names, values) in table.items():
+        active = np.flatnonzero(np.any(values != 0, axis=0))
+        print(f"{section}: {len(active)} of {len(names)} non-zero" + (" (last frame)" if frames > 1 else ""))
+        for i in active[:args.limit] if args.limit > 0 else active:
+            print(f"  {names[i]:<48} {values[-1, i]: .6g}")
+        if 0 < args.limit < len(active):
+            print(f"  ... {len(active) - args.limit} more (--limit 0 shows all)")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .clips import read_clip
+    dna, source = _load(args.file)
+    if dna.geometry is None or not dna.geometry.meshes:
+        print(f"dnarig: error: {source}: no geometry layer to export", file=sys.stderr)
+        return 1
+    clip = read_clip(args.anim, fps=args.fps) if args.anim else None
+    suffix = os.path.splitext(args.output)[1].lower()
+    if suffix == ".glb":
+        from .export.gltf import export_glb
+        export_glb(dna, args.output, lod=args.lod, clip=clip, blend_shapes=not args.no_blend_shapes)
+    elif suffix == ".obj":
+        from .export.obj import export_posed_obj
+        from .meshes import lod_meshes
+        outputs = None
+        if clip is not None:
+            from .rig import Rig
+            frame = args.frame if args.frame >= 0 else clip.frame_count + args.frame
+            if not 0 <= frame < clip.frame_count:
+                _usage(f"--frame {args.frame} outside the clip's {clip.frame_count} frames")
+            rig = Rig(dna)
+            outputs = rig.evaluate(**{clip.kind: clip.to_controls(rig)[frame]}, lod=args.lod)
+        export_posed_obj(args.output, dna, lod_meshes(dna, args.lod), outputs)
+    else:
+        _usage(f"{args.output}: the output must end in .glb or .obj")
+    if not args.quiet:
+        print(f"wrote {args.output} (LOD {args.lod}{', ' + str(clip.frame_count) + ' frames' if clip else ''}, "
+              f"{os.path.getsize(args.output):,} bytes)")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+    paths = run_demo(args.output, lod=args.lod)
+    if args.json:
+        _dump({k: str(v) for k, v in paths.items()})
+    else:
+        print(f"dnarig demo: the bundled demo head through {paths['clip'].name}'s expression sequence")
+        print(f"  rig            {paths['dna']}")
+        print(f"  animated glTF  {paths['glb']}  (open in Blender or any glTF viewer)")
+        print(f"  contact sheet  {paths['png']}")
+        print(f"  control clip   {paths['clip']}")
+        print("next: dnarig view (live face board), dnarig eval --clip " + str(paths["clip"]))
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import print_table, run_suite
+    rows = run_suite(quick=args.quick, repeat=args.repeat, progress=_progress(args))
+    if args.json_out:
+        from .bench import write_json
+        write_json(args.json_out, rows)
+    if args.json:
+        import dataclasses
+        _dump([dataclasses.asdict(r) for r in rows])
+    else:
+        print_table(rows)
+        if args.json_out:
+            print(f"wrote {args.json_out}")
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import serve
+    dna, _ = _load(args.file)
+    serve(dna, host=args.host, port=args.port, open_browser=not args.no_browser)
+    return 0
+
+
 def _version(text: str) -> str:
     try:
         v = FileVersion.parse(text)
@@ -237,14 +421,15 @@ def _version(text: str) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dnarig", description="Read, write and inspect MetaHuman DNA rigs.")
+    parser = argparse.ArgumentParser(prog="dnarig", description="Read, write, evaluate, export and view MetaHuman "
+                                     "DNA rigs. Commands that take a FILE use the bundled demo head without one.")
     parser.add_argument("--version", action="version", version=f"dnarig {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     layer_names = sorted(SELECTIONS)
 
     p = sub.add_parser("info", help="summarise a DNA file", description="Summarise a DNA file: version, "
                        "layers and their sizes, counts per LOD, names on request.")
-    p.add_argument("file", nargs="?", help="DNA file (binary or JSON); default: the built-in example rig")
+    p.add_argument("file", nargs="?", help="DNA file (binary or JSON); default: the bundled demo head")
     p.add_argument("--names", nargs="+", choices=list(NAME_LISTS) + ["all"], metavar="KIND",
                    help=f"also list names: {', '.join(NAME_LISTS)} or all")
     p.add_argument("--layers", nargs="+", default=["all"], choices=layer_names, metavar="LAYER",
@@ -254,7 +439,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="check the format's semantic rules",
                        description="Check indices, LOD sets, hierarchy and table shapes; exit 1 on problems.")
-    p.add_argument("file", nargs="?", help="DNA file; default: the built-in example rig")
+    p.add_argument("file", nargs="?", help="DNA file; default: the bundled demo head")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_validate)
 
@@ -289,6 +474,84 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_synth)
+
+    p = sub.add_parser("diff", help="what differs between two DNA files",
+                       description="Compare two DNA files field by field: layers, names added or removed, "
+                       "counts, values beyond a tolerance. Exit 0 when they match, 1 when they differ, 2 on "
+                       "unreadable input.")
+    p.add_argument("a", metavar="A")
+    p.add_argument("b", metavar="B")
+    p.add_argument("--atol", type=float, default=0.0, help="absolute tolerance for float values (default 0)")
+    p.add_argument("--rtol", type=float, default=0.0, help="relative tolerance for float values (default 0)")
+    p.add_argument("--layers", nargs="+", default=["all"], choices=layer_names, metavar="LAYER",
+                   help="compare only these layers")
+    p.add_argument("--limit", type=int, default=50, help="differences to print (0: all; default 50)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("-q", "--quiet", action="store_true", help="no summary line on stderr")
+    p.set_defaults(func=cmd_diff)
+
+    p = sub.add_parser("eval", help="evaluate a pose or a control clip",
+                       description="Evaluate the rig for one pose given as NAME=VALUE pairs (GUI controls, or "
+                       "raw with --raw) or for every frame of a clip (CSV or JSON), and print or write the "
+                       "outputs: raw controls, correctives, joint deltas, blend shape weights, animated maps.")
+    p.add_argument("file", nargs="?", help="DNA file; default: the bundled demo head")
+    p.add_argument("pose", nargs="*", metavar="NAME=VALUE", help="control values of a single pose")
+    p.add_argument("--clip", help="animation clip (.csv or .json) of control curves")
+    p.add_argument("--fps", type=float, help="frame rate of a CSV clip without one")
+    p.add_argument("--raw", action="store_true", help="NAME=VALUE pairs name raw controls, not GUI controls")
+    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
+    p.add_argument("--rotation", choices=["euler", "quaternion"], default="euler",
+                   help="joint rotation output (default euler)")
+    p.add_argument("--outputs", nargs="+", choices=["raw", "psd", "joints", "blend_shapes", "animated_maps"],
+                   metavar="SECTION", help="which outputs (default all)")
+    p.add_argument("-o", "--output", metavar="OUT", help="write .csv, .json or .npz instead of printing")
+    p.add_argument("--limit", type=int, default=20, help="values printed per section (0: all; default 20)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("export", help="export meshes, skeleton and animation to glTF (.glb) or OBJ",
+                       description="Write the skinned meshes of one LOD with their joint hierarchy and blend "
+                       "shapes as morph targets to a glTF 2.0 binary (.glb), optionally with a control clip "
+                       "baked as animation; or one posed frame as Wavefront OBJ (.obj).")
+    p.add_argument("file", nargs="?", help="DNA file with geometry; default: the bundled demo head")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output .glb or .obj")
+    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
+    p.add_argument("--anim", metavar="CLIP", help="control clip (.csv or .json) to bake as animation")
+    p.add_argument("--fps", type=float, help="frame rate of a CSV clip without one")
+    p.add_argument("--frame", type=int, default=-1, help="for .obj with --anim: the frame to pose (default last)")
+    p.add_argument("--no-blend-shapes", action="store_true", help="glTF without morph targets")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("demo", help="run the bundled demo head: writes a .glb and a PNG contact sheet",
+                       description="Build the bundled demo head, run it through a short expression sequence, "
+                       "and write the rig, an animated glTF and a PNG contact sheet of the expressions.")
+    p.add_argument("-o", "--output", default="dnarig-demo", metavar="DIR",
+                   help="output folder (default ./dnarig-demo)")
+    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
+    p.add_argument("--json", action="store_true", help="print the written paths as JSON")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("bench", help="benchmark reading, evaluation, deformation and export",
+                       description="Measure read time per layer set, rig build, single-frame evaluation at "
+                       "LOD 0/3/7, batch throughput, deformation and export on synthetic MetaHuman-scale head "
+                       "and body rigs, beside the C++ reference's figures.")
+    p.add_argument("--quick", action="store_true", help="fewer repeats and smaller batches (a smoke run)")
+    p.add_argument("--repeat", type=int, default=21, help="timed repeats per figure (median; default 21)")
+    p.add_argument("--json-out", metavar="OUT", help="also write the results as JSON (to compare versions)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("view", help="live face board in the browser",
+                       description="Serve the rig's face board (sliders, 3D view, inspectors) on a local web "
+                       "server and open it in the browser.")
+    p.add_argument("file", nargs="?", help="DNA file with geometry; default: the bundled demo head")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.set_defaults(func=cmd_view)
     return parser
 
 
