@@ -1,0 +1,11 @@
+"""``dnarig view``: a live face board in the browser.
+
+:func:`create_app` builds the Starlette app for one DNA (sliders for its GUI controls, a
+three.js view of the deformed meshes streamed over a WebSocket, inspector panels, poses,
+clips, glTF export); :func:`serve` runs it with uvicorn. Needs the ``view`` extra.
+"""
+
+from .regions import REGIONS, control_region
+from .server import create_app, serve
+
+__all__ = ["create_app", "serve", "control_region", "REGIONS"]
