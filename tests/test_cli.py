@@ -9,8 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 import dnarig
+import dnarig.clips
+import dnarig.demo_head
+import dnarig.meshes
 from dnarig.cli import main
 from reference_view import corpus_dir
 
@@ -44,9 +48,11 @@ def test_info_text_and_names(capsys) -> None:
     assert "DNA 2.8, 3,999 bytes" in out and "spine_04" in out and "FACIAL_L_chin3" in out
 
 
-def test_info_without_file_uses_builtin_example(capsys) -> None:
-    code, out, _ = run(capsys, "info")
-    assert code == 0 and "two-joint example" in out and "joints 2" in out
+def test_info_without_file_uses_the_demo_head(capsys) -> None:
+    code, out, _ = run(capsys, "info", "--json")
+    info = json.loads(out)
+    assert code == 0 and info["file"] == "<bundled demo head>" and info["name"] == "dnarig demo head"
+    assert info["lod_count"] == 3 and info["counts"]["vertices"] > 1000
 
 
 def test_convert_json_and_back_is_identical(capsys, tmp_path: Path) -> None:
@@ -97,7 +103,7 @@ def test_bad_input_is_one_line_error(capsys, tmp_path: Path) -> None:
 def test_usage_errors_exit_2_and_help_works() -> None:
     cmd = [sys.executable, "-m", "dnarig"]
     assert subprocess.run(cmd + ["--help"], capture_output=True).returncode == 0
-    for sub in ("info", "validate", "convert"):
+    for sub in ("info", "validate", "convert", "synth", "diff", "eval", "export", "demo", "bench", "view"):
         r = subprocess.run(cmd + [sub, "--help"], capture_output=True, text=True)
         assert r.returncode == 0 and "usage: dnarig" in r.stdout
     r = subprocess.run(cmd + ["convert", "a.dna", "b.dna", "--version", "3.1"], capture_output=True, text=True)
@@ -197,3 +203,63 @@ def test_diff_unreadable_input_exits_2(capsys, tmp_path: Path) -> None:
     bad.write_bytes(b"junk")
     code, _, err = run(capsys, "diff", str(CORPUS / "tiny.dna"), str(bad))
     assert code == 2 and "bad.dna" in err
+
+
+# -------------------------------------------------------------------------------- export, demo, bench, view
+
+def test_export_glb_and_obj_from_the_command_line(capsys, tmp_path: Path) -> None:
+    glb, obj = tmp_path / "demo.glb", tmp_path / "demo.obj"
+    clip = tmp_path / "clip.csv"
+    clip.write_text("# fps=24\nframe,CTRL_C_jaw.ty,CTRL_L_mouth_cornerPull.ty\n0,0,0\n1,0.5,0.2\n2,1,1\n")
+    code, out, _ = run(capsys, "export", "-o", str(glb), "--lod", "1", "--anim", str(clip))
+    assert code == 0 and "LOD 1, 3 frames" in out
+    scene = trimesh.load(glb)
+    assert len(scene.geometry) == len(dnarig.meshes.lod_meshes(dnarig.demo_head.demo_head(), 1))
+    code, out, _ = run(capsys, "export", "-o", str(obj), "--anim", str(clip), "--frame", "2")
+    assert code == 0 and obj.read_text().count("\no ") == len(dnarig.meshes.lod_meshes(dnarig.demo_head.demo_head(), 0))
+    with pytest.raises(SystemExit) as e:
+        main(["export", "-o", str(tmp_path / "x.fbx")])
+    assert e.value.code == 2
+
+
+def test_demo_writes_glb_png_and_clip(capsys, tmp_path: Path) -> None:
+    code, out, _ = run(capsys, "demo", "-o", str(tmp_path / "d"), "--json")
+    paths = {k: Path(v) for k, v in json.loads(out).items()}
+    assert code == 0 and set(paths) == {"dna", "glb", "png", "clip"}
+    assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert dnarig.read(paths["dna"]).descriptor.name == "dnarig demo head"
+    clip = dnarig.clips.read_clip(paths["clip"])
+    doc = json.loads(paths["glb"].read_bytes()[20:20 + int.from_bytes(paths["glb"].read_bytes()[12:16], "little")])
+    times = doc["accessors"][doc["animations"][0]["samplers"][0]["input"]]
+    assert times["count"] == clip.frame_count and times["max"][0] == pytest.approx((clip.frame_count - 1) / clip.fps)
+
+
+def test_bench_quick_json(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    r = subprocess.run([sys.executable, "-m", "dnarig", "bench", "--quick", "--json-out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(out.read_text())["rows"]
+    figures = {(row["rig"], row["figure"]) for row in rows}
+    assert {("metahuman-head", f"evaluate LOD {l}") for l in (0, 3, 7)} <= figures
+    for row in rows:
+        assert row["ours"] > 0
+        if row["reference"] is not None:
+            expected = row["ours"] / row["reference"] if row["unit"] == "frames/s" else row["reference"] / row["ours"]
+            assert row["ratio"] == pytest.approx(expected)
+    assert "evaluate LOD 0" in r.stdout and "ratio" in r.stdout
+
+
+def test_view_serves_the_demo_head() -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "dnarig", "view", "--port", "0", "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = proc.stdout.readline()
+        url = line[line.index("http://"):].split()[0]
+        assert url.startswith("http://127.0.0.1:")
+        import urllib.request
+        rig = json.loads(urllib.request.urlopen(url.rstrip("/") + "/api/rig", timeout=30).read())
+        assert any(c["name"] == "CTRL_C_jaw.ty" for c in rig["controls"])
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

@@ -107,6 +107,12 @@ def write(dna: DNA, path: PathLike, *, version: "str | FileVersion | None" = Non
     atomic_write(path, data)
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: PathLike, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path`` and rename it into place."""
     path = os.fspath(path)
@@ -115,6 +121,7 @@ def atomic_write(path: PathLike, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would outlive the rename
         os.replace(tmp, path)
     except BaseException:
         try:
