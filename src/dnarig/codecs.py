@@ -454,8 +454,7 @@ class Ragged:
         counts = self.counts[rows]
         offsets = np.zeros(len(rows) + 1, np.int64)
         np.cumsum(counts, out=offsets[1:])
-        idx = np.repeat(self.offsets[:-1][rows] - offsets[:-1], counts) + np.arange(offsets[-1])
-        return Ragged(self.values[idx], offsets)
+        return Ragged(self.values[segment_indices(self.offsets[:-1][rows], counts)], offsets)
 
 
 def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
@@ -465,12 +464,55 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.repeat(starts - offsets[:-1], lengths) + np.arange(offsets[-1])
 
 
+def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
+    """Walk ``n`` elements of count-prefixed arrays from the cursor (compiled, bounds-checked
+    against ``cur.end``; see :func:`dnarig.codec_kernels.walk`). Returns the file as a byte
+    array followed by the kernel's ``(starts, counts, pos, status, at, count, column)``."""
+    from .codec_kernels import walk
+    data = np.frombuffer(cur.buf, np.uint8)
+    return (data,) + walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+
+
+def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
+    from .codec_kernels import gather
+    raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
+    gather(data, starts, counts, dtype.itemsize, raw)
+    return raw.view(dtype)
+
+
+def as_stored(a: Any, dtype: np.dtype) -> np.ndarray:
+    """``a`` flattened and converted to the big-endian ``dtype`` it is written as."""
+    return np.ascontiguousarray(np.asarray(a).reshape(-1).astype(dtype, copy=False))
+
+
+def pack_ragged(counts: Sequence[Any], items: Sequence[np.ndarray], tail: int = 0) -> tuple:
+    """Encode elements of count-prefixed arrays: element ``i`` is, for every column ``c``,
+    ``u32 counts[c][i]`` then that many items taken in order from ``items[c]`` (contiguous,
+    big-endian), then ``tail`` bytes that the caller fills in. Returns the bytes and where
+    each element's tail starts."""
+    from .codec_kernels import scatter
+    counts = [np.asarray(c, np.int64) for c in counts]
+    for c, w in zip(counts, items):
+        if len(c) and (c.min() < 0 or c.sum() != len(w)):
+            raise ValueError(f"expected {int(c.sum())} item(s) in runs of non-negative length, got {len(w)}")
+    lens = [4 + c * w.itemsize for c, w in zip(counts, items)]
+    at = np.zeros(len(counts[0]) + 1, np.int64)
+    np.cumsum(sum(lens) + tail, out=at[1:])
+    blob = np.empty(int(at[-1]), np.uint8)
+    part = at[:-1].copy()
+    for c, w, n in zip(counts, items, lens):
+        scatter(blob, part, c, w.itemsize, w.view(np.uint8))
+        part += n
+    return blob, part
+
+
 class RaggedList(Codec):
     """A list of records that each hold only ``T[]`` columns (``{weights f32[], joints u16[]}``
     per vertex, ``{layoutIndices u32[]}`` per face), held as one :class:`Ragged` per column.
 
-    Reading walks the element counts in one tight loop and gathers all values with one
-    vectorised copy; writing scatters the headers and values into a preallocated buffer.
+    Reading walks the element counts in one compiled pass and decodes every column with
+    one more; writing encodes the counts and values straight into one preallocated buffer.
     """
 
     min_size = 4
@@ -479,62 +521,32 @@ class RaggedList(Codec):
                  split: Callable[[Any], Sequence[Ragged]]) -> None:
         self.keys = [k for k, _ in columns]
         self.dtypes = [np.dtype(">" + c) for _, c in columns]
+        self.sizes = [d.itemsize for d in self.dtypes]
         self.build, self.split = build, split
 
     def read(self, cur: Cursor) -> Any:
-        k = len(self.dtypes)
-        n = cur.count(4 * k)
-        sizes = [d.itemsize for d in self.dtypes]
-        counts = np.zeros((k, n), np.int64)
-        starts = np.zeros((k, n), np.int64)
-        buf, pos, end = cur.buf, cur.pos, cur.end
-        unpack = _U32.unpack_from
-        for i in range(n):
-            for c in range(k):
-                if pos + 4 > end:
-                    cur.pos = pos
-                    raise cur.fail("expected an element count, reached the end of the data")
-                (m,) = unpack(buf, pos)
-                pos += 4
-                starts[c, i] = pos
-                counts[c, i] = m
-                pos += m * sizes[c]
-                if pos > end:
-                    raise cur.fail(f"expected {m} element(s) of {sizes[c]} byte(s), "
-                                   f"past the end of the data", starts[c, i] - 4)
-        base = cur.pos
-        region = np.frombuffer(buf, np.uint8, pos - base, base)
+        n = cur.count(4 * len(self.dtypes))
+        data, starts, counts, pos, status, at, m, c = walk_ragged(cur, n, self.sizes)
+        if status == 1:
+            cur.pos = at
+            raise cur.fail("expected an element count, reached the end of the data")
+        if status:
+            raise cur.fail(f"expected {m} element(s) of {self.sizes[c]} byte(s), past the end of the data", at)
         cur.pos = pos
         raggeds = []
-        for c in range(k):
-            sz = sizes[c]
-            idx = segment_indices((starts[c] - base), counts[c] * sz)
-            vals = region[idx].view(self.dtypes[c]).astype(self.dtypes[c].newbyteorder("="))
+        for c, dtype in enumerate(self.dtypes):
             offsets = np.zeros(n + 1, np.int64)
             np.cumsum(counts[c], out=offsets[1:])
+            vals = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
             raggeds.append(Ragged(vals, offsets))
         return self.build(*raggeds)
 
     def write(self, out: bytearray, value: Any) -> None:
         cols = self.split(value)
-        n = len(cols[0])
-        sizes = [d.itemsize for d in self.dtypes]
-        # byte length of each element's part for each column: 4 (count) + count * size
-        lens = np.stack([4 + c.counts * sz for c, sz in zip(cols, sizes)]) if n else np.zeros((len(cols), 0), np.int64)
-        elem_len = lens.sum(axis=0)
-        elem_start = np.zeros(n + 1, np.int64)
-        np.cumsum(elem_len, out=elem_start[1:])
-        blob = np.zeros(int(elem_start[-1]), np.uint8)
-        part_start = elem_start[:-1].copy()
-        for c, (col, sz, dt) in enumerate(zip(cols, sizes, self.dtypes)):
-            counts = col.counts
-            hdr = np.asarray(counts, ">u4").view(np.uint8).reshape(-1, 4)
-            blob[(part_start[:, None] + np.arange(4)).reshape(-1)] = hdr.reshape(-1)
-            vals = np.asarray(col.values).astype(dt).view(np.uint8)
-            blob[segment_indices(part_start + 4, counts * sz)] = vals
-            part_start += lens[c]
-        out += _U32.pack(n)
-        out += blob.tobytes()
+        items = [as_stored(col.values[col.offsets[0]:col.offsets[-1]], d) for col, d in zip(cols, self.dtypes)]
+        blob, _ = pack_ragged([col.counts for col in cols], items)
+        out += _U32.pack(len(cols[0]))
+        out += memoryview(blob)
 
     def to_json(self, value: Any) -> list:
         cols = self.split(value)

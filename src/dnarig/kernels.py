@@ -9,91 +9,174 @@ single-frame calls (``tests/test_evaluation.py`` checks it).
 from __future__ import annotations
 
 import math
-
 import types
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 
-@numba.njit(cache=True, fastmath=True, boundscheck=False, nogil=True)
-def _dot4(a0, a1, a2, a3, x0, x1, x2, x3, n):  # pragma: no cover - compiled
-    """Four independent dot products ``a_k[:n] . x_k[:n]``.
+# ------------------------------------------------------------------ linear joint groups
+# riglogic-eval 7.3. Each part's matrix is stored column-major: column j's rows lie together
+# (leading dimension: the part's stored row count), so the rows and columns a LOD uses are a
+# prefix of every column and a prefix of the columns. Every (row, frame) value is summed in
+# one fixed order, whichever path computes it: CHAINS partial sums, chain k taking columns
+# j = k, k + CHAINS, ... ascending from 0, one fused multiply-add per column
+# (``s_k = M[r, j] * v[input j] + s_k``), then ``((s_0 + s_1) + s_2) + ...``. The paths:
+#   * frame by frame: register blocks of CHAINS x FRAME_ROWS rows, vectorised over rows, the
+#     chains interleaved (CHAINS independent dependency chains hide the FMA latency);
+#   * tiles of TILE_FRAMES frames: register blocks of TILE_ROWS rows x TILE_FRAMES frames,
+#     vectorised over frames, chain after chain, reading a transposed copy of the tile's
+#     controls, so that every matrix value loaded serves the whole tile.
+# SIMD lanes never mix and fastmath "contract" only fuses the multiply-adds (no reassociation),
+# so a frame's numbers depend neither on the batch around it nor on the path: batches equal
+# single frames bit for bit. A block reads past a part's last used row into the following
+# values and computes lanes that are discarded; the packed values end with
+# JOINT_VALUE_PADDING zeros, so that no read leaves the array. Indices into the values are
+# unsigned: numba adds no negative-index wrap-around, and a block's loads stay contiguous.
 
-    Both joint-group paths below reduce through this one loop, four accumulators at a time
-    (four rows of one frame, or one row of four frames), so every (row, frame) value is
-    summed in the same order whichever path computed it: batches equal single frames.
+CHAINS = 4  #: partial sums per value (the single-frame path is unrolled for 4)
+TILE_FRAMES = 96  #: frames per tile: 6 AVX-512 vectors of float32
+TILE_ROWS = 4  #: rows per tile block: 4 x 6 accumulators fill 24 of the 32 vector registers
+FRAME_ROWS = 32  #: rows per single-frame block: CHAINS x 2 accumulator vectors
+MIN_TILE_FRAMES = 16  #: fewest frames worth a zero-padded tile; fewer go frame by frame
+JOINT_VALUE_PADDING = max(TILE_ROWS, FRAME_ROWS)
+
+
+def _register_block(size: int):
+    """An intrinsic returning a pointer to ``size`` float32 on the calling function's stack.
+
+    Indexed by constants once its loops are unrolled, a stack block is promoted to vector
+    registers (an ``np.empty`` array lives on the heap and never is), which makes the block
+    loops below a register-tiled FMA kernel. It also marks the calling function
+    ``"prefer-vector-width"="512"`` (clang's ``-mprefer-vector-width``): LLVM's tuning for
+    AVX-512 cores prefers 256-bit vectors, which would halve the FMA throughput; machines
+    without AVX-512 ignore it.
     """
-    s0 = np.float32(0)
-    s1 = np.float32(0)
-    s2 = np.float32(0)
-    s3 = np.float32(0)
-    for j in range(n):
-        s0 += a0[j] * x0[j]
-        s1 += a1[j] * x1[j]
-        s2 += a2[j] * x2[j]
-        s3 += a3[j] * x3[j]
-    return s0, s1, s2, s3
+
+    @intrinsic
+    def block(typingctx):
+        def codegen(context, builder, signature, args):
+            # llvmlite's attribute set admits only enum attributes; string ones print as given
+            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            ptr = cgutils.alloca_once(builder, ir.ArrayType(ir.FloatType(), size))
+            return builder.bitcast(ptr, ir.PointerType(ir.FloatType()))
+
+        return numba.types.CPointer(numba.float32)(), codegen
+
+    return block
 
 
-def _linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, n_cols, inputs,
+_frame_accumulators = _register_block(CHAINS * FRAME_ROWS)
+_tile_accumulators = _register_block(TILE_ROWS * TILE_FRAMES)
+
+
+@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
+def _frame_column(acc, k, controls, f, values, at, ld, inputs, ib, j):  # pragma: no cover - compiled
+    """Chain ``k`` of a single-frame block takes column ``j``."""
+    x = controls[f, inputs[ib + j]]
+    o = np.uint64(at + j * ld)
+    for i in range(FRAME_ROWS):
+        acc[k, i] += values[o + np.uint64(i)] * x
+
+
+@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
+def _frame_columns(acc, controls, f, values, at, ld, inputs, ib, j, count):  # pragma: no cover - compiled
+    """Columns ``j, j + 1, ...`` (``count <= CHAINS`` of them) go to chains 0, 1, ...
+    Unrolled by hand: with constant chain indices the block stays in registers."""
+    _frame_column(acc, 0, controls, f, values, at, ld, inputs, ib, j)
+    if count > 1:
+        _frame_column(acc, 1, controls, f, values, at, ld, inputs, ib, j + 1)
+    if count > 2:
+        _frame_column(acc, 2, controls, f, values, at, ld, inputs, ib, j + 2)
+    if count > 3:
+        _frame_column(acc, 3, controls, f, values, at, ld, inputs, ib, j + 3)
+
+
+@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
+def _frame_block(controls, f, out, res, values, at, ld, c, inputs, ib, targets, tg, n):  # pragma: no cover
+    """``n <= FRAME_ROWS`` rows of one part for frame ``f``: column j of the block starts at
+    ``values[at + j * ld]``, its inputs at ``inputs[ib]``, its output slots at ``targets[tg]``;
+    ``res``: FRAME_ROWS floats of scratch."""
+    acc = numba.carray(_frame_accumulators(), (CHAINS, FRAME_ROWS))
+    for k in range(CHAINS):
+        for i in range(FRAME_ROWS):
+            acc[k, i] = 0
+    whole = c - c % CHAINS
+    for j in range(0, whole, CHAINS):
+        _frame_columns(acc, controls, f, values, at, ld, inputs, ib, j, CHAINS)
+    if whole < c:
+        _frame_columns(acc, controls, f, values, at, ld, inputs, ib, whole, c - whole)
+    for i in range(FRAME_ROWS):  # all of them, by hand: variable indices would keep acc in memory
+        res[i] = ((acc[0, i] + acc[1, i]) + acc[2, i]) + acc[3, i]
+    for i in range(n):
+        out[f, targets[tg + i]] = res[i]
+
+
+@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
+def _tile_block(xt, out, res, f0, tile, values, at, ld, c, inputs, ib, targets, tg, n):  # pragma: no cover
+    """``n <= TILE_ROWS`` rows of one part for the ``tile`` frames from ``f0``, whose controls
+    are the columns of ``xt`` (``(controls, TILE_FRAMES)``, zero past ``tile``); block layout
+    as in :func:`_frame_block`; ``res``: (TILE_ROWS, TILE_FRAMES) floats of scratch."""
+    acc = numba.carray(_tile_accumulators(), (TILE_ROWS, TILE_FRAMES))
+    for k in range(CHAINS):
+        for i in range(TILE_ROWS):
+            for t in range(TILE_FRAMES):
+                acc[i, t] = 0
+        for j in range(k, c, CHAINS):
+            x = np.uint64(inputs[ib + j])
+            o = np.uint64(at + j * ld)
+            for i in range(TILE_ROWS):
+                m = values[o + np.uint64(i)]
+                for t in range(TILE_FRAMES):
+                    acc[i, t] += m * xt[x, t]
+        for i in range(TILE_ROWS):  # all of them: variable counts would keep the block in memory
+            for t in range(TILE_FRAMES):
+                res[i, t] = acc[i, t] if k == 0 else res[i, t] + acc[i, t]
+    for i in range(n):
+        g = targets[tg + i]
+        for t in range(tile):
+            out[f0 + t, g] = res[i, t]
+
+
+def _linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, lds, inputs,
                          input_offsets, targets, target_offsets, rows, cols):  # pragma: no cover - compiled
-    """``out[f, target[r]] = values[r, :c] . controls[f, inputs[:c]]`` for the first ``rows``
-    rows and ``cols`` columns of each part at ``lod`` (row-major values per part).
-
-    Frames come in tiles of four: a full tile shares each matrix row between its four
-    frames; the frames of a last partial tile (and a single frame) share one pass over the
-    gathered inputs between four rows instead.
-    """
-    n_frames = controls.shape[0]
-    for f0 in range(0, n_frames, 4):
-        tile = min(4, n_frames - f0)
-        for p in numba.prange(part_begin, part_end):  # a plain loop unless compiled parallel
+    """``out[f, targets[r]] = sum_j M[r, j] * controls[f, inputs[j]]`` over the first ``rows``
+    rows and ``cols`` columns of each part at ``lod`` (layout: see above; ``lds``: leading
+    dimensions). Whole tiles of frames first, spread over threads when compiled parallel; the
+    frames left (fewer than MIN_TILE_FRAMES) then go one by one, parts spread over threads."""
+    n_frames, n_controls = controls.shape
+    n_tiles = n_frames // TILE_FRAMES + (1 if n_frames % TILE_FRAMES >= MIN_TILE_FRAMES else 0)
+    if n_tiles:
+        for s in numba.prange(n_tiles):  # a plain loop unless compiled parallel
+            f0 = s * TILE_FRAMES
+            tile = min(TILE_FRAMES, n_frames - f0)
+            xt = np.zeros((n_controls, TILE_FRAMES), np.float32)  # per tile: private to its thread
+            res = np.empty((TILE_ROWS, TILE_FRAMES), np.float32)
+            for k in range(tile):
+                for x in range(n_controls):
+                    xt[x, k] = controls[f0 + k, x]
+            for p in range(part_begin, part_end):
+                r = rows[p, lod]
+                for i in range(0, r, TILE_ROWS):
+                    _tile_block(xt, out, res, f0, tile, values, value_offsets[p] + i, lds[p], cols[p, lod], inputs,
+                                input_offsets[p], targets, target_offsets[p] + i, min(TILE_ROWS, r - i))
+    first = min(n_tiles * TILE_FRAMES, n_frames)
+    if first < n_frames:
+        for p in numba.prange(part_begin, part_end):  # parts outside: a part's values stay in cache
             r = rows[p, lod]
-            c = cols[p, lod]
-            if r == 0:
-                continue
-            x = np.empty((4, c), np.float32)  # per part: safe from many threads and in parallel
-            ib = input_offsets[p]
-            for t in range(tile):
-                for j in range(c):
-                    x[t, j] = controls[f0 + t, inputs[ib + j]]
-            nc = n_cols[p]
-            o = value_offsets[p]
-            tg = target_offsets[p]
-            if tile == 4:
-                x0, x1, x2, x3 = x[0, :c], x[1, :c], x[2, :c], x[3, :c]
-                for i in range(r):
-                    a = values[o + i * nc:o + i * nc + c]
-                    s0, s1, s2, s3 = _dot4(a, a, a, a, x0, x1, x2, x3, c)
-                    g = targets[tg + i]
-                    out[f0, g] = s0
-                    out[f0 + 1, g] = s1
-                    out[f0 + 2, g] = s2
-                    out[f0 + 3, g] = s3
-                continue
-            for t in range(tile):
-                xs = x[t, :c]
-                i = 0
-                while i < r:
-                    a0 = values[o + i * nc:o + i * nc + c]
-                    a1 = values[o + (i + 1) * nc:o + (i + 1) * nc + c] if i + 1 < r else a0
-                    a2 = values[o + (i + 2) * nc:o + (i + 2) * nc + c] if i + 2 < r else a0
-                    a3 = values[o + (i + 3) * nc:o + (i + 3) * nc + c] if i + 3 < r else a0
-                    s0, s1, s2, s3 = _dot4(a0, a1, a2, a3, xs, xs, xs, xs, c)
-                    out[f0 + t, targets[tg + i]] = s0
-                    if i + 1 < r:
-                        out[f0 + t, targets[tg + i + 1]] = s1
-                    if i + 2 < r:
-                        out[f0 + t, targets[tg + i + 2]] = s2
-                    if i + 3 < r:
-                        out[f0 + t, targets[tg + i + 3]] = s3
-                    i += 4
+            res = np.empty(FRAME_ROWS, np.float32)
+            for f in range(first, n_frames):
+                for i in range(0, r, FRAME_ROWS):
+                    _frame_block(controls, f, out, res, values, value_offsets[p] + i, lds[p], cols[p, lod], inputs,
+                                 input_offsets[p], targets, target_offsets[p] + i, min(FRAME_ROWS, r - i))
 
 
 #: the joint-group kernel, one thread
-linear_joint_groups = numba.njit(cache=True, boundscheck=False, nogil=True)(_linear_joint_groups)
-
+linear_joint_groups = numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True)(
+    _linear_joint_groups)
 
 def _renamed(fn, name: str):
     """``fn`` under another name, so that numba caches its second compilation separately."""
@@ -106,7 +189,8 @@ def _renamed(fn, name: str):
 
 #: the same source with the parts spread over threads: every (row, frame) value is computed by
 #: the same code, so the numbers are identical; used only for parts with disjoint outputs
-linear_joint_groups_parallel = numba.njit(cache=True, boundscheck=False, nogil=True, parallel=True)(
+linear_joint_groups_parallel = numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True,
+                                          parallel=True)(
     _renamed(_linear_joint_groups, "_linear_joint_groups_parallel"))
 
 

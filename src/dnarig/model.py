@@ -18,8 +18,8 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from .codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
-                     Columns, Cursor, segment_indices, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
-                     spec)
+                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
+                     as_stored, gather_items, pack_ragged, spec, walk_ragged)
 
 VEC3 = Columns(("xs", "ys", "zs"))
 UV = Columns(("us", "vs"))
@@ -203,51 +203,49 @@ class BlendShapeTarget:
 
 
 class _TargetList(ListOf):
-    """``BlendShapeTarget[]`` read in one pass: a tight loop walks the counts, then all deltas
-    and vertex indices are gathered with one vectorised copy and each target gets views."""
+    """``BlendShapeTarget[]`` in one compiled pass each way. Reading walks every target's
+    counts, decodes all deltas and vertex indices at once and gives each target views of
+    them; writing encodes all targets into one buffer. Malformed data is left to the generic
+    reader, which names the exact field."""
+
+    #: deltas xs, ys, zs (f32) and vertexIndices (u32), then a u16 channel index per target
+    _SIZES, _TAIL, _F4, _U4 = (4, 4, 4, 4), 2, np.dtype(">f4"), np.dtype(">u4")
 
     def __init__(self) -> None:
         super().__init__(Record(BlendShapeTarget))
 
     def read(self, cur: Cursor) -> list:
         n = cur.count(self.elem.min_size)
-        buf, pos, end = cur.buf, cur.pos, cur.end
-        unpack = struct.Struct(">I").unpack_from
-        counts = np.empty(n, np.int64)
-        vcounts = np.empty(n, np.int64)
-        starts = np.empty(n, np.int64)
-        for t in range(n):
-            starts[t] = pos
-            if pos + 4 > end:
-                break
-            (k,) = unpack(buf, pos)
-            step = 4 + 4 * k
-            if pos + 3 * step + 6 > end or unpack(buf, pos + step)[0] != k or unpack(buf, pos + 2 * step)[0] != k:
-                break
-            (m,) = unpack(buf, pos + 3 * step)
-            counts[t], vcounts[t] = k, m
-            pos += 3 * step + 4 + 4 * m + 2
-            if pos > end:
-                break
-        else:
-            region = np.frombuffer(buf, np.uint8, pos - cur.pos, cur.pos)
-            rel = starts - cur.pos
-            f4 = np.dtype(">f4")
-            deltas = np.empty((int(counts.sum()), 3), np.float32)
-            for c in range(3):
-                idx = segment_indices(rel + 4 + c * (4 + 4 * counts), 4 * counts)
-                deltas[:, c] = region[idx].view(f4)
-            vstart = rel + 3 * (4 + 4 * counts) + 4
-            vertices = region[segment_indices(vstart, 4 * vcounts)].view(">u4").astype(np.uint32)
-            chan_at = vstart + 4 * vcounts
-            channels = ((region[chan_at].astype(np.uint16) << 8) | region[chan_at + 1]).tolist()
-            d_off = np.concatenate(([0], np.cumsum(counts))).tolist()
-            v_off = np.concatenate(([0], np.cumsum(vcounts))).tolist()
-            cur.pos = pos
-            return [BlendShapeTarget(deltas[d_off[t]:d_off[t + 1]], vertices[v_off[t]:v_off[t + 1]], channels[t])
-                    for t in range(n)]
-        # malformed somewhere: let the generic reader find and report the exact field
-        return super().read(cur)
+        data, starts, counts, pos, status, *_ = walk_ragged(cur, n, self._SIZES, self._TAIL)
+        k = counts[0]
+        if status or (counts[1] != k).any() or (counts[2] != k).any():
+            return super().read(cur)
+        deltas = np.empty((int(k.sum()), 3), np.float32)
+        for c in range(3):
+            deltas[:, c] = gather_items(data, starts[c], k, self._F4)
+        vertices = gather_items(data, starts[3], counts[3], self._U4).astype(np.uint32)
+        chan_at = starts[3] + 4 * counts[3]
+        channels = ((data[chan_at].astype(np.uint16) << 8) | data[chan_at + 1]).tolist()
+        d_off = np.concatenate(([0], np.cumsum(k))).tolist()
+        v_off = np.concatenate(([0], np.cumsum(counts[3]))).tolist()
+        cur.pos = pos
+        return [BlendShapeTarget(deltas[d_off[t]:d_off[t + 1]], vertices[v_off[t]:v_off[t + 1]], channels[t])
+                for t in range(n)]
+
+    def write(self, out: bytearray, value: list) -> None:
+        channels = np.array([int(t.blend_shape_channel_index) for t in value], np.int64)
+        if not len(value) or channels.min() < 0 or channels.max() > 0xFFFF:
+            super().write(out, value)  # nothing to pack, or a channel the generic writer rejects
+            return
+        deltas = [np.asarray(t.deltas).reshape(-1, 3).astype(np.float32, copy=False) for t in value]
+        vertices = [as_stored(t.vertex_indices, self._U4) for t in value]
+        xyz = np.concatenate(deltas).T.astype(self._F4, order="C")
+        k = [len(a) for a in deltas]
+        blob, tail = pack_ragged([k, k, k, [len(v) for v in vertices]], [*xyz, np.concatenate(vertices)], self._TAIL)
+        blob[tail] = channels >> 8
+        blob[tail + 1] = channels & 0xFF
+        out += struct.pack(">I", len(value))
+        out += memoryview(blob)
 
 
 _LAYOUTS = ("layouts",)

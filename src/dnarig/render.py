@@ -144,21 +144,19 @@ def _mesh_colors(name: str, rest: np.ndarray) -> np.ndarray:
 def _posed_meshes(dna, expressions: Mapping[str, Mapping[str, float]], lod: int) -> tuple:
     """Positions ``(E, V, 3)`` of all of ``lod``'s meshes joined, their triangles and colours."""
     from .deform import DeformableMesh
+    from .meshes import lod_meshes
     from .rig import Rig
-    from .skeleton import Skeleton
 
     rig = Rig(dna)
-    skeleton = Skeleton.from_dna(dna)
     gui = np.zeros((len(expressions), len(rig.gui_names)), np.float32)
     for k, values in enumerate(expressions.values()):
         for name, v in values.items():
             gui[k, rig.gui_index(name)] = v
     out = rig.evaluate(gui=gui, lod=lod)
-    skin = skeleton.skin_matrices(out.joints)
     positions, triangles, colors, base = [], [], [], 0
-    for m in np.asarray(dna.definition.lod_mesh_mapping.for_lod(lod), np.int64):
-        mesh = DeformableMesh.from_dna(dna, int(m))
-        pos, _ = mesh.deform(out.blend_shapes, skin)
+    for m in lod_meshes(dna, lod):
+        mesh = DeformableMesh.from_dna(dna, m)
+        pos, _ = rig.deform(out, mesh, normals=False)
         positions.append(pos)
         triangles.append(mesh.triangles + base)
         colors.append(_mesh_colors(dna.definition.mesh_names[m], mesh.positions))
