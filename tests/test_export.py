@@ -19,6 +19,7 @@ from dnarig.coordsys import transform_coordinate_system
 from dnarig.deform import DeformableMesh
 from dnarig.export import export_glb, export_obj, export_posed_obj
 from dnarig.meshes import RenderMesh, lod_meshes
+from dnarig.model import BlendShapeTarget
 from dnarig.rig import Rig
 from dnarig.skeleton import Skeleton
 from dnarig.synth import synthesize
@@ -80,14 +81,41 @@ class GLB:
         (buffer,) = self.doc["buffers"]
         assert "uri" not in buffer and buffer["byteLength"] <= len(self.blob) < buffer["byteLength"] + 4
 
-    def accessor(self, index: int) -> np.ndarray:
-        a = self.doc["accessors"][index]
-        view = self.doc["bufferViews"][a["bufferView"]]
+    def _read(self, view_index: int, byte_offset: int, component: int, count: int) -> np.ndarray:
+        view = self.doc["bufferViews"][view_index]
         assert "byteStride" not in view
+        dtype = np.dtype(_COMPONENTS[component])
+        assert (view.get("byteOffset", 0) + byte_offset) % dtype.itemsize == 0  # aligned
+        assert byte_offset + count * dtype.itemsize <= view["byteLength"]
+        return np.frombuffer(self.blob, dtype, count, view.get("byteOffset", 0) + byte_offset)
+
+    def accessor(self, index: int) -> np.ndarray:
+        """The accessor's elements ``(count, width)``: its buffer view (zeros without one) with
+        a sparse accessor's values scattered over it."""
+        a = self.doc["accessors"][index]
         width = _WIDTHS[a["type"]]
-        start = view.get("byteOffset", 0) + a.get("byteOffset", 0)
-        return np.frombuffer(self.blob, _COMPONENTS[a["componentType"]], a["count"] * width, start).reshape(
-            a["count"], width)
+        if "bufferView" in a:
+            data = self._read(a["bufferView"], a.get("byteOffset", 0), a["componentType"], a["count"] * width)
+        else:
+            data = np.zeros(a["count"] * width, _COMPONENTS[a["componentType"]])
+        data = data.reshape(a["count"], width)
+        if "sparse" in a:
+            sparse, count = a["sparse"], a["sparse"]["count"]
+            indices = self.sparse_indices(index)
+            assert count >= 1 and np.all(np.diff(indices.astype(np.int64)) > 0) and indices[-1] < a["count"]
+            values = self._read(sparse["values"]["bufferView"], sparse["values"].get("byteOffset", 0),
+                                a["componentType"], count * width)
+            data = data.copy()
+            data[indices] = values.reshape(count, width)
+        return data
+
+    def sparse_indices(self, index: int) -> np.ndarray:
+        """The element indices a sparse accessor overrides, as stored."""
+        sparse = self.doc["accessors"][index]["sparse"]
+        view = sparse["indices"]
+        for part in ("indices", "values"):
+            assert "target" not in self.doc["bufferViews"][sparse[part]["bufferView"]]
+        return self._read(view["bufferView"], view.get("byteOffset", 0), view["componentType"], sparse["count"])
 
     def node_matrix(self, index: int) -> np.ndarray:
         """A node's local matrix ``T @ R @ S`` (column vectors)."""
@@ -107,6 +135,26 @@ class GLB:
                 cache[i] = world(parent[i]) @ local if i in parent else local
             return cache[i]
         return {i: world(i) for i in range(len(self.doc["nodes"]))}
+
+
+def check_morph_target(glb: GLB, accessor: int, dna: dnarig.DNA, mesh_index: int, render: RenderMesh,
+                       channel: int) -> None:
+    """A morph target's POSITION is sparse over exactly the render vertices the channel's DNA
+    targets move (one zero delta at vertex 0 when none), with 16-bit indices where they fit,
+    holds their summed deltas, and its min/max bound the whole array, implicit zeros included."""
+    per_position = np.zeros((len(dna.geometry.meshes[mesh_index].positions), 3))
+    for t in dna.geometry.meshes[mesh_index].blend_shape_targets:
+        if t.blend_shape_channel_index == channel:
+            np.add.at(per_position, np.asarray(t.vertex_indices, np.int64), np.asarray(t.deltas).reshape(-1, 3))
+    expected = per_position[render.position_index]
+    a = glb.doc["accessors"][accessor]
+    assert "bufferView" not in a
+    assert a["sparse"]["indices"]["componentType"] == (5123 if render.vertex_count <= 1 << 16 else 5125)
+    moved = np.flatnonzero(np.any(expected != 0, axis=1))
+    np.testing.assert_array_equal(glb.sparse_indices(accessor), moved if len(moved) else [0])
+    got = glb.accessor(accessor)
+    np.testing.assert_allclose(got, expected, atol=1e-6)
+    assert a["min"] == got.min(axis=0).tolist() and a["max"] == got.max(axis=0).tolist()
 
 
 def quaternion_matrix(q) -> np.ndarray:
@@ -161,12 +209,7 @@ def test_meshes_skeleton_and_morph_targets(exports, name):
             targets = prim.get("targets", [])
             assert len(targets) == len(names) == len(gl_mesh.get("weights", []))
             for target, channel in zip(targets, channels):
-                per_position = np.zeros((len(mesh.positions), 3))
-                for t in mesh.blend_shape_targets:
-                    if t.blend_shape_channel_index == channel:
-                        per_position[np.asarray(t.vertex_indices)] += t.deltas
-                np.testing.assert_allclose(glb.accessor(target["POSITION"]), per_position[render.position_index],
-                                           atol=1e-6)
+                check_morph_target(glb, target["POSITION"], dna, index, render, channel)
             # skin weights: every set sums (with the others) to 1 and reproduces the DNA's
             joints = [glb.accessor(attrs[f"JOINTS_{k}"]) for k in range(4) if f"JOINTS_{k}" in attrs]
             weights = [glb.accessor(attrs[f"WEIGHTS_{k}"]) for k in range(4) if f"WEIGHTS_{k}" in attrs]
@@ -206,6 +249,60 @@ def test_trimesh_reads_the_same_meshes(exports, name):
         geometry = scene.geometry[render.name]
         np.testing.assert_allclose(geometry.vertices, render.positions, atol=1e-6)
         np.testing.assert_array_equal(geometry.faces, render.triangles)
+
+
+def _target_channels(glb: GLB, dna: dnarig.DNA, mesh: int) -> list[int]:
+    names = dna.definition.blend_shape_channel_names
+    return [names.index(n) for n in glb.doc["meshes"][mesh]["extras"]["targetNames"]]
+
+
+def test_morph_targets_sum_repeats_in_order_of_appearance(tmp_path):
+    """Targets of one channel and repeated positions are summed, channels keep the order they
+    first appear in, a channel whose only target is empty still gets a morph target, and more
+    than 65,536 render vertices take 32-bit sparse indices."""
+    dna = _dna("synth")
+    mesh = dna.geometry.meshes[0]
+    for name in ("layout_positions", "layout_texture_coordinates", "layout_normals"):
+        setattr(mesh, name, np.tile(np.asarray(getattr(mesh, name)), 400))  # every position 400 render vertices
+    targets = mesh.blend_shape_targets[::-1]
+    first = targets[0]
+    moved = np.asarray(first.vertex_indices)
+    still = np.setdiff1d(np.arange(len(mesh.positions)), moved)[0]
+    again = BlendShapeTarget(deltas=np.array([[0.5, 0, 0], [0, 0.25, 0], [0, 0, 0.125]], np.float32),
+                             vertex_indices=np.array([moved[0], moved[0], still], np.uint32),
+                             blend_shape_channel_index=first.blend_shape_channel_index)
+    empty = BlendShapeTarget(deltas=np.zeros((0, 3), np.float32), vertex_indices=np.zeros(0, np.uint32),
+                             blend_shape_channel_index=targets[2].blend_shape_channel_index)
+    mesh.blend_shape_targets = [first, targets[1], again, empty] + targets[3:]
+    path = export_glb(dna, tmp_path / "repeats.glb")
+    validate(path)
+    glb = GLB(path)
+    render = RenderMesh.from_dna(dna, 0)
+    assert render.vertex_count > 1 << 16
+    appearance = list(dict.fromkeys(int(t.blend_shape_channel_index) for t in mesh.blend_shape_targets))
+    assert _target_channels(glb, dna, 0) == appearance
+    for target, channel in zip(glb.doc["meshes"][0]["primitives"][0]["targets"], appearance):
+        check_morph_target(glb, target["POSITION"], dna, 0, render, channel)
+
+
+def test_metahuman_head_scale(tmp_path):
+    """A MetaHuman-sized head (782 channels on some 24,600 render vertices, LOD 0, no clip)
+    stays valid and compact: only moved vertices are stored."""
+    dna = synthesize("metahuman-head", 0, geometry=True)
+    path = export_glb(dna, tmp_path / "head.glb")
+    validate(path)
+    glb = GLB(path)
+    render = RenderMesh.from_dna(dna, 0)
+    channels = _target_channels(glb, dna, 0)
+    targets = glb.doc["meshes"][0]["primitives"][0]["targets"]
+    assert len(targets) == len(channels) == len({int(t.blend_shape_channel_index)
+                                                 for t in dna.geometry.meshes[0].blend_shape_targets})
+    dense = len(targets) * render.vertex_count * 12  # bytes of the same targets as dense accessors
+    assert path.stat().st_size < dense / 10
+    for k in (0, 1, len(targets) // 2, len(targets) - 1):
+        check_morph_target(glb, targets[k]["POSITION"], dna, 0, render, channels[k])
+    scene = trimesh.load(path, force="scene", process=False)
+    np.testing.assert_allclose(scene.geometry[render.name].vertices, render.positions, atol=1e-6)
 
 
 def test_more_than_four_influences_use_a_second_set(exports):

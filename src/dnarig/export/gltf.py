@@ -2,19 +2,24 @@
 
 What the file holds
 -------------------
-* **Meshes** of one LOD (:func:`dnarig.meshes.lod_meshes`; any without faces left out), each a :class:`~dnarig.meshes.RenderMesh`
-  primitive: ``POSITION``, ``NORMAL`` (unit length), ``TEXCOORD_0`` (``v`` flipped to glTF's
-  top-left origin), ``indices`` and the DNA skin weights as ``JOINTS_n``/``WEIGHTS_n`` sets of
-  four influences, heaviest first, duplicates merged, each vertex's weights normalised to
-  sum 1. A vertex without influences is bound to the skeleton root at weight 1 (the same rule
-  :mod:`dnarig.lods` applies when LOD filtering leaves a vertex with nothing).
+* **Meshes** of one LOD (:func:`dnarig.meshes.lod_meshes`; any without faces left out), each a
+  :class:`~dnarig.meshes.RenderMesh` primitive: ``POSITION``, ``NORMAL`` (unit length),
+  ``TEXCOORD_0`` (``v`` flipped to glTF's top-left origin), ``indices`` and the DNA skin weights
+  as ``JOINTS_n``/``WEIGHTS_n`` sets of four influences, heaviest first, duplicates merged, each
+  vertex's weights normalised to sum 1. A vertex without influences is bound to the skeleton
+  root at weight 1 (the same rule :mod:`dnarig.lods` applies when LOD filtering leaves a vertex
+  with nothing).
 * **Skeleton**: every DNA joint (not only the LOD's, since skin weights may name any joint) is
   one node, glTF node ``j`` = DNA joint ``j``, with its neutral translation, rotation
   (quaternion of the DNA Euler angles, sequence and signs honoured) and scale 1; one skin
   over all joints with inverse bind matrices ``inv(neutral world)`` from
   :class:`dnarig.skeleton.Skeleton`.
-* **Blend shapes**: each DNA blend shape target of a mesh becomes a morph target of ``POSITION``
-  deltas per render vertex, named after its channel in ``mesh.extras.targetNames``.
+* **Blend shapes**: each blend shape channel with DNA targets on a mesh becomes a morph target
+  of ``POSITION`` deltas per render vertex, named after the channel in
+  ``mesh.extras.targetNames``. Targets are sparse accessors (zero base, only the render vertices
+  the target moves; one zero delta at vertex 0 for a target that moves nothing, since glTF needs
+  at least one), all of a mesh's targets sharing one indices and one values buffer view: a
+  MetaHuman head's hundreds of targets each move a small part of its vertices.
 * **Animation** (with a clip): the clip evaluated on the rig at the export LOD, baked per frame
   at the clip's fps with LINEAR interpolation: the local translation/rotation/scale of every
   joint the LOD uses or the clip moves (``t = neutral + dt``, rotation from the neutral plus
@@ -35,12 +40,13 @@ inverse bind matrices remain those of the DNA skeleton.
 
 from __future__ import annotations
 
+import json
 import os
+import struct
 from pathlib import Path
 from typing import Any, Optional, Union
 
 import numpy as np
-import pygltflib as gl
 
 from ..clips import Clip, ClipError, evaluate_clip
 from ..coordsys import change_of_basis
@@ -55,9 +61,9 @@ __all__ = ["export_glb", "matrix_to_quaternion", "basis_transform"]
 PathLike = Union[str, os.PathLike]
 
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
-_COMPONENT_TYPES = {np.dtype(np.float32): gl.FLOAT, np.dtype(np.uint16): gl.UNSIGNED_SHORT,
-                    np.dtype(np.uint32): gl.UNSIGNED_INT}
-_ACCESSOR_TYPES = {1: gl.SCALAR, 2: gl.VEC2, 3: gl.VEC3, 4: gl.VEC4, 16: gl.MAT4}
+_TRIANGLES = 4
+_COMPONENT_TYPES = {np.dtype(np.float32): 5126, np.dtype(np.uint16): 5123, np.dtype(np.uint32): 5125}
+_ACCESSOR_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 #: glTF's axes in DNA direction words (``dna-format.md`` 6.5)
 _GLTF_AXES = ("right", "up", "front")
 #: metres per DNA translation unit (``dna-format.md`` 6.3: 0 cm, 1 m)
@@ -172,56 +178,132 @@ def _skin_sets(mesh: Mesh, render: RenderMesh, root_joint: int) -> list[tuple[np
             for k in range(0, width, _INFLUENCES_PER_SET)]
 
 
-def _morph_targets(mesh: Mesh, render: RenderMesh) -> tuple[list[int], list[np.ndarray]]:
-    """Channel index and ``POSITION`` deltas per render vertex ``(V, 3)`` float32 of every
-    blend shape channel the mesh has targets for, in order of first appearance (targets of
-    the same channel are summed)."""
-    channels: list[int] = []
-    deltas: dict[int, np.ndarray] = {}
-    positions = len(mesh.positions)
-    for target in mesh.blend_shape_targets:
-        c = int(target.blend_shape_channel_index)
-        if c not in deltas:
-            channels.append(c)
-            deltas[c] = np.zeros((positions, 3), np.float32)
-        np.add.at(deltas[c], np.asarray(target.vertex_indices, np.int64),
-                  np.asarray(target.deltas, np.float32).reshape(-1, 3))
-    return channels, [render.expand(deltas[c]) for c in channels]
+def _morph_targets(mesh: Mesh, render: RenderMesh) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray]:
+    """The channels the mesh has blend shape targets for (in order of first appearance) and
+    their ``POSITION`` deltas per render vertex in sparse form ``(offsets, vertices, deltas)``:
+    target ``k`` moves render vertices ``vertices[offsets[k]:offsets[k + 1]]`` (uint32, strictly
+    increasing) by ``deltas[offsets[k]:offsets[k + 1]]`` (float32 ``(N, 3)``, none zero). Targets
+    of one channel and repeated positions are summed; a target moving nothing keeps one zero
+    delta at vertex 0, as a glTF sparse accessor holds at least one element."""
+    targets = mesh.blend_shape_targets
+    target_channel = np.array([int(t.blend_shape_channel_index) for t in targets], np.int64)
+    unique, first, slot_of_unique = np.unique(target_channel, return_index=True, return_inverse=True)
+    appearance = np.argsort(first)
+    rank = np.empty_like(appearance)
+    rank[appearance] = np.arange(len(appearance))
+    slots = len(unique)
+    sizes = np.array([len(t.vertex_indices) for t in targets], np.int64)
+    slot = np.repeat(rank[slot_of_unique], sizes)
+    position = np.concatenate([np.asarray(t.vertex_indices, np.int64) for t in targets])
+    delta = np.concatenate([np.asarray(t.deltas, np.float32).reshape(-1, 3) for t in targets])
+    # every (target, position) entry goes to each render vertex of that position
+    index = render.position_index.astype(np.int64)
+    by_position = np.argsort(index, kind="stable")
+    per_position = np.bincount(index, minlength=len(mesh.positions))
+    first_vertex = np.cumsum(per_position) - per_position
+    copies = per_position[position]
+    entry = np.repeat(np.arange(len(position)), copies)
+    within = np.arange(len(entry)) - np.repeat(np.cumsum(copies) - copies, copies)
+    vertex = by_position[first_vertex[position][entry] + within]
+    # one candidate zero row per target at vertex 0; unique keys sort by target, then vertex
+    vertices = render.vertex_count
+    keys, inverse = np.unique(np.concatenate([slot[entry] * vertices + vertex, np.arange(slots) * vertices]),
+                              return_inverse=True)
+    rows = np.concatenate([delta[entry], np.zeros((slots, 3), np.float32)])
+    summed = np.stack([np.bincount(inverse, weights=rows[:, k], minlength=len(keys))
+                       for k in range(3)], axis=1).astype(np.float32)
+    slot, vertex = np.divmod(keys, vertices)
+    nonzero = np.any(summed != 0, axis=1)
+    keep = nonzero | ((vertex == 0) & (np.bincount(slot[nonzero], minlength=slots) == 0)[slot])
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(slot[keep], minlength=slots))])
+    return unique[appearance].tolist(), offsets, vertex[keep].astype(np.uint32), summed[keep]
 
 
 # ---------------------------------------------------------------------------------- GLB assembly
 
 class _Binary:
-    """The GLB binary chunk under construction: one buffer view and one accessor per array."""
+    """The GLB binary chunk under construction: buffer views and accessors are appended to the
+    document as arrays arrive; the arrays are copied once, 4-byte aligned, by :meth:`write_into`."""
 
-    def __init__(self, gltf: gl.GLTF2) -> None:
-        self.gltf = gltf
-        self.parts: list[bytes] = []
+    def __init__(self, doc: dict[str, Any]) -> None:
+        self.views: list[dict[str, Any]] = doc["bufferViews"]
+        self.accessors: list[dict[str, Any]] = doc["accessors"]
+        self.arrays: list[np.ndarray] = []
         self.size = 0
+
+    def view(self, array: np.ndarray, target: Optional[int] = None) -> int:
+        """Append ``array``'s bytes as a buffer view; its index."""
+        array = np.ascontiguousarray(array)
+        view: dict[str, Any] = {"buffer": 0, "byteOffset": self.size, "byteLength": array.nbytes}
+        if target is not None:
+            view["target"] = target
+        self.views.append(view)
+        self.arrays.append(array)
+        self.size += array.nbytes + (-array.nbytes % 4)
+        return len(self.views) - 1
 
     def add(self, array: np.ndarray, *, target: Optional[int] = None, bounds: bool = False,
             width: Optional[int] = None) -> int:
         """Append ``array`` (first axis = elements; ``width`` components each, default the
-        product of the other axes) and return its accessor's index."""
-        array = np.ascontiguousarray(array)
+        product of the other axes) as a buffer view with one accessor; the accessor's index."""
         count = array.shape[0]
         width = width or int(np.prod(array.shape[1:], dtype=np.int64))
-        data = array.tobytes()
-        self.gltf.bufferViews.append(gl.BufferView(buffer=0, byteOffset=self.size, byteLength=len(data),
-                                                   target=target))
-        flat = array.reshape(count, width)
-        self.gltf.accessors.append(gl.Accessor(
-            bufferView=len(self.gltf.bufferViews) - 1, componentType=_COMPONENT_TYPES[array.dtype],
-            count=count, type=_ACCESSOR_TYPES[width],
-            min=flat.min(axis=0).tolist() if bounds else None,
-            max=flat.max(axis=0).tolist() if bounds else None))
-        padded = data + b"\0" * (-len(data) % 4)
-        self.parts.append(padded)
-        self.size += len(padded)
-        return len(self.gltf.accessors) - 1
+        accessor: dict[str, Any] = {"bufferView": self.view(array, target),
+                                    "componentType": _COMPONENT_TYPES[array.dtype],
+                                    "count": count, "type": _ACCESSOR_TYPES[width]}
+        if bounds:
+            flat = array.reshape(count, width)
+            accessor["min"], accessor["max"] = flat.min(axis=0).tolist(), flat.max(axis=0).tolist()
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
 
-    def blob(self) -> bytes:
-        return b"".join(self.parts)
+    def sparse(self, count: int, offsets: np.ndarray, indices: np.ndarray, values: np.ndarray) -> list[int]:
+        """Append ``len(offsets) - 1`` float accessors of ``count`` rows, each zero but for rows
+        ``indices[offsets[k]:offsets[k + 1]]`` (strictly increasing, at least one) set to the same
+        rows of ``values (N, width)``: glTF sparse accessors without a base view, sharing one
+        indices and one values buffer view. ``min``/``max`` cover the implicit zeros too. Returns
+        the accessors' indices."""
+        values = np.asarray(values, np.float32)
+        index_type = np.uint16 if count <= 1 << 16 else np.uint32
+        index_view = self.view(indices.astype(index_type))
+        value_view = self.view(values)
+        starts, sizes = offsets[:-1], np.diff(offsets)
+        partial = (sizes < count)[:, None]  # some rows left at the base's zero
+        low = np.minimum.reduceat(values, starts, axis=0)
+        high = np.maximum.reduceat(values, starts, axis=0)
+        low, high = np.where(partial, np.minimum(low, 0), low), np.where(partial, np.maximum(high, 0), high)
+        index_size, row_size = np.dtype(index_type).itemsize, 4 * values.shape[1]
+        first = len(self.accessors)
+        for start, size, lo, hi in zip(starts.tolist(), sizes.tolist(), low.tolist(), high.tolist()):
+            self.accessors.append({
+                "componentType": _COMPONENT_TYPES[np.dtype(np.float32)], "count": count,
+                "type": _ACCESSOR_TYPES[values.shape[1]], "min": lo, "max": hi,
+                "sparse": {"count": size,
+                           "indices": {"bufferView": index_view, "byteOffset": start * index_size,
+                                       "componentType": _COMPONENT_TYPES[np.dtype(index_type)]},
+                           "values": {"bufferView": value_view, "byteOffset": start * row_size}}})
+        return list(range(first, len(self.accessors)))
+
+    def write_into(self, chunk: np.ndarray) -> None:
+        """Copy every view's bytes to its offset in ``chunk`` (uint8, ``size`` long, zeroed)."""
+        for view, array in zip(self.views, self.arrays):
+            chunk[view["byteOffset"]:view["byteOffset"] + array.nbytes] = array.reshape(-1).view(np.uint8)
+
+
+def _glb(doc: dict[str, Any], binary: _Binary) -> bytearray:
+    """The GLB container: header, the JSON chunk (space padded) and, when there is binary data,
+    the BIN chunk (zero padded), assembled in one preallocated buffer."""
+    text = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
+    text += b" " * (-len(text) % 4)
+    bin_at = 20 + len(text)
+    total = bin_at + (8 + binary.size if binary.size else 0)
+    out = bytearray(total)
+    struct.pack_into("<4sIII4s", out, 0, b"glTF", 2, total, len(text), b"JSON")
+    out[20:bin_at] = text
+    if binary.size:
+        struct.pack_into("<I4s", out, bin_at, binary.size, b"BIN\0")
+        binary.write_into(np.frombuffer(out, np.uint8, binary.size, bin_at + 8))
+    return out
 
 
 def _floats(values: np.ndarray) -> list[float]:
@@ -229,7 +311,7 @@ def _floats(values: np.ndarray) -> list[float]:
     return [float(v) for v in values]
 
 
-def _add_skeleton(gltf: gl.GLTF2, dna: DNA, skeleton: Skeleton) -> list[int]:
+def _add_skeleton(doc: dict[str, Any], dna: DNA, skeleton: Skeleton) -> list[int]:
     """Joint nodes ``0 .. J-1`` in their neutral pose, children of each other as in the DNA;
     returns the DNA's root joints (to be parented under the change-of-basis node)."""
     neutral = skeleton.local_matrices()
@@ -237,13 +319,15 @@ def _add_skeleton(gltf: gl.GLTF2, dna: DNA, skeleton: Skeleton) -> list[int]:
     names = dna.definition.joint_names
     parents = skeleton.parents
     for j in range(skeleton.joint_count):
+        node = {"name": names[j], "translation": _floats(neutral[j, :3, 3]), "rotation": _floats(rotations[j])}
         children = np.flatnonzero(parents == j).tolist()
-        gltf.nodes.append(gl.Node(name=names[j], translation=_floats(neutral[j, :3, 3]),
-                                  rotation=_floats(rotations[j]), children=children or None))
+        if children:
+            node["children"] = children
+        doc["nodes"].append(node)
     return np.flatnonzero(parents < 0).tolist()
 
 
-def _add_animation(gltf: gl.GLTF2, binary: _Binary, skeleton: Skeleton, clip: Clip, rig: Any, lod: int,
+def _add_animation(doc: dict[str, Any], binary: _Binary, skeleton: Skeleton, clip: Clip, rig: Any, lod: int,
                    morph_nodes: list[tuple[int, list[int]]]) -> None:
     """Bake ``clip`` (evaluated on ``rig`` at ``lod``) into one glTF animation."""
     outputs = evaluate_clip(rig, clip, lod)
@@ -257,14 +341,14 @@ def _add_animation(gltf: gl.GLTF2, binary: _Binary, skeleton: Skeleton, clip: Cl
         raise ClipError(f"the rig gives non-finite joint or blend shape values at {len(frames)} frame(s), first "
                         f"{frames[:5].tolist()} (are quaternion controls the clip leaves at 0 in use?)",
                         row=int(frames[0]))
-    animation = gl.Animation(name=f"clip_{clip.frame_count}f_{clip.fps:g}fps", samplers=[], channels=[])
+    samplers: list[dict[str, Any]] = []
+    channels: list[dict[str, Any]] = []
     times = binary.add(clip.times, bounds=True)
 
     def channel(node: int, path: str, values: np.ndarray, width: int) -> None:
         output = binary.add(np.ascontiguousarray(values, np.float32), width=width)
-        animation.samplers.append(gl.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
-        animation.channels.append(gl.AnimationChannel(sampler=len(animation.samplers) - 1,
-                                                      target=gl.AnimationChannelTarget(node=node, path=path)))
+        samplers.append({"input": times, "output": output, "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
 
     if joints.shape[1]:
         if joints.shape[1] != skeleton.joint_count:
@@ -279,37 +363,39 @@ def _add_animation(gltf: gl.GLTF2, binary: _Binary, skeleton: Skeleton, clip: Cl
             channel(j, "translation", local[:, j, :3, 3], 3)
             channel(j, "rotation", rotations[:, j], 4)
             channel(j, "scale", 1.0 + joints[:, j, 6:9], 3)
-    for node, channels in morph_nodes:
-        values = weights[:, channels] if weights.shape[1] else np.zeros((clip.frame_count, len(channels)))
+    for node, mapped in morph_nodes:
+        values = weights[:, mapped] if weights.shape[1] else np.zeros((clip.frame_count, len(mapped)))
         channel(node, "weights", values.reshape(-1), 1)
-    if animation.channels:
-        gltf.animations.append(animation)
+    if channels:
+        doc["animations"].append({"name": f"clip_{clip.frame_count}f_{clip.fps:g}fps", "samplers": samplers,
+                                  "channels": channels})
 
 
-def _add_mesh(gltf: gl.GLTF2, binary: _Binary, dna: DNA, index: int, render: RenderMesh,
+def _add_mesh(doc: dict[str, Any], binary: _Binary, dna: DNA, index: int, render: RenderMesh,
               root_joint: Optional[int], blend_shapes: bool) -> list[int]:
     """Append DNA mesh ``index`` as a glTF mesh of one primitive (skinned unless ``root_joint``
     is ``None``, i.e. the DNA has no joints); returns the channels of its morph targets."""
     mesh = dna.geometry.meshes[index]
     uvs = render.uvs.copy()
     uvs[:, 1] = 1.0 - uvs[:, 1]
-    attributes = gl.Attributes(POSITION=binary.add(render.positions, target=_ARRAY_BUFFER, bounds=True),
-                               NORMAL=binary.add(_unit_normals(render), target=_ARRAY_BUFFER),
-                               TEXCOORD_0=binary.add(uvs, target=_ARRAY_BUFFER))
+    attributes = {"POSITION": binary.add(render.positions, target=_ARRAY_BUFFER, bounds=True),
+                  "NORMAL": binary.add(_unit_normals(render), target=_ARRAY_BUFFER),
+                  "TEXCOORD_0": binary.add(uvs, target=_ARRAY_BUFFER)}
     if root_joint is not None:
         for k, (joints, weights) in enumerate(_skin_sets(mesh, render, root_joint)):
-            setattr(attributes, f"JOINTS_{k}", binary.add(joints, target=_ARRAY_BUFFER))
-            setattr(attributes, f"WEIGHTS_{k}", binary.add(weights, target=_ARRAY_BUFFER))
-    primitive = gl.Primitive(attributes=attributes, mode=gl.TRIANGLES,
-                             indices=binary.add(render.triangles.reshape(-1), target=_ELEMENT_ARRAY_BUFFER))
-    gl_mesh = gl.Mesh(name=render.name, primitives=[primitive])
-    channels, deltas = _morph_targets(mesh, render) if blend_shapes else ([], [])
-    if channels:
-        primitive.targets = [{"POSITION": binary.add(d, target=_ARRAY_BUFFER, bounds=True)} for d in deltas]
-        gl_mesh.weights = [0.0] * len(channels)
+            attributes[f"JOINTS_{k}"] = binary.add(joints, target=_ARRAY_BUFFER)
+            attributes[f"WEIGHTS_{k}"] = binary.add(weights, target=_ARRAY_BUFFER)
+    primitive = {"attributes": attributes, "mode": _TRIANGLES,
+                 "indices": binary.add(render.triangles.reshape(-1), target=_ELEMENT_ARRAY_BUFFER)}
+    gl_mesh = {"name": render.name, "primitives": [primitive]}
+    channels: list[int] = []
+    if blend_shapes and mesh.blend_shape_targets:
+        channels, offsets, vertices, deltas = _morph_targets(mesh, render)
+        primitive["targets"] = [{"POSITION": a} for a in binary.sparse(render.vertex_count, offsets, vertices, deltas)]
+        gl_mesh["weights"] = [0.0] * len(channels)
         names = dna.definition.blend_shape_channel_names
-        gl_mesh.extras = {"targetNames": [names[c] for c in channels]}
-    gltf.meshes.append(gl_mesh)
+        gl_mesh["extras"] = {"targetNames": [names[c] for c in channels]}
+    doc["meshes"].append(gl_mesh)
     return channels
 
 
@@ -325,21 +411,23 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     skeleton = Skeleton.from_dna(dna)
     rotation, scale = basis_transform(dna)
 
-    gltf = gl.GLTF2(asset=gl.Asset(version="2.0", generator="dnarig"), scene=0, scenes=[], nodes=[],
-                    meshes=[], accessors=[], bufferViews=[], skins=[], animations=[])
-    binary = _Binary(gltf)
+    doc: dict[str, Any] = {"asset": {"version": "2.0", "generator": "dnarig"}, "scene": 0, "scenes": [],
+                           "nodes": [], "meshes": [], "accessors": [], "bufferViews": [], "skins": [],
+                           "animations": []}
+    binary = _Binary(doc)
+    nodes = doc["nodes"]
     joint_count = skeleton.joint_count
     root = joint_count  # node index of the change-of-basis node
-    root_joints = _add_skeleton(gltf, dna, skeleton)
-    gltf.nodes.append(gl.Node(name="DNA_to_glTF", rotation=_floats(matrix_to_quaternion(rotation)),
-                              scale=[scale] * 3, children=root_joints))
+    root_joints = _add_skeleton(doc, dna, skeleton)
+    nodes.append({"name": "DNA_to_glTF", "rotation": _floats(matrix_to_quaternion(rotation)),
+                  "scale": [scale] * 3, "children": root_joints})
     scene_nodes = [root]
     if joint_count:
         ibm = np.ascontiguousarray(skeleton.inverse_bind_matrices().transpose(0, 2, 1), np.float32)
         ibm[:, :3, 3] = 0.0  # column-major: the bottom row of every affine matrix is exactly 0 0 0 1
         ibm[:, 3, 3] = 1.0
-        gltf.skins.append(gl.Skin(name="skeleton", joints=list(range(joint_count)), skeleton=root,
-                                  inverseBindMatrices=binary.add(ibm, width=16)))
+        doc["skins"].append({"name": "skeleton", "joints": list(range(joint_count)), "skeleton": root,
+                             "inverseBindMatrices": binary.add(ibm, width=16)})
     root_joint = int(skeleton.levels[0][0]) if joint_count else None
 
     morph_nodes: list[tuple[int, list[int]]] = []
@@ -347,21 +435,25 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
         render = RenderMesh.from_dna(dna, index)
         if render.triangle_count == 0:
             continue  # glTF has no empty accessors: a mesh without faces draws nothing anyway
-        channels = _add_mesh(gltf, binary, dna, index, render, root_joint, blend_shapes)
-        gltf.nodes.append(gl.Node(name=render.name, mesh=len(gltf.meshes) - 1, skin=0 if joint_count else None))
-        (scene_nodes if joint_count else gltf.nodes[root].children).append(len(gltf.nodes) - 1)
+        channels = _add_mesh(doc, binary, dna, index, render, root_joint, blend_shapes)
+        node = {"name": render.name, "mesh": len(doc["meshes"]) - 1}
+        if joint_count:
+            node["skin"] = 0
+        nodes.append(node)
+        (scene_nodes if joint_count else nodes[root]["children"]).append(len(nodes) - 1)
         if channels:
-            morph_nodes.append((len(gltf.nodes) - 1, channels))
+            morph_nodes.append((len(nodes) - 1, channels))
 
     if clip is not None:
         from ..rig import Rig  # imported here: it loads numba, which exporting alone does not need
-        _add_animation(gltf, binary, skeleton, clip, rig if rig is not None else Rig(dna, rotation="euler"), lod,
+        _add_animation(doc, binary, skeleton, clip, rig if rig is not None else Rig(dna, rotation="euler"), lod,
                        morph_nodes)
-    gltf.nodes[root].children = gltf.nodes[root].children or None
-    gltf.scenes.append(gl.Scene(name=dna.descriptor.name or "dna", nodes=scene_nodes))
-    blob = binary.blob()
-    gltf.buffers = [gl.Buffer(byteLength=len(blob))]
-    gltf.set_binary_blob(blob)
+    if not nodes[root]["children"]:
+        del nodes[root]["children"]
+    doc["scenes"].append({"name": dna.descriptor.name or "dna", "nodes": scene_nodes})
+    if binary.size:
+        doc["buffers"] = [{"byteLength": binary.size}]
+    doc = {key: value for key, value in doc.items() if value != []}  # glTF arrays are never empty
     path = Path(path)
-    atomic_write(path, b"".join(gltf.save_to_bytes()))
+    atomic_write(path, _glb(doc, binary))
     return path
