@@ -102,6 +102,7 @@ def test_slider_moves_the_mouth(page, server, controls, name):
     for control, value in controls.items():
         set_slider(page, control, value)
     after = canvas_pixels(page, name)
+    page.screenshot(path=str(ARTIFACTS / f"{name}-board.png"))  # the whole board, for people to look at
     box = page.evaluate("(i) => window.dnarigViewer.projectBox(i)", mouth)
     scale = before.shape[1] / page.evaluate("document.getElementById('canvas').getBoundingClientRect().width")
     y0, y1 = int(box["y0"] * scale), int(np.ceil(box["y1"] * scale)) + 1
