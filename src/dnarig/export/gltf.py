@@ -40,13 +40,16 @@ inverse bind matrices remain those of the DNA skeleton.
 
 from __future__ import annotations
 
-import json
 import os
-import struct
 from pathlib import Path
 from typing import Any, Optional, Union
 
 import numpy as np
+from pygltflib import (ANIM_LINEAR, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, GLTF2, MAT4, SCALAR, TRIANGLES,
+                       UNSIGNED_INT, UNSIGNED_SHORT, VEC2, VEC3, VEC4, Accessor, AccessorSparseIndices,
+                       AccessorSparseValues, Animation, AnimationChannel, AnimationChannelTarget, AnimationSampler,
+                       Asset, Attributes, Buffer, BufferView, Node, Primitive, Scene, Skin, Sparse)
+from pygltflib import Mesh as GLMesh
 
 from ..clips import Clip, ClipError, evaluate_clip
 from ..coordsys import change_of_basis
@@ -60,10 +63,8 @@ __all__ = ["export_glb", "matrix_to_quaternion", "basis_transform"]
 
 PathLike = Union[str, os.PathLike]
 
-_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
-_TRIANGLES = 4
-_COMPONENT_TYPES = {np.dtype(np.float32): 5126, np.dtype(np.uint16): 5123, np.dtype(np.uint32): 5125}
-_ACCESSOR_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+_COMPONENT_TYPES = {np.dtype(np.float32): FLOAT, np.dtype(np.uint16): UNSIGNED_SHORT, np.dtype(np.uint32): UNSIGNED_INT}
+_ACCESSOR_TYPES = {1: SCALAR, 2: VEC2, 3: VEC3, 4: VEC4, 16: MAT4}
 #: glTF's axes in DNA direction words (``dna-format.md`` 6.5)
 _GLTF_AXES = ("right", "up", "front")
 #: metres per DNA translation unit (``dna-format.md`` 6.3: 0 cm, 1 m)
@@ -221,50 +222,63 @@ def _morph_targets(mesh: Mesh, render: RenderMesh) -> tuple[list[int], np.ndarra
 
 # ---------------------------------------------------------------------------------- GLB assembly
 
+def _finite(values: np.ndarray, what: str) -> np.ndarray:
+    """``values``, checked before they reach the document: glTF's JSON has no NaN or infinity,
+    and pygltflib would refuse them only while serialising, without saying where they came from."""
+    if not np.isfinite(values).all():
+        raise ValueError(f"{what} are not all finite: glTF cannot hold NaN or infinite numbers")
+    return values
+
+
 class _Binary:
     """The GLB binary chunk under construction: buffer views and accessors are appended to the
-    document as arrays arrive; the arrays are copied once, 4-byte aligned, by :meth:`write_into`."""
+    pygltflib document as arrays arrive; :meth:`blob` copies the arrays once, 4-byte aligned."""
 
-    def __init__(self, doc: dict[str, Any]) -> None:
-        self.views: list[dict[str, Any]] = doc["bufferViews"]
-        self.accessors: list[dict[str, Any]] = doc["accessors"]
+    def __init__(self, gltf: GLTF2) -> None:
+        self.views: list[BufferView] = gltf.bufferViews
+        self.accessors: list[Accessor] = gltf.accessors
         self.arrays: list[np.ndarray] = []
         self.size = 0
 
     def view(self, array: np.ndarray, target: Optional[int] = None) -> int:
         """Append ``array``'s bytes as a buffer view; its index."""
         array = np.ascontiguousarray(array)
-        view: dict[str, Any] = {"buffer": 0, "byteOffset": self.size, "byteLength": array.nbytes}
-        if target is not None:
-            view["target"] = target
-        self.views.append(view)
+        self.views.append(BufferView(buffer=0, byteOffset=self.size, byteLength=array.nbytes, target=target))
         self.arrays.append(array)
         self.size += array.nbytes + (-array.nbytes % 4)
         return len(self.views) - 1
 
-    def add(self, array: np.ndarray, *, target: Optional[int] = None, bounds: bool = False,
-            width: Optional[int] = None) -> int:
-        """Append ``array`` (first axis = elements; ``width`` components each, default the
-        product of the other axes) as a buffer view with one accessor; the accessor's index."""
-        count = array.shape[0]
-        width = width or int(np.prod(array.shape[1:], dtype=np.int64))
-        accessor: dict[str, Any] = {"bufferView": self.view(array, target),
-                                    "componentType": _COMPONENT_TYPES[array.dtype],
-                                    "count": count, "type": _ACCESSOR_TYPES[width]}
-        if bounds:
-            flat = array.reshape(count, width)
-            accessor["min"], accessor["max"] = flat.min(axis=0).tolist(), flat.max(axis=0).tolist()
-        self.accessors.append(accessor)
+    def accessor(self, dtype: np.dtype, count: int, width: int, *, view: Optional[int] = None,
+                 sparse: Optional[Sparse] = None, low: Optional[list[float]] = None,
+                 high: Optional[list[float]] = None) -> int:
+        """Append an accessor of ``count`` elements of ``width`` components (no byte offset of its
+        own, not normalised: pygltflib drops the ``None`` fields); its index."""
+        self.accessors.append(Accessor(bufferView=view, byteOffset=None,
+                                       componentType=_COMPONENT_TYPES[np.dtype(dtype)], normalized=None,
+                                       count=count, type=_ACCESSOR_TYPES[width], sparse=sparse, min=low, max=high))
         return len(self.accessors) - 1
 
-    def sparse(self, count: int, offsets: np.ndarray, indices: np.ndarray, values: np.ndarray) -> list[int]:
+    def add(self, array: np.ndarray, *, target: Optional[int] = None, bounds: Optional[str] = None,
+            width: Optional[int] = None) -> int:
+        """Append ``array`` (first axis = elements; ``width`` components each, default the
+        product of the other axes) as a buffer view with one accessor, with ``min``/``max`` when
+        ``bounds`` names the data (for the error should it not be finite); the accessor's index."""
+        count = array.shape[0]
+        width = width or int(np.prod(array.shape[1:], dtype=np.int64))
+        low = high = None
+        if bounds is not None:
+            flat = _finite(array.reshape(count, width), bounds)
+            low, high = flat.min(axis=0).tolist(), flat.max(axis=0).tolist()
+        return self.accessor(array.dtype, count, width, view=self.view(array, target), low=low, high=high)
+
+    def sparse(self, count: int, offsets: np.ndarray, indices: np.ndarray, values: np.ndarray, what: str) -> list[int]:
         """Append ``len(offsets) - 1`` float accessors of ``count`` rows, each zero but for rows
         ``indices[offsets[k]:offsets[k + 1]]`` (strictly increasing, at least one) set to the same
-        rows of ``values (N, width)``: glTF sparse accessors without a base view, sharing one
-        indices and one values buffer view. ``min``/``max`` cover the implicit zeros too. Returns
-        the accessors' indices."""
-        values = np.asarray(values, np.float32)
-        index_type = np.uint16 if count <= 1 << 16 else np.uint32
+        rows of ``values (N, width)`` (``what``, for the error should they not be finite): glTF
+        sparse accessors without a base view, sharing one indices and one values buffer view.
+        ``min``/``max`` cover the implicit zeros too. Returns the accessors' indices."""
+        values = _finite(np.asarray(values, np.float32), what)
+        index_type = np.dtype(np.uint16 if count <= 1 << 16 else np.uint32)
         index_view = self.view(indices.astype(index_type))
         value_view = self.view(values)
         starts, sizes = offsets[:-1], np.diff(offsets)
@@ -272,38 +286,21 @@ class _Binary:
         low = np.minimum.reduceat(values, starts, axis=0)
         high = np.maximum.reduceat(values, starts, axis=0)
         low, high = np.where(partial, np.minimum(low, 0), low), np.where(partial, np.maximum(high, 0), high)
-        index_size, row_size = np.dtype(index_type).itemsize, 4 * values.shape[1]
-        first = len(self.accessors)
-        for start, size, lo, hi in zip(starts.tolist(), sizes.tolist(), low.tolist(), high.tolist()):
-            self.accessors.append({
-                "componentType": _COMPONENT_TYPES[np.dtype(np.float32)], "count": count,
-                "type": _ACCESSOR_TYPES[values.shape[1]], "min": lo, "max": hi,
-                "sparse": {"count": size,
-                           "indices": {"bufferView": index_view, "byteOffset": start * index_size,
-                                       "componentType": _COMPONENT_TYPES[np.dtype(index_type)]},
-                           "values": {"bufferView": value_view, "byteOffset": start * row_size}}})
-        return list(range(first, len(self.accessors)))
+        index_size, row_size = index_type.itemsize, values.itemsize * values.shape[1]
+        return [self.accessor(values.dtype, count, values.shape[1], low=lo, high=hi, sparse=Sparse(
+                    count=size,
+                    indices=AccessorSparseIndices(bufferView=index_view, byteOffset=start * index_size,
+                                                  componentType=_COMPONENT_TYPES[index_type]),
+                    values=AccessorSparseValues(bufferView=value_view, byteOffset=start * row_size)))
+                for start, size, lo, hi in zip(starts.tolist(), sizes.tolist(), low.tolist(), high.tolist())]
 
-    def write_into(self, chunk: np.ndarray) -> None:
-        """Copy every view's bytes to its offset in ``chunk`` (uint8, ``size`` long, zeroed)."""
+    def blob(self) -> bytearray:
+        """Every view's bytes at its offset in one zero-padded buffer of ``size`` bytes."""
+        out = bytearray(self.size)
+        chunk = np.frombuffer(out, np.uint8)
         for view, array in zip(self.views, self.arrays):
-            chunk[view["byteOffset"]:view["byteOffset"] + array.nbytes] = array.reshape(-1).view(np.uint8)
-
-
-def _glb(doc: dict[str, Any], binary: _Binary) -> bytearray:
-    """The GLB container: header, the JSON chunk (space padded) and, when there is binary data,
-    the BIN chunk (zero padded), assembled in one preallocated buffer."""
-    text = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
-    text += b" " * (-len(text) % 4)
-    bin_at = 20 + len(text)
-    total = bin_at + (8 + binary.size if binary.size else 0)
-    out = bytearray(total)
-    struct.pack_into("<4sIII4s", out, 0, b"glTF", 2, total, len(text), b"JSON")
-    out[20:bin_at] = text
-    if binary.size:
-        struct.pack_into("<I4s", out, bin_at, binary.size, b"BIN\0")
-        binary.write_into(np.frombuffer(out, np.uint8, binary.size, bin_at + 8))
-    return out
+            chunk[view.byteOffset:view.byteOffset + view.byteLength] = array.reshape(-1).view(np.uint8)
+        return out
 
 
 def _floats(values: np.ndarray) -> list[float]:
@@ -311,23 +308,20 @@ def _floats(values: np.ndarray) -> list[float]:
     return [float(v) for v in values]
 
 
-def _add_skeleton(doc: dict[str, Any], dna: DNA, skeleton: Skeleton) -> list[int]:
+def _add_skeleton(gltf: GLTF2, dna: DNA, skeleton: Skeleton) -> list[int]:
     """Joint nodes ``0 .. J-1`` in their neutral pose, children of each other as in the DNA;
     returns the DNA's root joints (to be parented under the change-of-basis node)."""
-    neutral = skeleton.local_matrices()
+    neutral = _finite(skeleton.local_matrices(), "the neutral joint transforms")
     rotations = matrix_to_quaternion(neutral[:, :3, :3])
     names = dna.definition.joint_names
     parents = skeleton.parents
-    for j in range(skeleton.joint_count):
-        node = {"name": names[j], "translation": _floats(neutral[j, :3, 3]), "rotation": _floats(rotations[j])}
-        children = np.flatnonzero(parents == j).tolist()
-        if children:
-            node["children"] = children
-        doc["nodes"].append(node)
+    gltf.nodes.extend(Node(name=names[j], translation=_floats(neutral[j, :3, 3]), rotation=_floats(rotations[j]),
+                           children=np.flatnonzero(parents == j).tolist())
+                      for j in range(skeleton.joint_count))
     return np.flatnonzero(parents < 0).tolist()
 
 
-def _add_animation(doc: dict[str, Any], binary: _Binary, skeleton: Skeleton, clip: Clip, rig: Any, lod: int,
+def _add_animation(gltf: GLTF2, binary: _Binary, skeleton: Skeleton, clip: Clip, rig: Any, lod: int,
                    morph_nodes: list[tuple[int, list[int]]]) -> None:
     """Bake ``clip`` (evaluated on ``rig`` at ``lod``) into one glTF animation."""
     outputs = evaluate_clip(rig, clip, lod)
@@ -341,14 +335,15 @@ def _add_animation(doc: dict[str, Any], binary: _Binary, skeleton: Skeleton, cli
         raise ClipError(f"the rig gives non-finite joint or blend shape values at {len(frames)} frame(s), first "
                         f"{frames[:5].tolist()} (are quaternion controls the clip leaves at 0 in use?)",
                         row=int(frames[0]))
-    samplers: list[dict[str, Any]] = []
-    channels: list[dict[str, Any]] = []
-    times = binary.add(clip.times, bounds=True)
+    samplers: list[AnimationSampler] = []
+    channels: list[AnimationChannel] = []
+    times = binary.add(clip.times, bounds="the clip's frame times")
 
     def channel(node: int, path: str, values: np.ndarray, width: int) -> None:
         output = binary.add(np.ascontiguousarray(values, np.float32), width=width)
-        samplers.append({"input": times, "output": output, "interpolation": "LINEAR"})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+        samplers.append(AnimationSampler(input=times, output=output, interpolation=ANIM_LINEAR))
+        channels.append(AnimationChannel(sampler=len(samplers) - 1,
+                                         target=AnimationChannelTarget(node=node, path=path)))
 
     if joints.shape[1]:
         if joints.shape[1] != skeleton.joint_count:
@@ -367,35 +362,37 @@ def _add_animation(doc: dict[str, Any], binary: _Binary, skeleton: Skeleton, cli
         values = weights[:, mapped] if weights.shape[1] else np.zeros((clip.frame_count, len(mapped)))
         channel(node, "weights", values.reshape(-1), 1)
     if channels:
-        doc["animations"].append({"name": f"clip_{clip.frame_count}f_{clip.fps:g}fps", "samplers": samplers,
-                                  "channels": channels})
+        gltf.animations.append(Animation(name=f"clip_{clip.frame_count}f_{clip.fps:g}fps", samplers=samplers,
+                                         channels=channels))
 
 
-def _add_mesh(doc: dict[str, Any], binary: _Binary, dna: DNA, index: int, render: RenderMesh,
+def _add_mesh(gltf: GLTF2, binary: _Binary, dna: DNA, index: int, render: RenderMesh,
               root_joint: Optional[int], blend_shapes: bool) -> list[int]:
     """Append DNA mesh ``index`` as a glTF mesh of one primitive (skinned unless ``root_joint``
     is ``None``, i.e. the DNA has no joints); returns the channels of its morph targets."""
     mesh = dna.geometry.meshes[index]
     uvs = render.uvs.copy()
     uvs[:, 1] = 1.0 - uvs[:, 1]
-    attributes = {"POSITION": binary.add(render.positions, target=_ARRAY_BUFFER, bounds=True),
-                  "NORMAL": binary.add(_unit_normals(render), target=_ARRAY_BUFFER),
-                  "TEXCOORD_0": binary.add(uvs, target=_ARRAY_BUFFER)}
+    attributes = {"POSITION": binary.add(render.positions, target=ARRAY_BUFFER,
+                                         bounds=f"the vertex positions of mesh {render.name!r}"),
+                  "NORMAL": binary.add(_unit_normals(render), target=ARRAY_BUFFER),
+                  "TEXCOORD_0": binary.add(uvs, target=ARRAY_BUFFER)}
     if root_joint is not None:
         for k, (joints, weights) in enumerate(_skin_sets(mesh, render, root_joint)):
-            attributes[f"JOINTS_{k}"] = binary.add(joints, target=_ARRAY_BUFFER)
-            attributes[f"WEIGHTS_{k}"] = binary.add(weights, target=_ARRAY_BUFFER)
-    primitive = {"attributes": attributes, "mode": _TRIANGLES,
-                 "indices": binary.add(render.triangles.reshape(-1), target=_ELEMENT_ARRAY_BUFFER)}
-    gl_mesh = {"name": render.name, "primitives": [primitive]}
+            attributes[f"JOINTS_{k}"] = binary.add(joints, target=ARRAY_BUFFER)
+            attributes[f"WEIGHTS_{k}"] = binary.add(weights, target=ARRAY_BUFFER)
+    primitive = Primitive(attributes=Attributes(**attributes), mode=TRIANGLES,
+                          indices=binary.add(render.triangles.reshape(-1), target=ELEMENT_ARRAY_BUFFER))
+    gl_mesh = GLMesh(name=render.name, primitives=[primitive])
     channels: list[int] = []
     if blend_shapes and mesh.blend_shape_targets:
         channels, offsets, vertices, deltas = _morph_targets(mesh, render)
-        primitive["targets"] = [{"POSITION": a} for a in binary.sparse(render.vertex_count, offsets, vertices, deltas)]
-        gl_mesh["weights"] = [0.0] * len(channels)
+        primitive.targets = [Attributes(POSITION=a) for a in binary.sparse(
+            render.vertex_count, offsets, vertices, deltas, f"the blend shape deltas of mesh {render.name!r}")]
+        gl_mesh.weights = [0.0] * len(channels)
         names = dna.definition.blend_shape_channel_names
-        gl_mesh["extras"] = {"targetNames": [names[c] for c in channels]}
-    doc["meshes"].append(gl_mesh)
+        gl_mesh.extras = {"targetNames": [names[c] for c in channels]}
+    gltf.meshes.append(gl_mesh)
     return channels
 
 
@@ -404,30 +401,29 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     """Write the meshes of ``lod`` with skeleton, skin and (``blend_shapes``) morph targets as
     a glTF 2.0 binary at ``path``, atomically; with ``clip``, also the clip baked as an
     animation, evaluated on ``rig`` (built with ``rotation="euler"`` when ``None``). See the
-    module docstring for the layout and the change of units and axes. Returns the path."""
+    module docstring for the layout and the change of units and axes. The document is built
+    and serialised with pygltflib. Returns the path."""
     if dna.geometry is None or dna.definition is None:
         raise ValueError("glTF export needs the definition and geometry layers (read with layers='all')")
     mesh_indices = lod_meshes(dna, lod)
     skeleton = Skeleton.from_dna(dna)
     rotation, scale = basis_transform(dna)
 
-    doc: dict[str, Any] = {"asset": {"version": "2.0", "generator": "dnarig"}, "scene": 0, "scenes": [],
-                           "nodes": [], "meshes": [], "accessors": [], "bufferViews": [], "skins": [],
-                           "animations": []}
-    binary = _Binary(doc)
-    nodes = doc["nodes"]
+    gltf = GLTF2(asset=Asset(generator="dnarig", version="2.0"), scene=0)
+    binary = _Binary(gltf)
+    nodes = gltf.nodes
     joint_count = skeleton.joint_count
     root = joint_count  # node index of the change-of-basis node
-    root_joints = _add_skeleton(doc, dna, skeleton)
-    nodes.append({"name": "DNA_to_glTF", "rotation": _floats(matrix_to_quaternion(rotation)),
-                  "scale": [scale] * 3, "children": root_joints})
+    root_joints = _add_skeleton(gltf, dna, skeleton)
+    nodes.append(Node(name="DNA_to_glTF", rotation=_floats(matrix_to_quaternion(rotation)), scale=[scale] * 3,
+                      children=root_joints))
     scene_nodes = [root]
     if joint_count:
         ibm = np.ascontiguousarray(skeleton.inverse_bind_matrices().transpose(0, 2, 1), np.float32)
         ibm[:, :3, 3] = 0.0  # column-major: the bottom row of every affine matrix is exactly 0 0 0 1
         ibm[:, 3, 3] = 1.0
-        doc["skins"].append({"name": "skeleton", "joints": list(range(joint_count)), "skeleton": root,
-                             "inverseBindMatrices": binary.add(ibm, width=16)})
+        gltf.skins.append(Skin(name="skeleton", joints=list(range(joint_count)), skeleton=root,
+                               inverseBindMatrices=binary.add(ibm, width=16)))
     root_joint = int(skeleton.levels[0][0]) if joint_count else None
 
     morph_nodes: list[tuple[int, list[int]]] = []
@@ -435,25 +431,21 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
         render = RenderMesh.from_dna(dna, index)
         if render.triangle_count == 0:
             continue  # glTF has no empty accessors: a mesh without faces draws nothing anyway
-        channels = _add_mesh(doc, binary, dna, index, render, root_joint, blend_shapes)
-        node = {"name": render.name, "mesh": len(doc["meshes"]) - 1}
-        if joint_count:
-            node["skin"] = 0
-        nodes.append(node)
-        (scene_nodes if joint_count else nodes[root]["children"]).append(len(nodes) - 1)
+        channels = _add_mesh(gltf, binary, dna, index, render, root_joint, blend_shapes)
+        nodes.append(Node(name=render.name, mesh=len(gltf.meshes) - 1, skin=0 if joint_count else None))
+        (scene_nodes if joint_count else nodes[root].children).append(len(nodes) - 1)
         if channels:
             morph_nodes.append((len(nodes) - 1, channels))
 
     if clip is not None:
         from ..rig import Rig  # imported here: it loads numba, which exporting alone does not need
-        _add_animation(doc, binary, skeleton, clip, rig if rig is not None else Rig(dna, rotation="euler"), lod,
+        _add_animation(gltf, binary, skeleton, clip, rig if rig is not None else Rig(dna, rotation="euler"), lod,
                        morph_nodes)
-    if not nodes[root]["children"]:
-        del nodes[root]["children"]
-    doc["scenes"].append({"name": dna.descriptor.name or "dna", "nodes": scene_nodes})
-    if binary.size:
-        doc["buffers"] = [{"byteLength": binary.size}]
-    doc = {key: value for key, value in doc.items() if value != []}  # glTF arrays are never empty
+    if not binary.size:  # pygltflib always writes a buffer, and glTF forbids an empty one
+        raise ValueError(f"nothing to export: LOD {lod} has no faces and the DNA no joints")
+    gltf.scenes.append(Scene(name=dna.descriptor.name or "dna", nodes=scene_nodes))
+    gltf.buffers.append(Buffer(byteLength=binary.size))
+    gltf.set_binary_blob(binary.blob())
     path = Path(path)
-    atomic_write(path, _glb(doc, binary))
+    atomic_write(path, b"".join(gltf.save_to_bytes()))
     return path
