@@ -4,6 +4,7 @@ round-trips a saved pose. Screenshots go to ``test-artifacts/viewer/`` at the re
 
 from __future__ import annotations
 
+import contextlib
 import http.client
 import io
 import json
@@ -19,6 +20,7 @@ from PIL import Image
 from playwright.sync_api import sync_playwright
 
 from dnarig.demo_head import demo_head
+from dnarig.synth import synthesize
 from dnarig.viewer import create_app
 
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts" / "viewer"
@@ -27,10 +29,10 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 JAW, SMILE = "CTRL_C_jaw.ty", ("CTRL_L_mouth_cornerPull.ty", "CTRL_R_mouth_cornerPull.ty")
 
 
-@pytest.fixture(scope="module")
-def server():
-    """(base URL, app) of a uvicorn server on a free port, run in a background thread."""
-    app = create_app(demo_head())
+@contextlib.contextmanager
+def serving(dna):
+    """(base URL, app) of a uvicorn server for ``dna`` on a free port, in a background thread."""
+    app = create_app(dna)
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
@@ -39,26 +41,50 @@ def server():
     thread.start()
     while not srv.started:
         time.sleep(0.02)
-    yield f"http://127.0.0.1:{sock.getsockname()[1]}", app
-    srv.should_exit = True
-    thread.join(10)
+    try:
+        yield f"http://127.0.0.1:{sock.getsockname()[1]}", app
+    finally:
+        srv.should_exit = True
+        thread.join(10)
 
 
 @pytest.fixture(scope="module")
-def page(server):
-    """The loaded page and the console errors it logged."""
+def browser():
+    """One headless Chromium for the module's pages."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS)
-        pg = browser.new_page(viewport={"width": 1280, "height": 760}, accept_downloads=True)
-        errors: list = []
-        pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(server[0] + "/")
-        pg.wait_for_function("window.dnarigViewer && window.dnarigViewer.ready && window.dnarigViewer.framesApplied > 0")
-        pg.errors = errors
+        b = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@contextlib.contextmanager
+def browser_page(browser, url: str):
+    """A loaded page (with ``.errors``, the console errors it logged) of the board at ``url``."""
+    pg = browser.new_page(viewport={"width": 1280, "height": 760}, accept_downloads=True)
+    errors: list = []
+    pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(url + "/")
+    pg.wait_for_function("window.dnarigViewer && window.dnarigViewer.ready && window.dnarigViewer.framesApplied > 0",
+                         timeout=120_000)
+    pg.errors = errors
+    try:
         yield pg
-        browser.close()
+    finally:
+        pg.close()
+
+
+@pytest.fixture(scope="module")
+def server():
+    with serving(demo_head()) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def page(browser, server):
+    with browser_page(browser, server[0]) as pg:
+        yield pg
 
 
 def settled(page, frames_before: int) -> None:
@@ -199,3 +225,20 @@ def test_clip_scrub_and_glb_export(page, tmp_path):
     dl.value.save_as(path)
     assert path.read_bytes()[:4] == b"glTF"
     assert page.errors == []
+
+
+def test_metahuman_scale_head(browser):
+    """The board on the synthetic MetaHuman-scale head (24,049-vertex head mesh, 174 controls)."""
+    dna = synthesize("metahuman-head", seed=0, geometry=True)
+    with serving(dna) as (url, app), browser_page(browser, url) as pg:
+        assert pg.locator(".slider").count() == len(dna.definition.gui_control_names)
+        before = canvas_pixels(pg, "metahuman-neutral")
+        assert before.std() > 10
+        set_slider(pg, JAW, 1.0)
+        after = canvas_pixels(pg, "metahuman-jaw-open")
+        pg.screenshot(path=str(ARTIFACTS / "metahuman-board.png"))
+        assert (np.abs(after - before).sum(axis=2) > 24).sum() > 100
+        expected = app.state.board.evaluate({JAW: 1.0}, 0).summary
+        summary = pg.evaluate("window.dnarigViewer.lastSummary")
+        assert summary["raw"] == expected["raw"] and summary["blend_shapes"] == expected["blend_shapes"]
+        assert pg.errors == []
