@@ -263,3 +263,23 @@ def test_view_serves_the_demo_head() -> None:
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_every_command_on_a_synthetic_rig(capsys, tmp_path: Path) -> None:
+    """synth -> info, validate, convert, diff, eval, export on its output."""
+    rig_path, json_path = tmp_path / "small.dna", tmp_path / "small.json"
+    assert run(capsys, "synth", "--preset", "small", "--geometry", "-o", str(rig_path), "-q")[0] == 0
+    dna = dnarig.read(rig_path)
+    code, out, _ = run(capsys, "info", str(rig_path), "--json")
+    assert code == 0 and json.loads(out)["counts"]["joints"] == len(dna.definition.joint_names)
+    assert run(capsys, "validate", str(rig_path))[0] == 0
+    assert run(capsys, "convert", str(rig_path), str(json_path), "-q")[0] == 0
+    code, _, err = run(capsys, "diff", str(rig_path), str(json_path))
+    assert code == 0 and "no differences" in err
+    gui = dna.definition.gui_control_names[0]
+    code, out, _ = run(capsys, "eval", str(rig_path), f"{gui}=0.5", "--json")
+    assert code == 0 and json.loads(out)["sections"]["raw"]
+    for name in ("small.glb", "small.obj"):
+        code, out, _ = run(capsys, "export", str(rig_path), "-o", str(tmp_path / name), "--lod", "1")
+        assert code == 0 and (tmp_path / name).stat().st_size > 0
+    assert len(trimesh.load(tmp_path / "small.glb").geometry) == len(dnarig.meshes.lod_meshes(dna, 1))
