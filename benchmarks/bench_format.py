@@ -18,6 +18,7 @@ from typing import Callable, Optional
 import numpy as np
 
 import dnarig
+from dnarig.synth import synthesize
 from harness import RIG, median_seconds
 
 
@@ -80,6 +81,12 @@ def run(repeat: int, with_json: bool) -> list[dict]:
         lambda: dnarig.read(big_geometry, layers="behavior"))
     add("read geometry of that head mesh", lambda: dnarig.read(big_geometry, layers="geometry"), 5)
     add("write that head mesh file", lambda: dnarig.to_bytes(stripped), 5)
+    # a whole synthetic MetaHuman head (~26 MB): 11 meshes (24,049 vertices in the largest),
+    # 1..8 influences per vertex, triangles and quads, 2,862 blend shape targets
+    head = synthesize("metahuman-head", 0, geometry=True)
+    head_file = dnarig.to_bytes(head)
+    add("read synthetic head geometry", lambda: dnarig.read(head_file, layers="geometry"), 9)
+    add("write that synthetic head", lambda: dnarig.to_bytes(head), 5)
     add("read descriptor only", lambda: dnarig.read(RIG, layers="descriptor"))
     add("read geometry", lambda: dnarig.read(RIG, layers="geometry"))
     add("read all, LOD 3..7 only", lambda: dnarig.read(RIG, max_lod=3))

@@ -465,12 +465,23 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
 
 
 def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
-    """Walk ``n`` elements of count-prefixed arrays from the cursor (compiled, bounds-checked
-    against ``cur.end``; see :func:`dnarig.codec_kernels.walk`). Returns the file as a byte
-    array followed by the kernel's ``(starts, counts, pos, status, at, count, column)``."""
-    from .codec_kernels import walk
+    """Walk ``n`` elements from the cursor, each ``len(sizes)`` count-prefixed arrays (items
+    of ``sizes[c]`` bytes) then ``tail`` fixed bytes, in one compiled pass bounds-checked
+    against ``cur.end`` (so no count is trusted before the bytes behind it are there).
+
+    Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
+    of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
+    Raises :class:`DNAFormatError` at the first count the data cannot hold."""
+    from .codec_kernels import COUNT_CUT, ITEMS_CUT, walk
     data = np.frombuffer(cur.buf, np.uint8)
-    return (data,) + walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+    starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+    if status == COUNT_CUT:
+        raise cur.fail("expected an element count, reached the end of the data", at)
+    if status == ITEMS_CUT:
+        raise cur.fail(f"expected {m} element(s) of {sizes[c]} byte(s), past the end of the data", at)
+    if status:
+        raise cur.fail(f"expected {tail} more byte(s), only {max(cur.end - at, 0)} left", at)
+    return data, starts, counts, end
 
 
 def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
@@ -526,13 +537,7 @@ class RaggedList(Codec):
 
     def read(self, cur: Cursor) -> Any:
         n = cur.count(4 * len(self.dtypes))
-        data, starts, counts, pos, status, at, m, c = walk_ragged(cur, n, self.sizes)
-        if status == 1:
-            cur.pos = at
-            raise cur.fail("expected an element count, reached the end of the data")
-        if status:
-            raise cur.fail(f"expected {m} element(s) of {self.sizes[c]} byte(s), past the end of the data", at)
-        cur.pos = pos
+        data, starts, counts, cur.pos = walk_ragged(cur, n, self.sizes)
         raggeds = []
         for c, dtype in enumerate(self.dtypes):
             offsets = np.zeros(n + 1, np.int64)

@@ -19,7 +19,8 @@ import numpy as np
 
 from .codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
                      Columns, Cursor, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
-                     as_stored, gather_items, pack_ragged, spec, walk_ragged)
+                     gather_items, pack_ragged, spec, walk_ragged)
+from .errors import DNAFormatError
 
 VEC3 = Columns(("xs", "ys", "zs"))
 UV = Columns(("us", "vs"))
@@ -215,10 +216,16 @@ class _TargetList(ListOf):
         super().__init__(Record(BlendShapeTarget))
 
     def read(self, cur: Cursor) -> list:
+        start = cur.pos
         n = cur.count(self.elem.min_size)
-        data, starts, counts, pos, status, *_ = walk_ragged(cur, n, self._SIZES, self._TAIL)
-        k = counts[0]
-        if status or (counts[1] != k).any() or (counts[2] != k).any():
+        try:
+            data, starts, counts, pos = walk_ragged(cur, n, self._SIZES, self._TAIL)
+            k = counts[0]
+            well_formed = (counts[1] == k).all() and (counts[2] == k).all()
+        except DNAFormatError:
+            well_formed = False
+        if not well_formed:
+            cur.pos = start
             return super().read(cur)
         deltas = np.empty((int(k.sum()), 3), np.float32)
         for c in range(3):
@@ -237,11 +244,13 @@ class _TargetList(ListOf):
         if not len(value) or channels.min() < 0 or channels.max() > 0xFFFF:
             super().write(out, value)  # nothing to pack, or a channel the generic writer rejects
             return
-        deltas = [np.asarray(t.deltas).reshape(-1, 3).astype(np.float32, copy=False) for t in value]
-        vertices = [as_stored(t.vertex_indices, self._U4) for t in value]
-        xyz = np.concatenate(deltas).T.astype(self._F4, order="C")
+        # each array converted as its own codec writes it (concatenate casts them one by one)
+        deltas = [np.asarray(t.deltas).reshape(-1, 3) for t in value]
+        vertices = [np.asarray(t.vertex_indices).reshape(-1) for t in value]
         k = [len(a) for a in deltas]
-        blob, tail = pack_ragged([k, k, k, [len(v) for v in vertices]], [*xyz, np.concatenate(vertices)], self._TAIL)
+        xyz = np.concatenate([a.T for a in deltas], axis=1, out=np.empty((3, sum(k)), self._F4), casting="unsafe")
+        blob, tail = pack_ragged([k, k, k, [len(v) for v in vertices]],
+                                 [*xyz, np.concatenate(vertices, dtype=self._U4, casting="unsafe")], self._TAIL)
         blob[tail] = channels >> 8
         blob[tail + 1] = channels & 0xFF
         out += struct.pack(">I", len(value))
