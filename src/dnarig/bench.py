@@ -70,8 +70,9 @@ _SCALE = {"ms": 1e3, "us": 1e6}
 
 
 def _row(rig: str, figure: str, seconds_or_rate: float, unit: str, note: str = "") -> Row:
+    """A figure, with the reference's beside it when the reference measured it (on the head)."""
     ours = seconds_or_rate * _SCALE[unit] if unit in _SCALE else seconds_or_rate
-    ref = REFERENCE.get(figure)
+    ref = REFERENCE.get(figure) if rig == "metahuman-head" else None
     ratio = None
     if ref is not None:
         ratio = ours / ref[0] if unit == "frames/s" else ref[0] / ours
@@ -89,12 +90,16 @@ def _head_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row
     rows: list[Row] = []
     name = "metahuman-head"
     step("synthesise the MetaHuman-scale head")
+    rigging = to_bytes(synthesize(name, seed=0))
     data = to_bytes(synthesize(name, seed=0, geometry=True))
-    note = f"{len(data) / 1e6:.1f} MB file"
     step("read")
-    for layers in ("all", "behavior", "geometry"):
-        rows.append(_row(name, f"read {layers} layers" if layers != "all" else "read all layers",
-                         median_seconds(lambda: read(data, layers=layers), max(repeat // 4, 3)), "ms", note))
+    few = max(repeat // 4, 3)
+    rows.append(_row(name, "read all layers", median_seconds(lambda: read(rigging), few), "ms",
+                     f"{len(rigging) / 1e6:.1f} MB file without meshes, as the reference's"))
+    with_meshes = f"{len(data) / 1e6:.1f} MB file with the 24,049-vertex head mesh"
+    for layers in ("behavior", "geometry"):
+        rows.append(_row(name, f"read {layers} layers", median_seconds(lambda: read(data, layers=layers), few),
+                         "ms", with_meshes))
     dna = read(data)
     step("build rig")
     rows.append(_row(name, "build rig", median_seconds(lambda: Rig(dna), max(repeat // 4, 3)), "ms"))
