@@ -81,9 +81,9 @@ def run(repeat: int, batch: int) -> list[dict]:
     add("instance round trip LOD 0", median_us(round_trip, repeat), "us",
         REFERENCE["Python round trip (263 raw, calculate, 3 outputs)"])
     one_core = Rig(dna, parallel=False)
-    for lod, ref in ((0, "calculate LOD 0 (SSE, its best)"), (7, "calculate LOD 7")):
+    for lod, ref in ((0, "calculate LOD 0 (SSE, its best)"), (3, None), (7, "calculate LOD 7")):
         add(f"evaluate(raw=x) LOD {lod}, one core", median_us(lambda: one_core.evaluate(raw=x, lod=lod), repeat),
-            "us", REFERENCE[ref], note="Rig(dna, parallel=False)")
+            "us", REFERENCE.get(ref) if ref else None, note="Rig(dna, parallel=False)")
     controls = np.tile(rig.initial_controls, (1, 1))
     controls[:, :rig.layout.raw] = x
     add("numpy baseline: joints only, 1 frame", median_us(lambda: numpy_joints(rig, controls, 0), repeat), "us",
@@ -96,9 +96,12 @@ def run(repeat: int, batch: int) -> list[dict]:
     t = median_us(lambda: rig.evaluate(raw=X, lod=0), 3)
     add(f"batch {batch} frames LOD 0, all cores", batch / t * 1e6, "frames/s",
         REFERENCE["batch frames/s (1 / calculate LOD 0)"], higher_is_better=True)
-    CX = np.tile(rig.initial_controls, (batch, 1))
-    CX[:, :rig.layout.raw] = X
-    t = median_us(lambda: numpy_joints(rig, CX, 0), 3)
+    frame = one_core.new_frame(batch)
+    frame.controls[:, :rig.layout.raw] = X
+    t = median_us(lambda: one_core.linear_groups.run(frame, 0), 3)
+    add(f"joint groups only: batch {batch}, one core", batch / t * 1e6, "frames/s",
+        note="the linear joint-group kernel alone (tiles of frames)")
+    t = median_us(lambda: numpy_joints(rig, frame.controls, 0), 3)
     add(f"numpy baseline: joints only, batch {batch}", batch / t * 1e6, "frames/s",
         note="BLAS matmul per group (summation order depends on the batch)")
     for k in (0, 3, 7):

@@ -9,6 +9,7 @@ single-frame calls (``tests/test_evaluation.py`` checks it).
 from __future__ import annotations
 
 import math
+
 import types
 
 import numba
@@ -19,30 +20,30 @@ from numba.extending import intrinsic
 
 
 # ------------------------------------------------------------------ linear joint groups
-# riglogic-eval 7.3. Each part's matrix is stored column-major: column j's rows lie together
-# (leading dimension: the part's stored row count), so the rows and columns a LOD uses are a
-# prefix of every column and a prefix of the columns. Every (row, frame) value is summed in
-# one fixed order, whichever path computes it: CHAINS partial sums, chain k taking columns
-# j = k, k + CHAINS, ... ascending from 0, one fused multiply-add per column
-# (``s_k = M[r, j] * v[input j] + s_k``), then ``((s_0 + s_1) + s_2) + ...``. The paths:
-#   * frame by frame: register blocks of CHAINS x FRAME_ROWS rows, vectorised over rows, the
-#     chains interleaved (CHAINS independent dependency chains hide the FMA latency);
-#   * tiles of TILE_FRAMES frames: register blocks of TILE_ROWS rows x TILE_FRAMES frames,
-#     vectorised over frames, chain after chain, reading a transposed copy of the tile's
-#     controls, so that every matrix value loaded serves the whole tile.
-# SIMD lanes never mix and fastmath "contract" only fuses the multiply-adds (no reassociation),
-# so a frame's numbers depend neither on the batch around it nor on the path: batches equal
-# single frames bit for bit. A block reads past a part's last used row into the following
-# values and computes lanes that are discarded; the packed values end with
-# JOINT_VALUE_PADDING zeros, so that no read leaves the array. Indices into the values are
-# unsigned: numba adds no negative-index wrap-around, and a block's loads stay contiguous.
+# riglogic-eval 7.3. Parts are stored row-major (a LOD uses a prefix of the rows and of each
+# row). Every (row, frame) value is summed in one fixed order, whichever path computes it:
+# LANES partial sums, sum l taking the columns j = l, l + LANES, ... in ascending order, one
+# fused multiply-add each (``s_l = M[r, j] * v[input j] + s_l``, from s_l = 0), then a
+# pairwise tree over l: ``s_l + s_(l + LANES/2)``, then halves again down to one value.
+#   * Frame by frame, this is a vectorised dot product: lane l of one vector holds s_l, and
+#     the tree is the usual horizontal sum. Blocks of FRAME_ROWS rows share the frame's
+#     gathered inputs.
+#   * A tile of TILE_FRAMES frames computes the partial sums one after the other, each in a
+#     register block of TILE_ROWS rows x TILE_FRAMES frames vectorised over the frames (read
+#     from a transposed copy of the tile's controls: every matrix value loaded serves the
+#     whole tile), then adds them up along the same tree.
+# Every multiply-add is an explicit fused one (``llvm.fma``) and SIMD lanes never mix, so a
+# frame's numbers depend neither on the batch around it nor on the path: batches equal single
+# frames bit for bit. The single-frame path loads whole vectors past a row's last used
+# column (masked off) and repeats a block's last row for rows past the part's (discarded);
+# the packed values end with JOINT_VALUE_PADDING zeros so that no load leaves the array.
 
-CHAINS = 4  #: partial sums per value (the single-frame path is unrolled for 4)
-TILE_FRAMES = 96  #: frames per tile: 6 AVX-512 vectors of float32
+LANES = 8  #: partial sums per value (a power of two, at least 4): one 256-bit vector
+TILE_FRAMES = 96  #: frames per tile: 6 vectors
 TILE_ROWS = 4  #: rows per tile block: 4 x 6 accumulators fill 24 of the 32 vector registers
-FRAME_ROWS = 32  #: rows per single-frame block: CHAINS x 2 accumulator vectors
+FRAME_ROWS = 4  #: rows per single-frame block (the block is unrolled by hand for 4)
 MIN_TILE_FRAMES = 16  #: fewest frames worth a zero-padded tile; fewer go frame by frame
-JOINT_VALUE_PADDING = max(TILE_ROWS, FRAME_ROWS)
+JOINT_VALUE_PADDING = LANES
 
 
 def _register_block(size: int):
@@ -69,114 +70,194 @@ def _register_block(size: int):
     return block
 
 
-_frame_accumulators = _register_block(CHAINS * FRAME_ROWS)
+_frame_accumulators = _register_block(FRAME_ROWS * LANES)
 _tile_accumulators = _register_block(TILE_ROWS * TILE_FRAMES)
 
 
-@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
-def _frame_column(acc, k, controls, f, values, at, ld, inputs, ib, j):  # pragma: no cover - compiled
-    """Chain ``k`` of a single-frame block takes column ``j``."""
-    x = controls[f, inputs[ib + j]]
-    o = np.uint64(at + j * ld)
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (``llvm.fma.f32``); loops of it vectorise to vector FMAs."""
+    if not all(t == numba.float32 for t in (a, b, c)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        f32 = ir.FloatType()
+        fma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(f32, [f32] * 3), "llvm.fma.f32")
+        return builder.call(fma, args)
+
+    return numba.float32(a, b, c), codegen
+
+
+@intrinsic
+def _fma_lanes(typingctx, acc, k, a, at, b, bt, n):
+    """``acc[k * LANES + l] = a[at + l] * b[bt + l] + acc[k * LANES + l]`` for the lanes
+    ``l < n`` (the others keep their value): one vector fused multiply-add (``llvm.fma``),
+    written as such because LLVM leaves the short loop it would come from scalar."""
+    if not (isinstance(acc, numba.types.CPointer) and isinstance(a, numba.types.Array)
+            and isinstance(b, numba.types.Array)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ptr, chain, a_array, a_at, b_array, b_at, count = args
+        f32, i32, vec = ir.FloatType(), ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
+
+        def vector_at(base, offset):
+            return builder.bitcast(builder.gep(base, [offset], source_etype=f32), vec.as_pointer())
+
+        acc_at = vector_at(ptr, builder.mul(chain, ir.Constant(chain.type, LANES)))
+        a_data = context.make_array(signature.args[2])(context, builder, a_array).data
+        b_data = context.make_array(signature.args[4])(context, builder, b_array).data
+        old = builder.load(acc_at, typ=vec, align=4)
+        fma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vec, [vec] * 3), f"llvm.fma.v{LANES}f32")
+        new = builder.call(fma, [builder.load(vector_at(a_data, a_at), typ=vec, align=4),
+                                 builder.load(vector_at(b_data, b_at), typ=vec, align=4), old])
+        lane_count = builder.trunc(count, i32) if count.type.width > 32 else count
+        splat = builder.shuffle_vector(builder.insert_element(ir.Constant(ir.VectorType(i32, LANES), ir.Undefined),
+                                                              lane_count, ir.Constant(i32, 0)),
+                                       ir.Constant(ir.VectorType(i32, LANES), ir.Undefined),
+                                       ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
+        live = builder.icmp_unsigned("<", ir.Constant(ir.VectorType(i32, LANES), list(range(LANES))), splat)
+        builder.store(builder.select(live, new, old), acc_at, align=4)
+        return context.get_dummy_value()
+
+    return numba.types.void(acc, k, a, at, b, bt, n), codegen
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _lane_tree(h, hb):  # pragma: no cover - compiled
+    """The partial sums ``h[hb:hb + LANES]`` added up pairwise, halving (in place)."""
+    w = LANES // 2
+    while w >= 1:
+        for l in range(w):
+            h[hb + l] = h[hb + l] + h[hb + l + w]
+        w //= 2
+    return h[hb]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _frame_columns(ptr, values, o0, o1, o2, o3, xs, j, n):  # pragma: no cover - compiled
+    """Columns ``j .. j + n`` (``n <= LANES``) of the four rows at ``values[o_k]``, inputs in
+    ``xs``; unrolled by hand: constant accumulator indices keep the block in registers."""
+    _fma_lanes(ptr, 0, values, o0 + j, xs, j, n)
+    _fma_lanes(ptr, 1, values, o1 + j, xs, j, n)
+    _fma_lanes(ptr, 2, values, o2 + j, xs, j, n)
+    _fma_lanes(ptr, 3, values, o3 + j, xs, j, n)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _frame_block(xs, out, f, values, row_at, nc, c, targets, tg, n):  # pragma: no cover - compiled
+    """``n <= FRAME_ROWS`` rows of one part for frame ``f``, whose inputs are gathered in
+    ``xs[:c]`` (then LANES floats of room and LANES of scratch): row i of the block
+    starts at ``values[row_at + i * nc]`` (rows past ``n`` repeat the last), its output slot
+    is ``targets[tg + i]``."""
+    ptr = _frame_accumulators()
+    acc = numba.carray(ptr, (FRAME_ROWS, LANES))
     for i in range(FRAME_ROWS):
-        acc[k, i] += values[o + np.uint64(i)] * x
-
-
-@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
-def _frame_columns(acc, controls, f, values, at, ld, inputs, ib, j, count):  # pragma: no cover - compiled
-    """Columns ``j, j + 1, ...`` (``count <= CHAINS`` of them) go to chains 0, 1, ...
-    Unrolled by hand: with constant chain indices the block stays in registers."""
-    _frame_column(acc, 0, controls, f, values, at, ld, inputs, ib, j)
-    if count > 1:
-        _frame_column(acc, 1, controls, f, values, at, ld, inputs, ib, j + 1)
-    if count > 2:
-        _frame_column(acc, 2, controls, f, values, at, ld, inputs, ib, j + 2)
-    if count > 3:
-        _frame_column(acc, 3, controls, f, values, at, ld, inputs, ib, j + 3)
-
-
-@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
-def _frame_block(controls, f, out, res, values, at, ld, c, inputs, ib, targets, tg, n):  # pragma: no cover
-    """``n <= FRAME_ROWS`` rows of one part for frame ``f``: column j of the block starts at
-    ``values[at + j * ld]``, its inputs at ``inputs[ib]``, its output slots at ``targets[tg]``;
-    ``res``: FRAME_ROWS floats of scratch."""
-    acc = numba.carray(_frame_accumulators(), (CHAINS, FRAME_ROWS))
-    for k in range(CHAINS):
-        for i in range(FRAME_ROWS):
-            acc[k, i] = 0
-    whole = c - c % CHAINS
-    for j in range(0, whole, CHAINS):
-        _frame_columns(acc, controls, f, values, at, ld, inputs, ib, j, CHAINS)
+        for l in range(LANES):
+            acc[i, l] = 0
+    o0 = row_at
+    o1 = row_at + min(1, n - 1) * nc
+    o2 = row_at + min(2, n - 1) * nc
+    o3 = row_at + min(3, n - 1) * nc
+    whole = c - c % LANES
+    for j in range(0, whole, LANES):
+        _frame_columns(ptr, values, o0, o1, o2, o3, xs, j, LANES)
     if whole < c:
-        _frame_columns(acc, controls, f, values, at, ld, inputs, ib, whole, c - whole)
-    for i in range(FRAME_ROWS):  # all of them, by hand: variable indices would keep acc in memory
-        res[i] = ((acc[0, i] + acc[1, i]) + acc[2, i]) + acc[3, i]
-    for i in range(n):
-        out[f, targets[tg + i]] = res[i]
+        _frame_columns(ptr, values, o0, o1, o2, o3, xs, whole, c - whole)
+    hb = c + LANES
+    for i in range(FRAME_ROWS):  # all of them: a variable count would keep the block in memory
+        for l in range(LANES):
+            xs[hb + l] = acc[i, l]
+        total = _lane_tree(xs, hb)
+        if i < n:
+            out[f, targets[tg + i]] = total
 
 
-@numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True, inline="always")
-def _tile_block(xt, out, res, f0, tile, values, at, ld, c, inputs, ib, targets, tg, n):  # pragma: no cover
-    """``n <= TILE_ROWS`` rows of one part for the ``tile`` frames from ``f0``, whose controls
-    are the columns of ``xt`` (``(controls, TILE_FRAMES)``, zero past ``tile``); block layout
-    as in :func:`_frame_block`; ``res``: (TILE_ROWS, TILE_FRAMES) floats of scratch."""
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _tile_block(xt, out, i0, sums, values, row_at, nc, c, inputs, ib, n):  # pragma: no cover - compiled
+    """``out[i0:i0 + TILE_ROWS, :]`` = rows of one part (``n <= TILE_ROWS`` of them, rows as in
+    :func:`_frame_block`) for the frames whose controls are the columns of ``xt``
+    (``(controls, TILE_FRAMES)``); ``sums``: (LANES / 2, TILE_ROWS, TILE_FRAMES) of scratch."""
     acc = numba.carray(_tile_accumulators(), (TILE_ROWS, TILE_FRAMES))
-    for k in range(CHAINS):
+    half = LANES // 2
+    for l in range(LANES):
         for i in range(TILE_ROWS):
             for t in range(TILE_FRAMES):
                 acc[i, t] = 0
-        for j in range(k, c, CHAINS):
+        for j in range(l, c, LANES):
             x = np.uint64(inputs[ib + j])
-            o = np.uint64(at + j * ld)
             for i in range(TILE_ROWS):
-                m = values[o + np.uint64(i)]
+                m = values[np.uint64(row_at + min(i, n - 1) * nc + j)]
                 for t in range(TILE_FRAMES):
-                    acc[i, t] += m * xt[x, t]
+                    acc[i, t] = _fma(m, xt[x, t], acc[i, t])
+        q = l % half  # the tree's first level as the sums come: s_l + s_(l + LANES/2)
         for i in range(TILE_ROWS):  # all of them: variable counts would keep the block in memory
             for t in range(TILE_FRAMES):
-                res[i, t] = acc[i, t] if k == 0 else res[i, t] + acc[i, t]
-    for i in range(n):
-        g = targets[tg + i]
-        for t in range(tile):
-            out[f0 + t, g] = res[i, t]
+                sums[q, i, t] = acc[i, t] if l < half else sums[q, i, t] + acc[i, t]
+    w = half // 2
+    while w > 1:
+        for q in range(w):
+            for i in range(TILE_ROWS):
+                for t in range(TILE_FRAMES):
+                    sums[q, i, t] = sums[q, i, t] + sums[q + w, i, t]
+        w //= 2
+    for i in range(TILE_ROWS):
+        for t in range(TILE_FRAMES):
+            out[i0 + i, t] = sums[0, i, t] + sums[1, i, t]
 
 
-def _linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, lds, inputs,
+def _linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, n_cols, inputs,
                          input_offsets, targets, target_offsets, rows, cols):  # pragma: no cover - compiled
     """``out[f, targets[r]] = sum_j M[r, j] * controls[f, inputs[j]]`` over the first ``rows``
-    rows and ``cols`` columns of each part at ``lod`` (layout: see above; ``lds``: leading
-    dimensions). Whole tiles of frames first, spread over threads when compiled parallel; the
-    frames left (fewer than MIN_TILE_FRAMES) then go one by one, parts spread over threads."""
+    rows and ``cols`` columns of each part at ``lod`` (row-major values). Whole tiles of frames
+    first, spread over threads when compiled parallel; the frames left (fewer than
+    MIN_TILE_FRAMES) then go one by one, the parts spread over threads."""
     n_frames, n_controls = controls.shape
     n_tiles = n_frames // TILE_FRAMES + (1 if n_frames % TILE_FRAMES >= MIN_TILE_FRAMES else 0)
     if n_tiles:
+        max_rows = 0
+        for p in range(part_begin, part_end):
+            max_rows = max(max_rows, rows[p, lod] + TILE_ROWS)
         for s in numba.prange(n_tiles):  # a plain loop unless compiled parallel
             f0 = s * TILE_FRAMES
             tile = min(TILE_FRAMES, n_frames - f0)
             xt = np.zeros((n_controls, TILE_FRAMES), np.float32)  # per tile: private to its thread
-            res = np.empty((TILE_ROWS, TILE_FRAMES), np.float32)
-            for k in range(tile):
+            for t in range(tile):
                 for x in range(n_controls):
-                    xt[x, k] = controls[f0 + k, x]
+                    xt[x, t] = controls[f0 + t, x]
+            sums = np.empty((LANES // 2, TILE_ROWS, TILE_FRAMES), np.float32)
+            part = np.empty((max_rows, TILE_FRAMES), np.float32)
             for p in range(part_begin, part_end):
                 r = rows[p, lod]
                 for i in range(0, r, TILE_ROWS):
-                    _tile_block(xt, out, res, f0, tile, values, value_offsets[p] + i, lds[p], cols[p, lod], inputs,
-                                input_offsets[p], targets, target_offsets[p] + i, min(TILE_ROWS, r - i))
+                    _tile_block(xt, part, i, sums, values, value_offsets[p] + i * n_cols[p], n_cols[p], cols[p, lod],
+                                inputs, input_offsets[p], min(TILE_ROWS, r - i))
+                tg = target_offsets[p]
+                for t in range(tile):  # frame by frame: a frame's slots of a part lie close together
+                    for i in range(r):
+                        out[f0 + t, targets[tg + i]] = part[i, t]
     first = min(n_tiles * TILE_FRAMES, n_frames)
     if first < n_frames:
         for p in numba.prange(part_begin, part_end):  # parts outside: a part's values stay in cache
             r = rows[p, lod]
-            res = np.empty(FRAME_ROWS, np.float32)
+            if r == 0:
+                continue
+            c = cols[p, lod]
+            # per part (so private to its thread): its gathered inputs, room for whole vectors of
+            # them (the lanes past c are masked off) and a tree's scratch
+            xs = np.empty(c + 2 * LANES, np.float32)
+            ib = input_offsets[p]
             for f in range(first, n_frames):
+                for j in range(c):
+                    xs[j] = controls[f, inputs[ib + j]]
                 for i in range(0, r, FRAME_ROWS):
-                    _frame_block(controls, f, out, res, values, value_offsets[p] + i, lds[p], cols[p, lod], inputs,
-                                 input_offsets[p], targets, target_offsets[p] + i, min(FRAME_ROWS, r - i))
+                    _frame_block(xs, out, f, values, value_offsets[p] + i * n_cols[p], n_cols[p], c, targets,
+                                 target_offsets[p] + i, min(FRAME_ROWS, r - i))
 
 
 #: the joint-group kernel, one thread
-linear_joint_groups = numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True)(
-    _linear_joint_groups)
+linear_joint_groups = numba.njit(cache=True, boundscheck=False, nogil=True)(_linear_joint_groups)
+
 
 def _renamed(fn, name: str):
     """``fn`` under another name, so that numba caches its second compilation separately."""
@@ -187,10 +268,10 @@ def _renamed(fn, name: str):
     return twin
 
 
-#: the same source with the parts spread over threads: every (row, frame) value is computed by
-#: the same code, so the numbers are identical; used only for parts with disjoint outputs
-linear_joint_groups_parallel = numba.njit(cache=True, fastmath={"contract"}, boundscheck=False, nogil=True,
-                                          parallel=True)(
+#: the same source with the tiles (or, frame by frame, the parts) spread over threads: every
+#: (row, frame) value is computed by the same code, so the numbers are identical; used only
+#: for parts with disjoint outputs
+linear_joint_groups_parallel = numba.njit(cache=True, boundscheck=False, nogil=True, parallel=True)(
     _renamed(_linear_joint_groups, "_linear_joint_groups_parallel"))
 
 

@@ -100,8 +100,8 @@ class LinearGroups:
     """The linear parts of all joint groups, plus the Euler -> quaternion conversion of their
     joints in quaternion output mode (7.3, 7.4).
 
-    All parts are packed into flat arrays (column-major values, inputs, output slots, per-LOD
-    row and column counts) evaluated by one compiled kernel (:mod:`dnarig.kernels`).
+    All parts are packed into flat arrays (row-major values, inputs, output slots, per-LOD row
+    and column counts) evaluated by one compiled kernel (:mod:`dnarig.kernels`).
     """
 
     def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True) -> None:
@@ -113,11 +113,10 @@ class LinearGroups:
             return np.concatenate(([0], np.cumsum(sizes, dtype=np.int64))).astype(np.int64)
 
         ps = self.parts
-        # column-major per part (the kernels' layout), then the padding their blocks read past
-        self.values = np.concatenate([p.matrix.T.reshape(-1) for p in ps]
-                                     + [np.zeros(kernels.JOINT_VALUE_PADDING, F32)])
+        # row-major parts, then the zeros that the kernel's vector loads may read past the last row
+        self.values = np.concatenate([p.matrix.reshape(-1) for p in ps] + [np.zeros(kernels.JOINT_VALUE_PADDING, F32)])
         self.value_offsets = offsets([p.matrix.size for p in ps])
-        self.lds = np.array([p.matrix.shape[0] for p in ps], np.int64)
+        self.n_cols = np.array([p.matrix.shape[1] for p in ps], np.int64)
         self.inputs = np.concatenate([p.inputs for p in ps]).astype(np.int64) if ps else np.zeros(0, np.int64)
         self.input_offsets = offsets([len(p.inputs) for p in ps])
         self.targets = (np.concatenate([layout.output_attribute(p.outputs) for p in ps]).astype(np.int64)
@@ -149,7 +148,7 @@ class LinearGroups:
 
     def _kernel(self, frame: Frame, lod: int, begin: int, end: int) -> None:
         kernel = kernels.linear_joint_groups_parallel if self.parallel_lods[lod] else kernels.linear_joint_groups
-        kernel(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets, self.lds,
+        kernel(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets, self.n_cols,
                self.inputs, self.input_offsets, self.targets, self.target_offsets, self.rows, self.cols)
 
     def run(self, frame: Frame, lod: int) -> None:
