@@ -319,6 +319,17 @@ def conditional_table(inputs, out, n_rows, input_index, output_index, lo, hi, sl
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True)
+def copy_columns(src, src_index, dst, dst_index, n):  # pragma: no cover - compiled
+    """``dst[f] = 0; dst[f, dst_index[:n]] = src[f, src_index[:n]]`` for each frame (later
+    rows win on a repeated output, as numpy's assignment does)."""
+    for f in range(src.shape[0]):
+        for o in range(dst.shape[1]):
+            dst[f, o] = 0
+        for i in range(n):
+            dst[f, dst_index[i]] = src[f, src_index[i]]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
 def psd_products(controls, computed, offset, columns, arity, weights):  # pragma: no cover - compiled
     """``v[offset + k] = min(1, w_k * prod(clamp01(v[c])))`` for each computed PSD ``k``; all
     inputs are read before any PSD of the frame is written (riglogic-eval 6.3)."""

@@ -246,9 +246,18 @@ class Rig:
         """Buffers for ``n`` frames in the state of a fresh instance."""
         lay = self.layout
         joints = np.zeros((n, lay.joints * lay.attributes if self.load_joints else 0), F32)
+        if lay.quaternion and joints.size:
+            joints.reshape(n, -1, 10)[..., 6] = 1  # the reset state, without zeroing twice
         return Frame(controls=np.tile(self.initial_controls, (n, 1)), joints=joints,
                      blend_shapes=np.zeros((n, lay.blend_shapes if self.blend_shapes else 0), F32),
-                     animated_maps=np.zeros((n, lay.animated_maps if self.animated_maps else 0), F32))
+                     animated_maps=np.zeros((n, lay.animated_maps if self.animated_maps else 0), F32),
+                     joints_at_rest=True)
+
+    def _reset_joints(self, joints: np.ndarray) -> None:
+        """The joint stage's starting point: zero deltas (and unit quaternions)."""
+        joints[:] = 0
+        if self.layout.quaternion and joints.size:
+            joints.reshape(joints.shape[0], -1, 10)[..., 6] = 1
 
     def calculate(self, frame: Frame, lod: int) -> None:
         """RigLogic's ``calculate()`` on a batch of frames, in place (stage order of 4)."""
@@ -269,9 +278,9 @@ class Rig:
     def calculate_joints(self, frame: Frame, lod: int) -> None:
         """The joint stage alone (7.1): reset, joint groups, quaternion joints, twist/swing,
         ML joints, reading ``frame.controls`` as they are."""
-        frame.joints[:] = 0
-        if self.layout.quaternion:
-            frame.joints.reshape(frame.count, -1, 10)[..., 6] = 1
+        if not frame.joints_at_rest:
+            self._reset_joints(frame.joints)
+        frame.joints_at_rest = False
         self.linear_groups.run(frame, lod)
         self.quaternion_groups.run(frame, lod)
         if self.twist_swing is not None:
@@ -279,11 +288,12 @@ class Rig:
         if self.ml_joints is not None:
             self.ml_joints.run(frame, lod)
 
-    def outputs(self, frame: Frame, batch_shape: tuple = ()) -> Outputs:
-        """Copies of a frame's results shaped ``batch_shape + ...``."""
+    def outputs(self, frame: Frame, batch_shape: tuple = (), copy: bool = True) -> Outputs:
+        """A frame's results shaped ``batch_shape + ...``: copies, or (``copy=False``, for a
+        frame nobody else holds) views of its buffers where the layout allows."""
         lay = self.layout
         v = frame.controls
-        shape = lambda a, *rest: a.reshape(batch_shape + rest).copy()  # noqa: E731
+        shape = lambda a, *rest: a.reshape(batch_shape + rest).copy() if copy else a.reshape(batch_shape + rest)  # noqa: E731
         n_joints = lay.joints if self.load_joints else 0
         return Outputs(raw=shape(v[:, :lay.raw], lay.raw),
                        psd=shape(v[:, lay.psd_offset:lay.ml_offset], lay.psd),
@@ -312,7 +322,7 @@ class Rig:
         frame = self.new_frame(flat.shape[0])
         frame.controls[:, :self.layout.raw] = flat
         self.calculate(frame, lod)
-        return self.outputs(frame, batch_shape)
+        return self.outputs(frame, batch_shape, copy=False)  # the frame is private to this call
 
     def instance(self, lod: int = 0) -> "RigInstance":
         return RigInstance(self, lod)
@@ -352,9 +362,7 @@ class RigInstance:
             v[lay.raw:] = init[lay.raw:]
             w = np.nonzero(init[:lay.raw])[0]
             v[w] = init[w]
-            self.frame.joints[:] = 0
-            if lay.quaternion and self.frame.joints.size:
-                self.frame.joints.reshape(1, -1, 10)[..., 6] = 1
+            self.rig._reset_joints(self.frame.joints)
             self.frame.blend_shapes[:] = 0
             self.frame.animated_maps[:] = 0
         self._lod = self.rig._lod(lod)

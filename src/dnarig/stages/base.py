@@ -82,6 +82,7 @@ class Frame:
     blend_shapes: np.ndarray  # (N, channels)
     animated_maps: np.ndarray  # (N, maps)
     ml_work: Optional[Any] = None  # the ML operations' per-frame buffers (stateful, riglogic-eval 8.3)
+    joints_at_rest: bool = False  # ``joints`` already hold the reset state (a fresh frame): no reset needed
 
     @property
     def count(self) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels
 from ..model import Behavior
 from .base import Frame, Layout
 from .conditional import CompiledTable
@@ -30,15 +31,17 @@ class BlendShapes:
         self.inputs = np.asarray(behavior.blend_shape_input_indices, np.intp)
         self.outputs = np.asarray(behavior.blend_shape_output_indices, np.intp)
         self.rows = _per_lod(behavior.blend_shape_lods, layout.lod_count, min(len(self.inputs), len(self.outputs)))
-        check_inputs(self.inputs[:self.rows.max(initial=0)], layout, "blend shape channels")
+        used = self.rows.max(initial=0)
+        check_inputs(self.inputs[:used], layout, "blend shape channels")
+        if used and int(self.outputs[:used].max()) >= layout.blend_shapes:
+            raise ValueError(f"blend shape output {int(self.outputs[:used].max())} is not a channel "
+                             f"(the definition has {layout.blend_shapes})")
 
     def registered_inputs(self, lod: int) -> np.ndarray:
         return self.inputs[:self.rows[lod]]
 
     def run(self, frame: Frame, lod: int) -> None:
-        n = self.rows[lod]
-        frame.blend_shapes[:] = 0
-        frame.blend_shapes[:, self.outputs[:n]] = frame.controls[:, self.inputs[:n]]
+        kernels.copy_columns(frame.controls, self.inputs, frame.blend_shapes, self.outputs, self.rows[lod])
 
 
 class AnimatedMaps:
