@@ -378,7 +378,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.json:
         _dump({k: str(v) for k, v in paths.items()})
     else:
-        print(f"dnarig demo: the bundled demo head through {paths['clip'].name}'s expression sequence")
+        from .demo_head import DEMO_EXPRESSIONS
+        print(f"dnarig demo: the bundled demo head through {len(DEMO_EXPRESSIONS)} expressions "
+              f"({', '.join(DEMO_EXPRESSIONS)})")
         print(f"  rig            {paths['dna']}")
         print(f"  animated glTF  {paths['glb']}  (open in Blender or any glTF viewer)")
         print(f"  contact sheet  {paths['png']}")
