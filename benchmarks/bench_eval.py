@@ -20,21 +20,12 @@ import numpy as np
 
 import dnarig
 from harness import RIG, median_seconds
+from dnarig.bench import BATCH_TARGET_FPS, REFERENCE as SUITE_REFERENCE
 from dnarig.rig import Rig
 
 
-#: OpenRigLogic on this machine (source: this project's evaluation issue, measured with its
-#: Python bindings and C++ core; microseconds unless the name says otherwise)
-REFERENCE = {
-    "calculate LOD 0 (SSE, its best)": 322.0,
-    "calculate LOD 0 (AVX)": 336.0,
-    "calculate LOD 0 (scalar)": 537.0,
-    "calculate LOD 7": 12.0,
-    "Python round trip (263 raw, calculate, 3 outputs)": 771.0,
-    "build rig (ms)": 59.0,
-    "batch frames/s (1 / calculate LOD 0)": 1e6 / 322.0,
-}
-TARGET_BATCH_FPS = 5 * 1e6 / 322.0  # the issue's target: 5x the reference's frames per second
+#: OpenRigLogic on this machine, from the package's suite (value only; units as its names say)
+REFERENCE = {name: value for name, (value, _unit) in SUITE_REFERENCE.items()}
 
 
 def median_us(fn: Callable[[], object], repeat: int) -> float:
@@ -64,11 +55,11 @@ def run(repeat: int, batch: int) -> list[dict]:
                      "ratio": None if ratio is None else round(ratio, 2), "note": note})
 
     Rig(dna)  # load the compiled kernels once
-    add("build rig", median_us(lambda: Rig(dna), max(repeat // 5, 3)) / 1e3, "ms", REFERENCE["build rig (ms)"])
+    add("build rig", median_us(lambda: Rig(dna), max(repeat // 5, 3)) / 1e3, "ms", REFERENCE["build rig"])
     rig = Rig(dna)
     rng = np.random.default_rng(0)
     x = rng.random(rig.layout.raw).astype(np.float32)
-    for lod, ref in ((0, "calculate LOD 0 (SSE, its best)"), (3, None), (7, "calculate LOD 7")):
+    for lod, ref in ((0, "evaluate LOD 0"), (3, None), (7, "evaluate LOD 7")):
         add(f"evaluate(raw=x) LOD {lod}", median_us(lambda: rig.evaluate(raw=x, lod=lod), repeat), "us",
             REFERENCE.get(ref) if ref else None)
     inst = rig.instance()
@@ -79,9 +70,9 @@ def run(repeat: int, batch: int) -> list[dict]:
         out.joints, out.blend_shapes, out.animated_maps  # noqa: B018 - read the three outputs
 
     add("instance round trip LOD 0", median_us(round_trip, repeat), "us",
-        REFERENCE["Python round trip (263 raw, calculate, 3 outputs)"])
+        REFERENCE["instance round trip"])
     one_core = Rig(dna, parallel=False)
-    for lod, ref in ((0, "calculate LOD 0 (SSE, its best)"), (3, None), (7, "calculate LOD 7")):
+    for lod, ref in ((0, "evaluate LOD 0"), (3, None), (7, "evaluate LOD 7")):
         add(f"evaluate(raw=x) LOD {lod}, one core", median_us(lambda: one_core.evaluate(raw=x, lod=lod), repeat),
             "us", REFERENCE.get(ref) if ref else None, note="Rig(dna, parallel=False)")
     controls = np.tile(rig.initial_controls, (1, 1))
@@ -91,11 +82,11 @@ def run(repeat: int, batch: int) -> list[dict]:
     X = rng.random((batch, rig.layout.raw)).astype(np.float32)
     t = median_us(lambda: one_core.evaluate(raw=X, lod=0), 3)
     add(f"batch {batch} frames LOD 0, one core", batch / t * 1e6, "frames/s",
-        REFERENCE["batch frames/s (1 / calculate LOD 0)"], higher_is_better=True,
-        note=f"target {TARGET_BATCH_FPS:,.0f} frames/s (5x reference)")
+        REFERENCE["batch, one core"], higher_is_better=True,
+        note=f"target {BATCH_TARGET_FPS:,.0f} frames/s (5x reference)")
     t = median_us(lambda: rig.evaluate(raw=X, lod=0), 3)
     add(f"batch {batch} frames LOD 0, all cores", batch / t * 1e6, "frames/s",
-        REFERENCE["batch frames/s (1 / calculate LOD 0)"], higher_is_better=True)
+        REFERENCE["batch, one core"], higher_is_better=True)
     frame = one_core.new_frame(batch)
     frame.controls[:, :rig.layout.raw] = X
     t = median_us(lambda: one_core.linear_groups.run(frame, 0), 3)

@@ -28,7 +28,8 @@ import numpy as np
 __all__ = ["REFERENCE", "Row", "median_seconds", "run_suite", "print_table", "write_json"]
 
 #: OpenRigLogic (RigLogic 13.2.5, AVX build, float storage) on the project's machine, quoted
-#: from the evaluation issue (#3): microseconds per call unless the unit says otherwise.
+#: from the evaluation issue (#3). LOD 0 is its best build (SSE); its AVX build takes 336 us
+#: and its scalar build 537 us.
 REFERENCE = {
     "read all layers": (17.0, "ms"),
     "build rig": (59.0, "ms"),
@@ -123,7 +124,7 @@ def _head_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row
     frames = rng.random((batch, len(rig.raw_names)), dtype=np.float32)
     one_core = Rig(dna, parallel=False)
     for label, r in (("batch, one core", one_core), ("batch, all cores", rig)):
-        seconds = median_seconds(lambda: r.evaluate(raw=frames), max(repeat // 7, 2))
+        seconds = median_seconds(lambda: r.evaluate(raw=frames), max(repeat // 3, 2))
         rows.append(_row(name, label, batch / seconds, "frames/s",
                          f"{batch} frames at LOD 0" + (f"; target {BATCH_TARGET_FPS:,.0f}" if r is one_core else "")))
     step("deform")
