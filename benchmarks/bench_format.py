@@ -20,11 +20,12 @@ import numpy as np
 import dnarig
 from dnarig.synth import synthesize
 from harness import RIG, median_seconds
+from dnarig.bench import REFERENCE
 
 
 #: measured on this machine with OpenRigLogic's Python bindings (issue #2 / #3 of this project):
 #: the reference reads the whole file (all layers) in 17 ms, median.
-REFERENCE_MS = {"read all layers": 17.0}
+REFERENCE_MS = {"read all layers": REFERENCE["read all layers"][0]}
 #: targets that have no reference figure
 TARGET_MS = {"write binary": 100.0}
 
