@@ -82,7 +82,7 @@ class Clip:
     def __post_init__(self) -> None:
         object.__setattr__(self, "names", tuple(str(n) for n in self.names))
         object.__setattr__(self, "values", np.asarray(self.values, np.float32))
-        object.__setattr__(self, "fps", float(self.fps))
+        object.__setattr__(self, "fps", float(self.fps) if _is_float32(self.fps) else math.nan)
         if self.kind not in KINDS:
             raise ClipError(f"kind must be one of {KINDS}, got {self.kind!r}")
         if not (math.isfinite(self.fps) and self.fps > 0):
@@ -124,13 +124,24 @@ class Clip:
 
 # ---------------------------------------------------------------------------------- reading
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _is_float32(value: "int | float") -> bool:
+    """Whether ``value`` is finite and within float32's range (huge ints included)."""
+    try:
+        return math.isfinite(value) and abs(value) <= _FLOAT32_MAX
+    except OverflowError:
+        return False
+
+
 def _number(text: str, path: PathLike, row: int, column: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise ClipError(f"{text.strip()!r} is not a number", path=path, row=row, column=column) from None
-    if not math.isfinite(value):
-        raise ClipError(f"{text.strip()!r} is not a finite number", path=path, row=row, column=column)
+    if not _is_float32(value):
+        raise ClipError(f"{text.strip()!r} is not a finite float32 number", path=path, row=row, column=column)
     return value
 
 
@@ -181,6 +192,8 @@ def _read_json(path: PathLike, text: str) -> tuple[dict, tuple, np.ndarray]:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ClipError(f"not valid JSON: {exc.msg}", path=path, row=exc.lineno) from None
+    except RecursionError:
+        raise ClipError("not a clip: JSON nested too deeply", path=path) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("controls"), dict):
         raise ClipError('expected an object with a "controls" object of name -> list of values', path=path)
     settings = {k: doc[k] for k in ("fps", "kind") if k in doc}
@@ -201,8 +214,8 @@ def _read_json(path: PathLike, text: str) -> tuple[dict, tuple, np.ndarray]:
         for frame, v in enumerate(series):
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ClipError(f"{v!r} is not a number", path=path, row=frame, column=name)
-            if not math.isfinite(v):
-                raise ClipError(f"{v!r} is not a finite number", path=path, row=frame, column=name)
+            if not _is_float32(v):
+                raise ClipError(f"{v!r} is not a finite float32 number", path=path, row=frame, column=name)
         columns.append(series)
     return settings, names, np.asarray(columns, np.float32).reshape(len(names), frames).T
 
