@@ -351,7 +351,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     suffix = os.path.splitext(args.output)[1].lower()
     if suffix == ".glb":
         from .export.gltf import export_glb
-        export_glb(dna, args.output, lod=args.lod, clip=clip, blend_shapes=not args.no_blend_shapes)
+        export_glb(dna, args.output, lod=args.lod, clip=clip, blend_shapes=not args.no_blend_shapes,
+                   progress=_progress(args))
     elif suffix == ".obj":
         from .export.obj import export_posed_obj
         from .meshes import lod_meshes

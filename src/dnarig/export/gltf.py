@@ -322,9 +322,9 @@ def _add_skeleton(gltf: GLTF2, dna: DNA, skeleton: Skeleton) -> list[int]:
 
 
 def _add_animation(gltf: GLTF2, binary: _Binary, skeleton: Skeleton, clip: Clip, rig: Any, lod: int,
-                   morph_nodes: list[tuple[int, list[int]]]) -> None:
+                   morph_nodes: list[tuple[int, list[int]]], progress: bool) -> None:
     """Bake ``clip`` (evaluated on ``rig`` at ``lod``) into one glTF animation."""
-    outputs = evaluate_clip(rig, clip, lod)
+    outputs = evaluate_clip(rig, clip, lod, progress=progress)
     joints = np.asarray(outputs.joints, np.float64)
     if joints.shape[-1] != 9:
         raise ValueError("the rig must output Euler-angle joint deltas: build it with rotation='euler'")
@@ -397,12 +397,13 @@ def _add_mesh(gltf: GLTF2, binary: _Binary, dna: DNA, index: int, render: Render
 
 
 def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = None, rig: Any = None, *,
-               blend_shapes: bool = True) -> Path:
+               blend_shapes: bool = True, progress: bool = False) -> Path:
     """Write the meshes of ``lod`` with skeleton, skin and (``blend_shapes``) morph targets as
     a glTF 2.0 binary at ``path``, atomically; with ``clip``, also the clip baked as an
     animation, evaluated on ``rig`` (built with ``rotation="euler"`` when ``None``). See the
     module docstring for the layout and the change of units and axes. The document is built
-    and serialised with pygltflib. Returns the path."""
+    and serialised with pygltflib. ``progress`` shows a bar while the clip is evaluated.
+    Returns the path."""
     if dna.geometry is None or dna.definition is None:
         raise ValueError("glTF export needs the definition and geometry layers (read with layers='all')")
     mesh_indices = lod_meshes(dna, lod)
@@ -440,7 +441,7 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     if clip is not None:
         from ..rig import Rig  # imported here: it loads numba, which exporting alone does not need
         _add_animation(gltf, binary, skeleton, clip, rig if rig is not None else Rig(dna, rotation="euler"), lod,
-                       morph_nodes)
+                       morph_nodes, progress)
     if not binary.size:  # pygltflib always writes a buffer, and glTF forbids an empty one
         raise ValueError(f"nothing to export: LOD {lod} has no faces and the DNA no joints")
     gltf.scenes.append(Scene(name=dna.descriptor.name or "dna", nodes=scene_nodes))
