@@ -11,16 +11,14 @@ with a pure-numpy baseline (per-group gather + matmul + scatter of the joint gro
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
 import dnarig
 from harness import RIG, median_seconds
-from dnarig.bench import BATCH_TARGET_FPS, REFERENCE as SUITE_REFERENCE
+from dnarig.bench import BATCH_TARGET_FPS, REFERENCE as SUITE_REFERENCE, Row, print_table, row, write_json
 from dnarig.rig import Rig
 
 
@@ -42,17 +40,12 @@ def numpy_joints(rig: Rig, controls: np.ndarray, lod: int) -> np.ndarray:
     return out
 
 
-def run(repeat: int, batch: int) -> list[dict]:
+def run(repeat: int, batch: int) -> list[Row]:
     dna = dnarig.read(RIG)
-    rows: list[dict] = []
+    rows: list[Row] = []
 
-    def add(name: str, ours: float, unit: str, ref: Optional[float] = None, higher_is_better: bool = False,
-            note: str = "") -> None:
-        ratio = None
-        if ref:
-            ratio = ours / ref if higher_is_better else ref / ours
-        rows.append({"figure": name, "ours": round(ours, 2), "unit": unit, "reference": ref,
-                     "ratio": None if ratio is None else round(ratio, 2), "note": note})
+    def add(name: str, ours: float, unit: str, ref: Optional[float] = None, note: str = "") -> None:
+        rows.append(row(RIG.stem, name, ours, unit, ref, note))
 
     Rig(dna)  # load the compiled kernels once
     add("build rig", median_us(lambda: Rig(dna), max(repeat // 5, 3)) / 1e3, "ms", REFERENCE["build rig"])
@@ -82,11 +75,11 @@ def run(repeat: int, batch: int) -> list[dict]:
     X = rng.random((batch, rig.layout.raw)).astype(np.float32)
     t = median_us(lambda: one_core.evaluate(raw=X, lod=0), 3)
     add(f"batch {batch} frames LOD 0, one core", batch / t * 1e6, "frames/s",
-        REFERENCE["batch, one core"], higher_is_better=True,
+        REFERENCE["batch, one core"],
         note=f"target {BATCH_TARGET_FPS:,.0f} frames/s (5x reference)")
     t = median_us(lambda: rig.evaluate(raw=X, lod=0), 3)
     add(f"batch {batch} frames LOD 0, all cores", batch / t * 1e6, "frames/s",
-        REFERENCE["batch, one core"], higher_is_better=True)
+        REFERENCE["batch, one core"])
     frame = one_core.new_frame(batch)
     frame.controls[:, :rig.layout.raw] = X
     t = median_us(lambda: one_core.linear_groups.run(frame, 0), 3)
@@ -102,7 +95,7 @@ def run(repeat: int, batch: int) -> list[dict]:
     return rows
 
 
-def body_rows(repeat: int, batch: int) -> list[dict]:
+def body_rows(repeat: int, batch: int) -> list[Row]:
     """The synthetic MetaHuman-5-like body: 72 RBF solvers on joint quaternions, twist/swing."""
     from dnarig.synth import synthesize
     body = synthesize("metahuman-body", seed=0)
@@ -115,22 +108,11 @@ def body_rows(repeat: int, batch: int) -> list[dict]:
         X = q.reshape(batch, -1)
         for lod in (0, 3):
             t = median_us(lambda: rig.evaluate(raw=X[0], lod=lod), repeat)
-            out.append({"figure": f"body ({rotation}) evaluate 1 frame LOD {lod}", "ours": round(t, 2), "unit": "us",
-                        "reference": None, "ratio": None, "note": "72 RBF solvers, 12 twist/swing"})
+            out.append(row("metahuman-body", f"{rotation}: evaluate 1 frame LOD {lod}", t, "us",
+                           note="72 RBF solvers, 12 twist/swing"))
         t = median_us(lambda: rig.evaluate(raw=X, lod=0), 3)
-        out.append({"figure": f"body ({rotation}) batch {batch} LOD 0", "ours": round(batch / t * 1e6, 1),
-                    "unit": "frames/s", "reference": None, "ratio": None, "note": ""})
+        out.append(row("metahuman-body", f"{rotation}: batch {batch} LOD 0", batch / t * 1e6, "frames/s"))
     return out
-
-
-def print_table(rows: list[dict]) -> None:
-    print(f"{RIG.name}: 263 raw controls, 545 PSDs, 870 joints in 122 groups, 2 M joint values")
-    print(f"{'figure':<42} {'ours':>14} {'reference':>12} {'ratio':>7}   note")
-    for r in rows:
-        ref = f"{r['reference']:,.1f}" if r["reference"] else "-"
-        ratio = f"{r['ratio']:.2f}x" if r["ratio"] else "-"
-        print(f"{r['figure']:<42} {r['ours']:>10,.1f} {r['unit']:<3} {ref:>12} {ratio:>7}   {r['note']}")
-    print("ratio: reference time / ours, or our frames/s / reference's (> 1: dnarig is faster)")
 
 
 def main(argv: Optional[list] = None) -> int:
@@ -139,10 +121,11 @@ def main(argv: Optional[list] = None) -> int:
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--json", metavar="PATH", help="also write the figures to PATH")
     args = ap.parse_args(argv)
+    print(f"{RIG.name}: 263 raw controls, 545 PSDs, 870 joints in 122 groups, 2 M joint values")
     rows = run(args.repeat, args.batch)
     print_table(rows)
     if args.json:
-        Path(args.json).write_text(json.dumps({"rig": str(RIG), "rows": rows}, indent=2))
+        write_json(args.json, rows)
     return 0
 
 

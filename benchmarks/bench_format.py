@@ -10,9 +10,7 @@ Every figure is the median of ``--repeat`` runs measured side by side in this pr
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
@@ -20,7 +18,7 @@ import numpy as np
 import dnarig
 from dnarig.synth import synthesize
 from harness import RIG, median_seconds
-from dnarig.bench import REFERENCE
+from dnarig.bench import REFERENCE, Row, print_table, row, write_json
 
 
 #: measured on this machine with OpenRigLogic's Python bindings (issue #2 / #3 of this project):
@@ -58,7 +56,7 @@ def big_mesh(vertices: int = 24049, targets: int = 700, deltas: int = 2000, seed
     return mesh
 
 
-def run(repeat: int, with_json: bool) -> list[dict]:
+def run(repeat: int, with_json: bool) -> list[Row]:
     dna = dnarig.read(RIG)
     data = dnarig.to_bytes(dna)
     rows = []
@@ -67,8 +65,7 @@ def run(repeat: int, with_json: bool) -> list[dict]:
         ms = median_ms(fn, n or repeat)
         ref = REFERENCE_MS.get(name)
         target = TARGET_MS.get(name)
-        rows.append({"figure": name, "ours_ms": round(ms, 3), "reference_ms": ref, "target_ms": target,
-                     "ratio": round(ref / ms, 2) if ref else None})
+        rows.append(row(RIG.stem, name, ms, "ms", ref, f"target <= {target:.0f} ms" if target else ""))
 
     add("read all layers", lambda: dnarig.read(RIG))
     add("read definition + behavior", lambda: dnarig.read(data, layers="behavior"))
@@ -100,27 +97,17 @@ def run(repeat: int, with_json: bool) -> list[dict]:
     return rows
 
 
-def print_table(rows: list[dict]) -> None:
-    print(f"{RIG.name}: {RIG.stat().st_size:,} bytes")
-    print(f"{'figure':<30} {'ours':>10} {'reference':>10} {'ratio':>8}   note")
-    for r in rows:
-        ref = f"{r['reference_ms']:.1f} ms" if r["reference_ms"] else "-"
-        ratio = f"{r['ratio']:.2f}x" if r["ratio"] else "-"
-        note = f"target <= {r['target_ms']:.0f} ms" if r["target_ms"] else (
-            "reference / ours (>1: we are faster)" if r["ratio"] else "")
-        print(f"{r['figure']:<30} {r['ours_ms']:>7.2f} ms {ref:>10} {ratio:>8}   {note}")
-
-
 def main(argv: Optional[list] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=21)
     ap.add_argument("--no-json", action="store_true", help="skip the (slow) JSON figures")
     ap.add_argument("--json", metavar="PATH", help="also write the figures to PATH")
     args = ap.parse_args(argv)
+    print(f"{RIG.name}: {RIG.stat().st_size:,} bytes")
     rows = run(args.repeat, not args.no_json)
     print_table(rows)
     if args.json:
-        Path(args.json).write_text(json.dumps({"rig": str(RIG), "rows": rows}, indent=2))
+        write_json(args.json, rows)
     return 0
 
 

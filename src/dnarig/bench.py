@@ -25,7 +25,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-__all__ = ["REFERENCE", "Row", "median_seconds", "run_suite", "print_table", "write_json"]
+__all__ = ["REFERENCE", "BATCH_TARGET_FPS", "Row", "row", "median_seconds", "run_suite", "print_table", "write_json"]
 
 #: OpenRigLogic (RigLogic 13.2.5, AVX build, float storage) on the project's machine, quoted
 #: from the evaluation issue (#3). LOD 0 is its best build (SSE); its AVX build takes 336 us
@@ -70,14 +70,18 @@ def median_seconds(fn: Callable[[], object], repeat: int) -> float:
 _SCALE = {"ms": 1e3, "us": 1e6}
 
 
+def row(rig: str, figure: str, ours: float, unit: str, reference: Optional[float] = None, note: str = "") -> Row:
+    """A figure in ``unit`` with the reference's value beside it: the ratio is reference time
+    over ours, or our rate over the reference's for ``frames/s`` (> 1: dnarig is faster)."""
+    ratio = None if reference is None else (ours / reference if unit == "frames/s" else reference / ours)
+    return Row(rig, figure, ours, unit, reference, ratio, note)
+
+
 def _row(rig: str, figure: str, seconds_or_rate: float, unit: str, note: str = "") -> Row:
-    """A figure, with the reference's beside it when the reference measured it (on the head)."""
+    """A timed figure, with the reference's beside it when the reference measured it (on the head)."""
     ours = seconds_or_rate * _SCALE[unit] if unit in _SCALE else seconds_or_rate
     ref = REFERENCE.get(figure) if rig == "metahuman-head" else None
-    ratio = None
-    if ref is not None:
-        ratio = ours / ref[0] if unit == "frames/s" else ref[0] / ours
-    return Row(rig, figure, ours, unit, ref[0] if ref else None, ratio, note)
+    return row(rig, figure, ours, unit, ref[0] if ref else None, note)
 
 
 def _head_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row]:
@@ -187,7 +191,7 @@ def _number(value: float) -> str:
 
 
 def print_table(rows: list[Row], file=None) -> None:
-    """The suite as an aligned text table: rig, figure, ours, reference, ratio, note."""
+    """Rows as an aligned text table: rig, figure, ours, reference, ratio, note."""
     out = file or sys.stdout
     header = ("rig", "figure", "ours", "reference", "ratio", "note")
     lines = [header] + [(r.rig, r.figure, f"{_number(r.ours)} {r.unit}",
