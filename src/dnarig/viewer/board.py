@@ -231,7 +231,7 @@ class Board:
             "warnings": warnings,
         }
 
-    def describe(self, features: Optional[dict] = None) -> dict:
+    def describe(self) -> dict:
         """The rig description the page starts from."""
         return {
             "name": self.name,
@@ -242,5 +242,4 @@ class Board:
                       "triangle_count": int(len(self.lod_meshes(l).indices)),
                       "joint_count": int(len(self.rig.joint_indices(l))) if self.skeleton is not None else 0}
                      for l in range(self.lod_count)],
-            "features": dict(features or {}),
         }

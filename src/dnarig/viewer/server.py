@@ -4,7 +4,7 @@ Routes
 ------
 ``GET /``                      the page (``static/index.html``)
 ``GET /static/...``            files of the package's ``static`` folder only
-``GET /api/rig``               controls with ranges and regions, LOD sizes, optional features
+``GET /api/rig``               controls with ranges and regions, LOD sizes
 ``GET /api/mesh/{lod}``        the LOD's meshes (names, vertex/triangle ranges), joint parents
 ``GET /api/mesh/{lod}/indices`` the LOD's triangles, little-endian uint32 ``(T, 3)``
 ``POST /api/pose/validate``    a pose file in, ``{"lod", "controls"}`` out (or 400)
@@ -19,7 +19,6 @@ Every request is checked; a bad one gets a 4xx JSON ``{"error": ...}`` (HTTP) or
 from __future__ import annotations
 
 import asyncio
-import importlib
 import json
 import socket
 import tempfile
@@ -37,6 +36,8 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from ..clips import Clip, read_clip
+from ..export.gltf import export_glb
 from ..model import DNA
 from .board import Board
 from .protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
@@ -45,14 +46,6 @@ __all__ = ["create_app", "serve", "STATIC_DIR"]
 
 STATIC_DIR = Path(__file__).with_name("static")
 CLIP_SUFFIXES = (".csv", ".json")
-
-
-def _optional(module: str) -> Optional[Any]:
-    """An optional dnarig module, or None where this install lacks it."""
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        return None
 
 
 def _error(message: str, status: int = 400) -> JSONResponse:
@@ -81,14 +74,14 @@ async def _read_json(request: Request, limit: int) -> Any:
         raise ProtocolError("request body is not valid JSON") from None
 
 
-def _clip_frames(clips: Any, board: Board, body: bytes, suffix: str) -> dict:
+def _clip_frames(board: Board, body: bytes, suffix: str) -> dict:
     """Read an uploaded clip with :func:`dnarig.clips.read_clip` and turn it into slider
     values: ``{"fps", "names", "frames": [[...]], "clamped"}``, the names being the clip's
     controls in the rig's order and ``clamped`` the count of values pulled into a slider range."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"upload{suffix}"
         path.write_bytes(body)
-        clip = clips.read_clip(path)
+        clip = read_clip(path)
     if clip.kind != "gui":
         raise ProtocolError("the viewer plays GUI clips (kind=gui); this one drives raw controls")
     values = clip.to_controls(board.rig)  # checks the names
@@ -101,7 +94,7 @@ def _clip_frames(clips: Any, board: Board, body: bytes, suffix: str) -> dict:
             "frames": clamped.astype(np.float64).tolist(), "clamped": int(np.count_nonzero(clamped != frames))}
 
 
-def _export_clip(clips: Any, board: Board, data: dict, ranges: dict) -> Any:
+def _export_clip(board: Board, data: dict, ranges: dict) -> Clip:
     """The :class:`dnarig.clips.Clip` an export request describes: its ``clip``
     (``{"fps", "names", "frames"}``) or its ``controls`` as a one-frame clip."""
     if ("clip" in data) == ("controls" in data):
@@ -127,16 +120,14 @@ def _export_clip(clips: Any, board: Board, data: dict, ranges: dict) -> Any:
                 check_controls(dict(zip(names, row)), ranges)
             except ProtocolError as e:
                 raise ProtocolError(f"clip frame {k}: {e}") from None
-    if clips is None:
-        raise ProtocolError("exporting needs dnarig.clips, which this install lacks")
-    return clips.Clip(float(fps), tuple(names), np.asarray(frames, np.float32).reshape(len(frames), len(names)), "gui")
+    return Clip(float(fps), tuple(names), np.asarray(frames, np.float32).reshape(len(frames), len(names)), "gui")
 
 
-def _export(gltf: Any, board: Board, lod: int, clip: Any) -> bytes:
+def _export(board: Board, lod: int, clip: Clip) -> bytes:
     """Run :func:`dnarig.export.gltf.export_glb` into a temporary file; its bytes."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "export.glb"
-        gltf.export_glb(board.dna, path, lod=lod, clip=clip, rig=board.rig)
+        export_glb(board.dna, path, lod=lod, clip=clip, rig=board.rig)
         return path.read_bytes()
 
 
@@ -145,9 +136,6 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
     when it has geometry). WebSocket messages over ``max_message_bytes`` and uploads over
     ``max_upload_bytes`` are refused with an error."""
     board = Board(dna)
-    clips = _optional("dnarig.clips")
-    gltf = _optional("dnarig.export.gltf")
-    features = {"clips": clips is not None, "export": gltf is not None}
     ranges = {c.name: (c.minimum, c.maximum) for c in board.controls}
     evaluate_lock = threading.Lock()  # one evaluation at a time: the numba kernels share their thread pool
 
@@ -155,15 +143,15 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         with evaluate_lock:
             return board.evaluate(controls, lod)
 
-    def export(lod: int, clip: Any) -> bytes:
+    def export(lod: int, clip: Clip) -> bytes:
         with evaluate_lock:
-            return _export(gltf, board, lod, clip)
+            return _export(board, lod, clip)
 
     async def index(request: Request) -> Response:
         return FileResponse(STATIC_DIR / "index.html")
 
     async def rig_info(request: Request) -> Response:
-        return JSONResponse(board.describe(features))
+        return JSONResponse(board.describe())
 
     def _lod(request: Request) -> int:
         return check_lod(request.path_params["lod"], board.lod_count)
@@ -195,8 +183,6 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
             return _error(str(e))
 
     async def load_clip(request: Request) -> Response:
-        if clips is None:
-            return _error("clips are not available in this install (dnarig.clips is missing)", 501)
         suffix = Path(request.query_params.get("filename", "clip.csv")).suffix.lower()
         if suffix not in CLIP_SUFFIXES:
             return _error(f"clip files must end in {' or '.join(CLIP_SUFFIXES)}, got {suffix or 'no suffix'!r}")
@@ -205,20 +191,18 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         except ProtocolError as e:
             return _error(str(e), 413)
         try:
-            frames = await run_in_threadpool(_clip_frames, clips, board, body, suffix)
+            frames = await run_in_threadpool(_clip_frames, board, body, suffix)
         except Exception as e:  # a bad upload of any kind is the client's error, reported back
             return _error(f"could not read the clip: {e}")
         return JSONResponse(frames)
 
     async def export_glb(request: Request) -> Response:
-        if gltf is None:
-            return _error("glTF export is not available in this install (dnarig.export.gltf is missing)", 501)
         try:
             data = await _read_json(request, max_upload_bytes)
             if not isinstance(data, dict) or set(data) - {"lod", "controls", "clip"}:
                 raise ProtocolError("export takes an object with 'lod' and 'controls' or 'clip'")
             lod = check_lod(data.get("lod", 0), board.lod_count)
-            clip = _export_clip(clips, board, data, ranges)
+            clip = _export_clip(board, data, ranges)
         except ProtocolError as e:
             return _error(str(e))
         try:

@@ -440,15 +440,10 @@ async function main() {
     download(new Blob([JSON.stringify(poseDocument(), null, 1)], { type: "application/json" }), `${rig.name || "pose"}-pose.json`);
   });
   $("pose-load").addEventListener("change", guard(async (e) => { if (e.target.files[0]) await loadPose(e.target.files[0]); e.target.value = ""; }));
-  if (rig.features.clips) {
-    $("clip-load").addEventListener("change", guard(async (e) => { if (e.target.files[0]) await loadClip(e.target.files[0]); e.target.value = ""; }));
-    $("clip-play").addEventListener("click", () => setPlaying(!clip.playing));
-    $("clip-scrub").addEventListener("input", () => { setPlaying(false); showClipFrame(Number($("clip-scrub").value)); });
-  } else {
-    ["clip-load-label", "clip-play", "clip-scrub", "clip-frame"].forEach((id) => $(id).classList.add("hidden"));
-  }
-  if (rig.features.export) $("export-glb").addEventListener("click", guard(exportGlb));
-  else $("export-glb").classList.add("hidden");
+  $("clip-load").addEventListener("change", guard(async (e) => { if (e.target.files[0]) await loadClip(e.target.files[0]); e.target.value = ""; }));
+  $("clip-play").addEventListener("click", () => setPlaying(!clip.playing));
+  $("clip-scrub").addEventListener("input", () => { setPlaying(false); showClipFrame(Number($("clip-scrub").value)); });
+  $("export-glb").addEventListener("click", guard(exportGlb));
   resize();
   await loadLod(0);
   await connect();
