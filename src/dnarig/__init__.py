@@ -21,12 +21,19 @@ __version__ = "0.1.0"
 _EVALUATION = {"Rig": "rig", "RigInstance": "rig", "Outputs": "rig", "Configuration": "rig"}
 
 
+#: submodules reachable as attributes without their own import (``dnarig.demo_head.demo_head()``)
+_SUBMODULES = {"bench", "clips", "deform", "demo", "demo_head", "diff", "export", "meshes", "render", "results",
+               "skeleton", "synth", "viewer"}
+
+
 def __getattr__(name: str):
+    import importlib
     if name in _EVALUATION:
-        import importlib
         value = getattr(importlib.import_module(f".{_EVALUATION[name]}", __name__), name)
         globals()[name] = value
         return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [

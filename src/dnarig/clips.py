@@ -276,12 +276,14 @@ def evaluate_clip(rig: Any, clip: Clip, lod: int = 0, progress: bool = False, ch
     one call over all frames. Returns :class:`dnarig.Outputs` with a leading frame axis."""
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
+    from tqdm import tqdm
+
     controls = clip.to_controls(rig)
-    starts = range(0, clip.frame_count, chunk_size)
-    if progress:
-        from tqdm import tqdm
-        starts = tqdm(starts, total=len(starts), unit="chunk", desc="evaluating clip")
-    parts = [rig.evaluate(**{clip.kind: controls[s:s + chunk_size]}, lod=lod) for s in starts]
+    parts = []
+    with tqdm(total=clip.frame_count, unit="frame", desc="evaluating clip", disable=not progress) as bar:
+        for s in range(0, clip.frame_count, chunk_size):
+            parts.append(rig.evaluate(**{clip.kind: controls[s:s + chunk_size]}, lod=lod))
+            bar.update(len(controls[s:s + chunk_size]))
     first = parts[0]
     return type(first)(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
                           for f in fields(first)})
