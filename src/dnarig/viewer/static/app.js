@@ -79,6 +79,16 @@ function render() {
 }
 orbit.addEventListener("change", requestRender);
 
+// Back faces (the inside of the mouth and eye sockets, seen through the openings) drawn dark
+// red, as the PNG renderer does, so an open mouth reads as a cavity.
+function insideDark(material) {
+  material.onBeforeCompile = (shader) => {
+    shader.fragmentShader = shader.fragmentShader.replace("#include <color_fragment>",
+      "#include <color_fragment>\n  if (!gl_FrontFacing) diffuseColor.rgb = vec3(0.30, 0.06, 0.06);");
+  };
+  return material;
+}
+
 async function loadLod(lod) {
   if (!lodCache.has(lod)) {
     const [info, buf] = await Promise.all([
@@ -96,7 +106,7 @@ async function loadLod(lod) {
   const materials = info.meshes.map((m, k) => {
     geo.addGroup(m.first_triangle * 3, m.triangle_count * 3, k);
     const color = MESH_COLORS.find(([re]) => re.test(m.name))[1];
-    return new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side: THREE.DoubleSide });
+    return insideDark(new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side: THREE.DoubleSide }));
   });
   if (mesh) { scene.remove(mesh); mesh.geometry.dispose(); mesh.material.forEach((m) => m.dispose()); }
   mesh = new THREE.Mesh(geo, materials);
