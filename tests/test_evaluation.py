@@ -227,3 +227,47 @@ def test_parallel_joint_groups_give_the_same_numbers() -> None:
         for frames in (x[:1], x):
             a, b = serial.evaluate(raw=frames, lod=lod), spread.evaluate(raw=frames, lod=lod)
             np.testing.assert_array_equal(a.joints.view(np.uint32), b.joints.view(np.uint32))
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_functional_gui_mapping_is_the_reference_s(rig_name: str) -> None:
+    """``evaluate(gui=g)`` maps exactly as ``mapGUIToRawControls``: its ``raw`` is the golden
+    ``raw_mapped`` (quaternion ``w`` inputs 0 included), for all frames in one call."""
+    z, _ = golden(rig_name)
+    rig = compiled(rig_name, "euler")
+    out = rig.evaluate(gui=z["gui/inputs"])
+    np.testing.assert_allclose(out.raw, z["gui/lod0/raw_mapped"], atol=1e-6, rtol=0)
+
+
+@pytest.mark.parametrize("rig_name", RIGS)
+def test_functional_gui_with_the_quaternion_inputs_matches_golden(rig_name: str) -> None:
+    """``evaluate(gui=g, raw=r)`` is the golden GUI protocol in one call: ``r`` supplies the raw
+    controls the GUI does not drive (here the frames' quaternion inputs)."""
+    z, _ = golden(rig_name)
+    rig = compiled(rig_name, "euler")
+    frames = len(z["gui/inputs"])
+    quats = np.zeros((frames, rig.layout.raw), np.float32)
+    quats[:, z["quat_raw_indices"]] = z["gui/quat_values"]
+    for lod in z["eval_lods"]:
+        out = rig.evaluate(gui=z["gui/inputs"], raw=quats, lod=int(lod))
+        key = f"gui/lod{lod}"
+        np.testing.assert_allclose(out.raw, z[f"{key}/raw"], atol=1e-6, rtol=0)
+        for name in ("psd", "blend_shapes", "animated_maps"):
+            np.testing.assert_allclose(getattr(out, name), z[f"{key}/{name}"], atol=1e-6, rtol=0, err_msg=name)
+        ref = z[f"{key}/joints_euler"]
+        err = np.abs(out.joints.reshape(frames, -1) - ref)
+        assert (err <= 1e-4 + 1e-5 * np.abs(ref)).all(), f"LOD {lod}: max joint error {err.max()}"
+
+
+def test_gui_with_rest_raw_gives_finite_poses() -> None:
+    """Without quaternion values the reference semantics give NaN twist/swing rotations;
+    ``raw=rig.rest_raw`` keeps those inputs at identity instead."""
+    z, _ = golden("medium")
+    rig = compiled("medium", "euler")
+    assert np.isnan(rig.evaluate(gui=z["gui/inputs"][6]).joints).any()
+    rest = rig.evaluate(gui=z["gui/inputs"][6], raw=rig.rest_raw)
+    assert np.isfinite(rest.joints).all()
+    w = [i for i, n in enumerate(rig.raw_names) if n.endswith((".w", ".qw"))]
+    assert w and (rest.raw[w] == 1).all()
+    named = rig.evaluate(gui=z["gui/inputs"][6], raw={rig.raw_names[w[0]]: 0.5})  # a dict: others at rest
+    assert named.raw[w[0]] == 0.5 and (named.raw[w[1:]] == 1).all()

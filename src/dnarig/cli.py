@@ -318,7 +318,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
             kind = "raw" if args.raw else "GUI"
             print(f"dnarig: error: unknown {kind} control(s): {', '.join(unknown)}", file=sys.stderr)
             return 1
-        outputs = rig.evaluate(raw=pose, lod=args.lod) if args.raw else rig.evaluate(gui=pose, lod=args.lod)
+        # GUI poses leave the raw controls the GUI does not drive (quaternion inputs) at rest
+        outputs = (rig.evaluate(raw=pose, lod=args.lod) if args.raw
+                   else rig.evaluate(gui=pose, raw=rig.rest_raw, lod=args.lod))
         frames = 1
     if args.output:
         write_results(args.output, rig, outputs, sections)
@@ -358,12 +360,13 @@ def cmd_export(args: argparse.Namespace) -> int:
         from .meshes import lod_meshes
         outputs = None
         if clip is not None:
+            from .clips import evaluate_clip
             from .rig import Rig
             frame = args.frame if args.frame >= 0 else clip.frame_count + args.frame
             if not 0 <= frame < clip.frame_count:
                 _usage(f"--frame {args.frame} outside the clip's {clip.frame_count} frames")
             rig = Rig(dna)
-            outputs = rig.evaluate(**{clip.kind: clip.to_controls(rig)[frame]}, lod=args.lod)
+            outputs = evaluate_clip(rig, clip, lod=args.lod).frame(frame)
         export_posed_obj(args.output, dna, lod_meshes(dna, args.lod), outputs)
     else:
         _usage(f"{args.output}: the output must end in .glb or .obj")

@@ -282,7 +282,9 @@ def evaluate_clip(rig: Any, clip: Clip, lod: int = 0, progress: bool = False, ch
     parts = []
     with tqdm(total=clip.frame_count, unit="frame", desc="evaluating clip", disable=not progress) as bar:
         for s in range(0, clip.frame_count, chunk_size):
-            parts.append(rig.evaluate(**{clip.kind: controls[s:s + chunk_size]}, lod=lod))
+            chunk = controls[s:s + chunk_size]
+            parts.append(rig.evaluate(gui=chunk, raw=rig.rest_raw, lod=lod) if clip.kind == "gui"
+                         else rig.evaluate(raw=chunk, lod=lod))
             bar.update(len(controls[s:s + chunk_size]))
     first = parts[0]
     return type(first)(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])

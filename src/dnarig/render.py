@@ -152,7 +152,7 @@ def _posed_meshes(dna, expressions: Mapping[str, Mapping[str, float]], lod: int)
     for k, values in enumerate(expressions.values()):
         for name, v in values.items():
             gui[k, rig.gui_index(name)] = v
-    out = rig.evaluate(gui=gui, lod=lod)
+    out = rig.evaluate(gui=gui, raw=rig.rest_raw, lod=lod)
     positions, triangles, colors, base = [], [], [], 0
     for m in lod_meshes(dna, lod):
         mesh = DeformableMesh.from_dna(dna, m)

@@ -9,7 +9,7 @@ each frame evaluated from a fresh state.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -65,6 +65,10 @@ class Outputs:
     joints: np.ndarray  # (..., joints, 9 or 10): deltas from the neutral pose
     blend_shapes: np.ndarray  # (..., channels)
     animated_maps: np.ndarray  # (..., maps)
+
+    def frame(self, index: int) -> "Outputs":
+        """One frame of batched outputs (``index`` along the first axis)."""
+        return Outputs(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
 
 def _is_w(name: str) -> bool:
@@ -129,6 +133,9 @@ class Rig:
         self.skeleton = Skeleton.from_dna(dna)
         #: raw controls no GUI→raw row writes (quaternion inputs fed by the animation, ...)
         self._undriven = np.setdiff1d(np.arange(layout.raw), np.asarray(bhv.gui_to_raw.output_indices, np.intp))
+        #: raw controls at rest: 0, and 1 for quaternion ``w`` inputs (a fresh instance's values)
+        self.rest_raw = self.initial_controls[:layout.raw].copy()
+        self.rest_raw.flags.writeable = False
 
     # ------------------------------------------------------------------ set-up
 
@@ -217,9 +224,11 @@ class Rig:
 
     # ------------------------------------------------------------------ evaluation
 
-    def _vector(self, values: ArrayLike, names: dict, n: int, what: str) -> np.ndarray:
+    def _vector(self, values: ArrayLike, names: dict, n: int, what: str,
+                default: Optional[np.ndarray] = None) -> np.ndarray:
+        """Values as an array ``(..., n)``; a dict sets the named ones over ``default`` (zeros)."""
         if isinstance(values, Mapping):
-            out = np.zeros(n, F32)
+            out = np.zeros(n, F32) if default is None else default.copy()
             for k, v in values.items():
                 if k not in names:
                     raise KeyError(f"unknown {what} control {k!r}")
@@ -307,14 +316,18 @@ class Rig:
         """Evaluate frames from a fresh state: ``raw`` (or ``gui``, mapped to raw first) of
         shape ``(n,)`` or ``(..., n)``, or a dict of control name -> value.
 
-        With ``gui``, raw controls that no GUI control drives keep their rest values (0, and 1
-        for a quaternion's ``w``) instead of the 0 the reference's mapping leaves, so rigs
-        with quaternion inputs (twist/swing, RBF) pose at rest rather than give NaN."""
-        if (raw is None) == (gui is None):
-            raise ValueError("give exactly one of raw= or gui=")
+        ``gui`` alone maps exactly as the reference does: raw controls no GUI row writes are 0,
+        quaternion ``w`` inputs included, so twist/swing and quaternion RBF outputs are NaN on
+        rigs that have them. Give both to set those raw controls as the reference's protocol
+        does after mapping (``raw`` then only supplies the controls the GUI does not drive),
+        e.g. ``evaluate(gui=g, raw=rig.rest_raw)`` for the rest pose of those inputs."""
+        if raw is None and gui is None:
+            raise ValueError("give raw=, gui=, or gui= with raw= for the controls the GUI does not drive")
         if gui is not None:
             values = self.gui_to_raw(gui)
-            values[..., self._undriven] = self.initial_controls[self._undriven]
+            if raw is not None:
+                given = self._vector(raw, self._raw_index, self.layout.raw, "raw", self.rest_raw)
+                values[..., self._undriven] = np.broadcast_to(given, values.shape)[..., self._undriven]
         else:
             values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
         batch_shape = values.shape[:-1]

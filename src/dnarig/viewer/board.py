@@ -171,7 +171,7 @@ class Board:
     def evaluate(self, controls: dict, lod: int) -> Evaluation:
         """Evaluate GUI values ``{name: value}`` at ``lod`` and deform that LOD's meshes."""
         start = time.perf_counter()
-        out = self.rig.evaluate(gui=self.gui_vector(controls), lod=lod)
+        out = self.rig.evaluate(gui=self.gui_vector(controls), raw=self.rig.rest_raw, lod=lod)
         skin = None
         world = None
         if self.skeleton is not None and out.joints.shape[0] == self.skeleton.joint_count:
