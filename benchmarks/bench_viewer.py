@@ -1,0 +1,363 @@
+"""Which face-board design is faster end to end: vertex streaming (the shipped ``dnarig view``)
+or GPU skinning + morph targets (the exported .glb drawn by three.js), issue #7.
+
+    .venv/bin/python benchmarks/bench_viewer.py [--rigs demo,metahuman] [--changes 30]
+        [--sustain 3] [--json PATH] [--screenshots DIR] [--timeout 240]
+
+Runs headless Debian Chromium (SwiftShader WebGL, as ``tests/test_viewer_browser.py``) against
+a uvicorn server in a thread, for each rig at LOD 0 and each design:
+
+* **stream**: the board of :mod:`dnarig.viewer` (``create_app``); the server evaluates the rig,
+  deforms the meshes and sends every vertex position and normal per pose.
+* **gpu**: ``benchmarks/viewer_gpu/`` served by :func:`gpu_app`; the page loads
+  :func:`dnarig.export.export_glb`'s file with three's GLTFLoader and per pose receives only
+  the LOD's joint local TRS (the exporter's ``neutral + delta`` composition) and the blend
+  shape channel weights; three skins and morphs in the vertex shader.
+
+Measured per (design, rig): **load** (navigation to the first pose drawn, server warm),
+**latency** (median / p90 of ``--changes`` single jaw-slider changes, each waited for: from the
+input event to the end of the animation frame that rendered the reply, with a 1-pixel
+``readPixels`` forcing the GL to finish that frame), **sustained fps** (new poses drawn per
+second while the slider moves every 16 ms for ``--sustain`` seconds) and **bytes per update**
+(server -> page; page -> server in the JSON). A page that does not load or draw within
+``--timeout`` seconds is reported as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import socket
+import struct
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterator, Optional
+
+import numpy as np
+import uvicorn
+from playwright.sync_api import Browser, Error as PlaywrightError, sync_playwright
+from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from harness import median_seconds
+from dnarig.demo_head import demo_head
+from dnarig.export import export_glb
+from dnarig.export.gltf import matrix_to_quaternion
+from dnarig.model import DNA
+from dnarig.rig import Rig
+from dnarig.skeleton import Skeleton
+from dnarig.synth import synthesize
+from dnarig.viewer import create_app
+from dnarig.viewer.protocol import encode_frame
+from dnarig.viewer.server import STATIC_DIR
+
+HERE = Path(__file__).resolve().parent
+GPU_DIR = HERE / "viewer_gpu"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+VIEWPORT = {"width": 1280, "height": 760}
+CONTROL = "CTRL_C_jaw.ty"
+RIGS: dict[str, Callable[[], DNA]] = {
+    "demo": demo_head,
+    "metahuman": lambda: synthesize("metahuman-head", 0, geometry=True),
+}
+_GPU_HEADER = struct.Struct("<3I")  # id, joint count, channel count
+
+# Per design: the page object, the JS that sets the jaw control through the page's own input
+# path, and the readiness predicate (first pose applied and rendered).
+PAGES = {
+    "stream": {"obj": "window.dnarigViewer",
+               "set": "(v) => { const i = document.querySelector('.slider[data-name=\"%s\"] input'); "
+                      "i.value = String(v); i.dispatchEvent(new Event('input')); }" % CONTROL},
+    "gpu": {"obj": "window.gpuBench", "set": "(v) => window.gpuBench.set('%s', v)" % CONTROL},
+}
+
+# In-page driver. Latency samples are the page's own (input event -> end of the rAF callback
+# that called renderer.render for the reply) plus the time a 1-pixel readPixels then takes,
+# i.e. until the GL has actually finished drawing that frame (SwiftShader rasterises on the CPU).
+# fps counts renders: both pages render only when a reply has been applied.
+DRIVER = """async ([n, sustainMs, lo, hi]) => {
+  const page = %(obj)s, set = %(set)s;
+  const gl = document.querySelector('canvas').getContext('webgl2');
+  const px = new Uint8Array(4);
+  const lat = page.stats.latencies, push = lat.push;
+  let resolveSample = null;
+  lat.push = function (ms) {
+    const t = performance.now();
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    const finished = ms + performance.now() - t;
+    if (resolveSample) { const r = resolveSample; resolveSample = null; r([ms, finished]); }
+    return push.call(this, ms);
+  };
+  const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+  const issued = [], finished = [];
+  for (let k = 0; k < n; k++) {
+    const sample = new Promise((r) => { resolveSample = r; });
+    set(lo + (hi - lo) * (0.05 + 0.9 * ((k * 7) %% n) / n));
+    const [a, b] = await sample;
+    issued.push(a); finished.push(b);
+    await sleep(30);
+  }
+  lat.push = push;
+  await sleep(200);
+  const f0 = page.framesApplied, r0 = page.renders, t0 = performance.now();
+  let k = 0;
+  const timer = setInterval(() => set(lo + (hi - lo) * (0.5 + 0.45 * Math.sin(k++ / 10))), 16);
+  await sleep(sustainMs);
+  clearInterval(timer);
+  const seconds = (performance.now() - t0) / 1000;
+  return {issued, finished, changes: k, seconds,
+          fps: (page.renders - r0) / seconds, applied_per_s: (page.framesApplied - f0) / seconds};
+}"""
+
+
+# ---------------------------------------------------------------------------------- GPU-path server
+
+class GpuPoser:
+    """Per pose, what the GPU page needs: the LOD's joint local TRS and the channel weights."""
+
+    def __init__(self, dna: DNA, lod: int = 0) -> None:
+        self.rig = Rig(dna)
+        self.skeleton = Skeleton.from_dna(dna)
+        self.lod = lod
+        self.joints = np.asarray(self.rig.joint_indices(lod), np.int64)
+        self.lock = threading.Lock()
+
+    def frame(self, id: int, controls: dict) -> bytes:
+        """The binary reply: header (id, J, C), float32 ``(J, 10)`` TRS, float32 ``(C,)`` weights.
+
+        TRS as :func:`dnarig.export.export_glb` bakes animation: translation and rotation from
+        :meth:`Skeleton.local_matrices` of the Euler deltas with scale left out, ``s = 1 + ds``."""
+        gui = np.zeros(len(self.rig.gui_names), np.float32)
+        for name, value in controls.items():
+            gui[self.rig.gui_index(name)] = value
+        with self.lock:
+            out = self.rig.evaluate(gui=gui, lod=self.lod)
+        d = np.nan_to_num(np.asarray(out.joints, np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+        unscaled = d.copy()
+        unscaled[:, 6:9] = 0
+        local = self.skeleton.local_matrices(unscaled)[self.joints]
+        trs = np.concatenate([local[:, :3, 3], matrix_to_quaternion(local[:, :3, :3]),
+                              1.0 + d[self.joints, 6:9]], axis=1).astype("<f4")
+        weights = np.nan_to_num(np.asarray(out.blend_shapes, np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        return _GPU_HEADER.pack(id, len(trs), len(weights)) + trs.tobytes() + weights.astype("<f4").tobytes()
+
+
+def gpu_app(dna: DNA, glb: bytes) -> Starlette:
+    """The GPU-path bench server: the page, three (the viewer's vendored copy), the GLTFLoader
+    addons, the .glb, the rig's channel names and LOD joints, and the pose WebSocket."""
+    poser = GpuPoser(dna)
+    poser.frame(0, {})  # warm: numba kernels compiled before the page asks
+
+    async def index(request: Request) -> Response:
+        return FileResponse(GPU_DIR / "index.html")
+
+    async def model(request: Request) -> Response:
+        return Response(glb, media_type="model/gltf-binary")
+
+    async def script(request: Request) -> Response:
+        return FileResponse(GPU_DIR / "gpu.js", media_type="text/javascript")
+
+    async def info(request: Request) -> Response:
+        return JSONResponse({"channels": list(poser.rig.blend_shape_names), "lod_joints": poser.joints.tolist()})
+
+    async def ws(socket_: WebSocket) -> None:
+        await socket_.accept()
+        try:
+            while True:
+                msg = json.loads(await socket_.receive_text())
+                await socket_.send_bytes(await run_in_threadpool(poser.frame, int(msg["id"]), msg["controls"]))
+        except WebSocketDisconnect:
+            pass
+
+    return Starlette(routes=[
+        Route("/", index), Route("/model.glb", model), Route("/api/info", info), WebSocketRoute("/ws", ws),
+        Route("/bench/gpu.js", script),
+        Mount("/three", StaticFiles(directory=STATIC_DIR / "vendor")),
+        Mount("/addons", StaticFiles(directory=GPU_DIR / "vendor")),
+    ])
+
+
+# ---------------------------------------------------------------------------------- harness
+
+@contextlib.contextmanager
+def serving(app: Starlette) -> Iterator[str]:
+    """The base URL of a uvicorn server for ``app`` on a free port, in a background thread."""
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(64)
+    srv = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=64 * 1024 * 1024))
+    thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    while not srv.started:
+        time.sleep(0.02)
+    try:
+        yield f"http://127.0.0.1:{sock.getsockname()[1]}"
+    finally:
+        srv.should_exit = True
+        thread.join(10)
+
+
+def percentile(values: list[float], q: float) -> float:
+    """The ``q`` quantile (0..1) of ``values``, linear interpolation."""
+    return float(np.quantile(np.asarray(values, np.float64), q))
+
+
+def measure_page(browser: Browser, url: str, design: str, lo: float, hi: float, changes: int,
+                 sustain: float, timeout: float, shot: Optional[Path]) -> dict:
+    """Load the design's page at ``url`` and run :data:`DRIVER`; the figures, or the failure
+    (with a screenshot of the canvas at ``shot`` when given)."""
+    spec = PAGES[design]
+    page = browser.new_page(viewport=VIEWPORT)
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text)
+            if m.type in ("error", "warning") and "GL Driver Message" not in m.text else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("crash", lambda p: errors.append("page crashed"))
+    result: dict[str, Any] = {"design": design}
+    try:
+        start = time.perf_counter()
+        page.goto(url)
+        page.wait_for_function(f"{spec['obj']} && {spec['obj']}.ready && {spec['obj']}.stats.latencies.length > 0",
+                               timeout=timeout * 1000, polling=10)
+        result["load_s"] = time.perf_counter() - start
+        page.evaluate("() => new Promise(r => setTimeout(r, 300))")
+        # started, then waited for: a wait times out even while the page's main thread is stuck in GL
+        page.evaluate("([driver, args]) => { window.benchRun = null; (0, eval)(driver)(args).then("
+                      "(r) => { window.benchRun = r; }, (e) => { window.benchRun = {error: String(e)}; }); }",
+                      [DRIVER % spec, [changes, sustain * 1000, lo, hi]])
+        page.wait_for_function("window.benchRun !== null", timeout=timeout * 1000, polling=100)
+        run = page.evaluate("window.benchRun")
+        if "error" in run:
+            raise PlaywrightError(run["error"])
+        if shot is not None:
+            page.locator("canvas").first.screenshot(path=str(shot), timeout=timeout * 1000)
+        result.update({
+            "latency_ms_median": percentile(run["finished"], 0.5), "latency_ms_p90": percentile(run["finished"], 0.9),
+            "issued_ms_median": percentile(run["issued"], 0.5), "issued_ms_p90": percentile(run["issued"], 0.9),
+            "fps": run["fps"], "frames_applied_per_s": run["applied_per_s"], "changes_sent": run["changes"],
+            "latency_samples_ms": [round(x, 2) for x in run["finished"]], "ok": True})
+        result["canvas"] = page.evaluate("(({width, height}) => [width, height])"
+                                         "(document.querySelector('canvas').getBoundingClientRect())")
+        if design == "gpu":
+            result["page"] = page.evaluate("({loadPhases: gpuBench.loadPhases, morphTargets: gpuBench.morphTargets})")
+    except PlaywrightError as e:
+        result.update({"ok": False, "failure": str(e).splitlines()[0][:300]})
+    result["console"] = errors[:10]
+    with contextlib.suppress(PlaywrightError):
+        page.close(run_before_unload=False)
+    return result
+
+
+def stream_frame(app: Starlette, controls: dict) -> bytes:
+    """The streamed reply to one pose, as the board's WebSocket sends it."""
+    ev = app.state.board.evaluate(controls, 0)
+    return encode_frame(1, ev.summary, ev.positions, ev.normals, None)
+
+
+def server_ms(reply: Callable[[], bytes], repeat: int = 15) -> float:
+    """Median milliseconds the server spends building one reply."""
+    return median_seconds(reply, repeat) * 1e3
+
+
+def _shot(args: argparse.Namespace, rig: str, design: str) -> Optional[Path]:
+    """Where the canvas of ``design`` on ``rig`` is saved (``--screenshots``), if anywhere."""
+    return Path(args.screenshots) / f"{rig}-{design}.png" if args.screenshots else None
+
+
+def bench_rig(browser: Browser, name: str, args: argparse.Namespace) -> list[dict]:
+    """Both designs on rig ``name``."""
+    dna = RIGS[name]()
+    rows = []
+    app = create_app(dna)
+    board = app.state.board
+    control = board.controls[board.control_index[CONTROL]]
+    lo, hi = max(control.minimum, 0.0), control.maximum
+    probe = {CONTROL: lo + 0.5 * (hi - lo)}
+    board.evaluate(probe, 0)  # warm: meshes built and numba kernels compiled before the page asks
+    down = len(stream_frame(app, probe))
+    up = len(json.dumps({"type": "pose", "id": 1, "lod": 0, "controls": probe, "skeleton": False}))
+    server = server_ms(lambda: stream_frame(app, probe))
+    with serving(app) as url:
+        row = measure_page(browser, url, "stream", lo, hi, args.changes, args.sustain, args.timeout,
+                           _shot(args, name, "stream"))
+    row.update(rig=name, vertices=board.lod_meshes(0).vertex_count, bytes_down=down, bytes_up=up, server_ms=server)
+    rows.append(row)
+
+    t = time.perf_counter()
+    path = Path(args.workdir) / f"{name}.glb"
+    export_glb(dna, path, lod=0, rig=board.rig)
+    export_s = time.perf_counter() - t
+    glb = path.read_bytes()
+    gapp = gpu_app(dna, glb)
+    poser = GpuPoser(dna)
+    down = len(poser.frame(1, probe))
+    server = server_ms(lambda: poser.frame(1, probe))
+    up = len(json.dumps({"id": 1, "controls": probe}))
+    with serving(gapp) as url:
+        w, h = rows[0].get("canvas", (800, 600))  # the board's canvas size, so both draw as many pixels
+        row = measure_page(browser, f"{url}/?w={round(w)}&h={round(h)}", "gpu", lo, hi, args.changes,
+                           args.sustain, args.timeout, _shot(args, name, "gpu"))
+    row.update(rig=name, vertices=board.lod_meshes(0).vertex_count, bytes_down=down, bytes_up=up, server_ms=server,
+               glb_bytes=len(glb), export_s=export_s, joints_sent=len(poser.joints),
+               channels_sent=len(poser.rig.blend_shape_names))
+    rows.append(row)
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    """The results as a text table."""
+    def cell(row: dict, key: str, fmt: str) -> str:
+        value = row.get(key)
+        return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
+
+    head = f"{'design':<8} {'rig':<10} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
+           f"{'fps':>6} {'bytes/update':>12} {'server ms':>9}  note"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        note = "" if r.get("ok") else f"FAILED: {r.get('failure', '')[:60]}"
+        lines.append(f"{r['design']:<8} {r['rig']:<10} {r['vertices']:>6} {cell(r, 'load_s', '7.2f')} "
+                     f"{cell(r, 'latency_ms_median', '8.1f')} {cell(r, 'latency_ms_p90', '8.1f')} "
+                     f"{cell(r, 'fps', '6.1f')} {r['bytes_down']:>12} {r['server_ms']:>9.1f}  {note}")
+    lines.append("latency in ms: input event -> reply frame rendered and GL-finished (readPixels); fps = new poses "
+                 "drawn per second under 16 ms slider changes; bytes = server -> page per update; server ms = building "
+                 "one reply (median)")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[list[str]] = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rigs", default="demo,metahuman", help="comma-separated, from: " + ", ".join(RIGS))
+    ap.add_argument("--changes", type=int, default=30, help="single slider changes timed per page")
+    ap.add_argument("--sustain", type=float, default=3.0, help="seconds of 16 ms slider changes")
+    ap.add_argument("--timeout", type=float, default=240.0, help="seconds a page may take to load or run")
+    ap.add_argument("--workdir", default="/tmp", help="where the exported .glb files go")
+    ap.add_argument("--json", dest="json_path", help="also write the rows as JSON here")
+    ap.add_argument("--screenshots", help="save each page's canvas after its run in this folder")
+    args = ap.parse_args(argv)
+    if args.screenshots:
+        Path(args.screenshots).mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS)
+        try:
+            for name in args.rigs.split(","):
+                rows.extend(bench_rig(browser, name, args))
+                print(f"{name}: done", flush=True)
+        finally:
+            browser.close()
+    print(table(rows))
+    if args.json_path:
+        Path(args.json_path).write_text(json.dumps({"rows": rows, "args": vars(args)}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
