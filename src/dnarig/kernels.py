@@ -60,8 +60,12 @@ def _register_block(size: int):
     @intrinsic
     def block(typingctx):
         def codegen(context, builder, signature, args):
-            # llvmlite's attribute set admits only enum attributes; string ones print as given
-            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            # llvmlite's attribute set admits only enum attributes; string ones print as given.
+            # A speed hint only: an llvmlite whose attribute set is no longer a set skips it.
+            try:
+                set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            except TypeError:
+                pass
             ptr = cgutils.alloca_once(builder, ir.ArrayType(ir.FloatType(), size))
             return builder.bitcast(ptr, ir.PointerType(ir.FloatType()))
 
