@@ -366,7 +366,8 @@ def cmd_export(args: argparse.Namespace) -> int:
             if not 0 <= frame < clip.frame_count:
                 _usage(f"--frame {args.frame} outside the clip's {clip.frame_count} frames")
             rig = Rig(dna)
-            outputs = evaluate_clip(rig, clip, lod=args.lod).frame(frame)
+            one = type(clip)(clip.fps, clip.names, clip.values[frame:frame + 1], clip.kind)
+            outputs = evaluate_clip(rig, one, lod=args.lod).frame(0)
         export_posed_obj(args.output, dna, lod_meshes(dna, args.lod), outputs)
     else:
         _usage(f"{args.output}: the output must end in .glb or .obj")
@@ -465,6 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_convert)
 
+    from .results import SECTIONS
     from .synth import PRESETS
     p = sub.add_parser("synth", help="generate a synthetic rig at real MetaHuman scale",
                        description="Generate a valid, seeded synthetic rig (same preset and seed, same bytes) "
@@ -508,7 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
     p.add_argument("--rotation", choices=["euler", "quaternion"], default="euler",
                    help="joint rotation output (default euler)")
-    p.add_argument("--outputs", nargs="+", choices=["raw", "psd", "joints", "blend_shapes", "animated_maps"],
+    p.add_argument("--outputs", nargs="+", choices=list(SECTIONS),
                    metavar="SECTION", help="which outputs (default all)")
     p.add_argument("-o", "--output", metavar="OUT", help="write .csv, .json or .npz instead of printing")
     p.add_argument("--limit", type=int, default=20, help="values printed per section (0: all; default 20)")

@@ -255,8 +255,7 @@ class Rig:
         """Buffers for ``n`` frames in the state of a fresh instance."""
         lay = self.layout
         joints = np.zeros((n, lay.joints * lay.attributes if self.load_joints else 0), F32)
-        if lay.quaternion and joints.size:
-            joints.reshape(n, -1, 10)[..., 6] = 1  # the reset state, without zeroing twice
+        self._unit_quaternions(joints)  # zeros + unit quaternions: the reset state already
         return Frame(controls=np.tile(self.initial_controls, (n, 1)), joints=joints,
                      blend_shapes=np.zeros((n, lay.blend_shapes if self.blend_shapes else 0), F32),
                      animated_maps=np.zeros((n, lay.animated_maps if self.animated_maps else 0), F32),
@@ -265,6 +264,10 @@ class Rig:
     def _reset_joints(self, joints: np.ndarray) -> None:
         """The joint stage's starting point: zero deltas (and unit quaternions)."""
         joints[:] = 0
+        self._unit_quaternions(joints)
+
+    def _unit_quaternions(self, joints: np.ndarray) -> None:
+        """Set every joint's rotation ``w`` to 1 in quaternion mode (nothing in Euler mode)."""
         if self.layout.quaternion and joints.size:
             joints.reshape(joints.shape[0], -1, 10)[..., 6] = 1
 

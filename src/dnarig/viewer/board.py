@@ -18,7 +18,7 @@ import numpy as np
 from ..deform import DeformableMesh, deform
 from ..model import DNA
 from ..rig import Outputs, Rig
-from ..skeleton import Skeleton
+from ..meshes import lod_meshes
 from .regions import control_region
 
 __all__ = ["Board", "Control", "Evaluation", "LodMeshes"]
@@ -99,7 +99,7 @@ class Board:
         self.control_index = {c.name: i for i, c in enumerate(self.controls)}
         self.lod_count = max(self.rig.layout.lod_count, 1)
         joints = self.rig.layout.joints
-        self.skeleton = Skeleton.from_dna(dna) if joints > 0 and self.rig.load_joints else None
+        self.skeleton = self.rig.skeleton if joints > 0 and self.rig.load_joints else None
         self._meshes: dict[int, DeformableMesh] = {}
         self._lods: dict[int, LodMeshes] = {}
         self._lock = threading.Lock()
@@ -110,10 +110,9 @@ class Board:
     def mesh_indices(self, lod: int) -> list[int]:
         """Indices of the meshes the DNA lists for ``lod`` (none without a geometry layer)."""
         geo = self.dna.geometry
-        if geo is None or not geo.meshes or self.dna.definition.lod_mesh_mapping is None:
+        if geo is None or not geo.meshes:
             return []
-        count = len(geo.meshes)
-        return [int(m) for m in self.dna.definition.lod_mesh_mapping.for_lod(lod) if int(m) < count]
+        return [m for m in lod_meshes(self.dna, lod) if m < len(geo.meshes)]
 
     def mesh(self, index: int) -> DeformableMesh:
         """The deformable arrays of one mesh (built on first use)."""
@@ -161,17 +160,10 @@ class Board:
 
     # ------------------------------------------------------------------ evaluation
 
-    def gui_vector(self, controls: dict) -> np.ndarray:
-        """A full GUI vector from ``{name: value}`` (others 0)."""
-        g = np.zeros(len(self.controls), np.float32)
-        for name, value in controls.items():
-            g[self.control_index[name]] = value
-        return g
-
     def evaluate(self, controls: dict, lod: int) -> Evaluation:
         """Evaluate GUI values ``{name: value}`` at ``lod`` and deform that LOD's meshes."""
         start = time.perf_counter()
-        out = self.rig.evaluate(gui=self.gui_vector(controls), raw=self.rig.rest_raw, lod=lod)
+        out = self.rig.evaluate(gui=controls, raw=self.rig.rest_raw, lod=lod)
         skin = None
         world = None
         if self.skeleton is not None and out.joints.shape[0] == self.skeleton.joint_count:
