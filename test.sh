@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Run the test suite on a fresh machine: set up a virtual environment, install dnarig with its
 # test extras, the Khronos glTF validator (npm, into tools/) and Debian's Chromium for the
-# browser tests, then run pytest. The golden corpus is expected at ../shared/conformance
-# (override with DNARIG_CONFORMANCE). Extra arguments go to pytest.
+# browser tests, check the package layering (import-linter), then run pytest. The tests read
+# their data from tests/data/ (override the golden corpus with DNARIG_CONFORMANCE). Extra
+# arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")"
 PY=${PYTHON:-python3}
@@ -14,4 +15,5 @@ if [ ! -x /usr/bin/chromium ]; then
     $SUDO apt-get install -y -qq chromium >/dev/null \
         || { $SUDO apt-get update -qq && $SUDO apt-get install -y -qq chromium >/dev/null; }
 fi
+.venv/bin/lint-imports --no-cache
 exec .venv/bin/python -m pytest -q "$@"

@@ -3,8 +3,8 @@
     .venv/bin/python benchmarks/bench_deform.py [--repeat 21]
 
 Prints per-frame milliseconds of blend shapes, skinning, normals and the whole
-``deform()`` (plus the skin matrices of :mod:`dnarig.skeleton`), for batch 1 and batch 16,
-for the numba kernels of :mod:`dnarig.deform` beside the earlier pure-numpy path (kept here
+``deform()`` (plus the skin matrices of :mod:`dnarig.rig.skeleton`), for batch 1 and batch 16,
+for the numba kernels of :mod:`dnarig.mesh.deform` beside the earlier pure-numpy path (kept here
 only as the baseline: bincount scatter for blend shapes, einsum per influence for skinning,
 bincount for normals, float64). Every channel has a non-zero weight and every joint a pose
 delta. Medians of ``--repeat`` calls, both paths timed in the same process.
@@ -17,9 +17,9 @@ import argparse
 import numpy as np
 
 from harness import median_seconds
-from dnarig.deform import DeformableMesh, apply_blend_shapes, deform, linear_blend_skinning, vertex_normals
-from dnarig.skeleton import Skeleton
-from dnarig.synth import synthesize
+from dnarig.mesh.deform import DeformableMesh, apply_blend_shapes, deform, linear_blend_skinning, vertex_normals
+from dnarig.rig.skeleton import Skeleton
+from dnarig.rigs.synth import synthesize
 
 
 def numpy_blend_shapes(mesh: DeformableMesh, weights: np.ndarray) -> np.ndarray:

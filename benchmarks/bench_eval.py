@@ -19,7 +19,7 @@ import numpy as np
 import dnarig
 from harness import RIG, median_seconds
 from dnarig.bench import BATCH_TARGET_FPS, REFERENCE as SUITE_REFERENCE, Row, print_table, row, write_json
-from dnarig.rig import Rig
+from dnarig.rig.rig import Rig
 
 
 #: OpenRigLogic on this machine, from the package's suite (value only; units as its names say)
@@ -97,7 +97,7 @@ def run(repeat: int, batch: int) -> list[Row]:
 
 def body_rows(repeat: int, batch: int) -> list[Row]:
     """The synthetic MetaHuman-5-like body: 72 RBF solvers on joint quaternions, twist/swing."""
-    from dnarig.synth import synthesize
+    from dnarig.rigs.synth import synthesize
     body = synthesize("metahuman-body", seed=0)
     rng = np.random.default_rng(1)
     out = []

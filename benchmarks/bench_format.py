@@ -16,7 +16,7 @@ from typing import Callable, Optional
 import numpy as np
 
 import dnarig
-from dnarig.synth import synthesize
+from dnarig.rigs.synth import synthesize
 from harness import RIG, median_seconds
 from dnarig.bench import REFERENCE, Row, print_table, row, write_json
 

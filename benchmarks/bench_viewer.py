@@ -10,7 +10,7 @@ a uvicorn server in a thread, for each rig at LOD 0 and each design:
 * **stream**: the board of :mod:`dnarig.viewer` (``create_app``); the server evaluates the rig,
   deforms the meshes and sends every vertex position and normal per pose.
 * **gpu**: ``benchmarks/viewer_gpu/`` served by :func:`gpu_app`; the page loads
-  :func:`dnarig.export.export_glb`'s file with three's GLTFLoader and per pose receives only
+  :func:`dnarig.exchange.gltf.export_glb`'s file with three's GLTFLoader and per pose receives only
   the LOD's joint local TRS (the exporter's ``neutral + delta`` composition) and the blend
   shape channel weights; three skins and morphs in the vertex shader.
 
@@ -48,13 +48,13 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from harness import median_seconds
-from dnarig.demo_head import demo_head
-from dnarig.export import export_glb
-from dnarig.export.gltf import matrix_to_quaternion
-from dnarig.model import DNA
-from dnarig.rig import Rig
-from dnarig.skeleton import Skeleton
-from dnarig.synth import synthesize
+from dnarig.rigs.demo_head import demo_head
+from dnarig.exchange.gltf import export_glb
+from dnarig.exchange.gltf import matrix_to_quaternion
+from dnarig.dna.model import DNA
+from dnarig.rig.rig import Rig
+from dnarig.rig.skeleton import Skeleton
+from dnarig.rigs.synth import synthesize
 from dnarig.viewer import create_app
 from dnarig.viewer.protocol import encode_frame
 from dnarig.viewer.server import STATIC_DIR
@@ -134,7 +134,7 @@ class GpuPoser:
     def frame(self, id: int, controls: dict) -> bytes:
         """The binary reply: header (id, J, C), float32 ``(J, 10)`` TRS, float32 ``(C,)`` weights.
 
-        TRS as :func:`dnarig.export.export_glb` bakes animation: translation and rotation from
+        TRS as :func:`dnarig.exchange.gltf.export_glb` bakes animation: translation and rotation from
         :meth:`Skeleton.local_matrices` of the Euler deltas with scale left out, ``s = 1 + ds``."""
         gui = np.zeros(len(self.rig.gui_names), np.float32)
         for name, value in controls.items():

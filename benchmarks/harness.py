@@ -10,5 +10,5 @@ from dnarig.bench import median_seconds
 
 __all__ = ["CORPUS", "RIG", "median_seconds"]
 
-CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / ".." / "shared" / "conformance"))
+CORPUS = Path(os.environ.get("DNARIG_CONFORMANCE", Path(__file__).resolve().parents[1] / "tests" / "data" / "conformance"))
 RIG = CORPUS / "metahuman_scale_behavior.dna"

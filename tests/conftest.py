@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from reference_view import corpus_dir
+from support.reference_view import corpus_dir
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -5,25 +5,25 @@
 >>> dnarig.write(dna, "head.json")
 """
 
-from .errors import (DNAError, DNAFormatError, DNASignatureError, DNAValidationError, DNAVersionError,
-                     DNAWarning)
-from .io import read, to_bytes, write
-from .model import (DNA, LATEST, Behavior, BlendShapeTarget, ConditionalTable, Definition, Descriptor,
+from dnarig.errors import (ClipError, DNAError, DNAFormatError, DNASignatureError, DNAValidationError,
+                           DNAVersionError, DNAWarning)
+from dnarig.dna.io import read, to_bytes, write
+from dnarig.dna.model import (DNA, LATEST, Behavior, BlendShapeTarget, ConditionalTable, Definition, Descriptor,
                     FileVersion, Geometry, JointBehaviorMetadata, JointGroup, LayerEntry, LODMapping,
                     MachineLearnedBehavior, Mesh, NeuralNetwork, RBFBehavior, RBFSolver, SkinWeights,
                     TwistSwingBehavior)
-from .codecs import Ragged
-from .validate import validate
+from dnarig.dna.codecs import Ragged
+from dnarig.dna.validate import validate
 
 __version__ = "0.1.0"
 
 #: evaluation names, imported on first use (they load numba; reading and writing DNA does not)
-_EVALUATION = {"Rig": "rig", "RigInstance": "rig", "Outputs": "rig", "Configuration": "rig"}
+_EVALUATION = {"Rig": "rig.rig", "RigInstance": "rig.rig", "Outputs": "rig.rig", "Configuration": "rig.rig"}
 
 
-#: submodules reachable as attributes without their own import (``dnarig.demo_head.demo_head()``)
-_SUBMODULES = {"bench", "clips", "deform", "demo", "demo_head", "diff", "export", "meshes", "render", "results",
-               "skeleton", "synth", "viewer"}
+#: subpackages reachable as attributes without their own import (``dnarig.rigs``, then
+#: ``dnarig.rigs.demo_head`` after importing it)
+_SUBMODULES = {"dna", "rig", "mesh", "anim", "exchange", "rigs", "cli", "viewer", "bench"}
 
 
 def __getattr__(name: str):
@@ -41,5 +41,5 @@ __all__ = [
     "Geometry", "Mesh", "SkinWeights", "BlendShapeTarget", "JointGroup", "ConditionalTable", "LODMapping",
     "MachineLearnedBehavior", "NeuralNetwork", "RBFBehavior", "RBFSolver", "TwistSwingBehavior",
     "JointBehaviorMetadata", "LayerEntry", "Ragged", "DNAError", "DNAFormatError", "DNASignatureError",
-    "DNAVersionError", "DNAValidationError", "DNAWarning", "Rig", "RigInstance", "Outputs", "Configuration", "validate",
+    "DNAVersionError", "DNAValidationError", "DNAWarning", "ClipError", "Rig", "RigInstance", "Outputs", "Configuration", "validate",
 ]

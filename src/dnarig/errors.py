@@ -56,7 +56,7 @@ class DNAVersionError(DNAFormatError):
 
 
 class DNAValidationError(DNAError):
-    """Semantic rules of the format are broken (see :func:`dnarig.validate`)."""
+    """Semantic rules of the format are broken (see :func:`dnarig.dna.validate`)."""
 
     def __init__(self, problems: list[str], path: Optional[str] = None) -> None:
         self.problems = list(problems)
@@ -65,6 +65,19 @@ class DNAValidationError(DNAError):
         shown = "; ".join(self.problems[:5])
         more = f" (and {len(self.problems) - 5} more)" if len(self.problems) > 5 else ""
         super().__init__(f"{head}{len(self.problems)} validation problem(s): {shown}{more}")
+
+
+class ClipError(DNAError):
+    """A clip file or a clip's contents are unusable; ``path``, ``row`` and ``column`` say where."""
+
+    def __init__(self, message: str, *, path: Optional[os.PathLike | str] = None, row: Optional[int] = None,
+                 column: Optional[str] = None) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.row, self.column, self.reason = row, column, message
+        where = [p for p in (self.path,
+                             None if row is None else f"row {row}",
+                             None if column is None else f"column {column!r}") if p]
+        super().__init__(f"{', '.join(where)}: {message}" if where else message)
 
 
 class DNAWarning(UserWarning):

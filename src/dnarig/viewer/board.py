@@ -15,11 +15,11 @@ from typing import Optional
 
 import numpy as np
 
-from ..deform import DeformableMesh, deform
-from ..model import DNA
-from ..rig import Outputs, Rig
-from ..meshes import lod_meshes
-from .regions import control_region
+from dnarig.mesh.deform import DeformableMesh, deform
+from dnarig.dna.model import DNA
+from dnarig.rig.rig import Outputs, Rig
+from dnarig.mesh.meshes import lod_meshes
+from dnarig.dna.regions import control_region
 
 __all__ = ["Board", "Control", "Evaluation", "LodMeshes"]
 

@@ -36,11 +36,12 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from ..clips import Clip, read_clip
-from ..export.gltf import export_glb
-from ..model import DNA
-from .board import Board
-from .protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
+from dnarig.anim.clip import Clip
+from dnarig.exchange.clip_files import read_clip
+from dnarig.exchange.gltf import export_glb
+from dnarig.dna.model import DNA
+from dnarig.viewer.board import Board
+from dnarig.viewer.protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
 
 __all__ = ["create_app", "serve", "STATIC_DIR"]
 
@@ -75,7 +76,7 @@ async def _read_json(request: Request, limit: int) -> Any:
 
 
 def _clip_frames(board: Board, body: bytes, suffix: str) -> dict:
-    """Read an uploaded clip with :func:`dnarig.clips.read_clip` and turn it into slider
+    """Read an uploaded clip with :func:`dnarig.exchange.clip_files.read_clip` and turn it into slider
     values: ``{"fps", "names", "frames": [[...]], "clamped"}``, the names being the clip's
     controls in the rig's order and ``clamped`` the count of values pulled into a slider range."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -95,7 +96,7 @@ def _clip_frames(board: Board, body: bytes, suffix: str) -> dict:
 
 
 def _export_clip(board: Board, data: dict, ranges: dict) -> Clip:
-    """The :class:`dnarig.clips.Clip` an export request describes: its ``clip``
+    """The :class:`dnarig.anim.clip.Clip` an export request describes: its ``clip``
     (``{"fps", "names", "frames"}``) or its ``controls`` as a one-frame clip."""
     if ("clip" in data) == ("controls" in data):
         raise ProtocolError("export needs exactly one of 'controls' or 'clip'")
@@ -124,7 +125,7 @@ def _export_clip(board: Board, data: dict, ranges: dict) -> Clip:
 
 
 def _export(board: Board, lod: int, clip: Clip) -> bytes:
-    """Run :func:`dnarig.export.gltf.export_glb` into a temporary file; its bytes."""
+    """Run :func:`dnarig.exchange.gltf.export_glb` into a temporary file; its bytes."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "export.glb"
         export_glb(board.dna, path, lod=lod, clip=clip, rig=board.rig)

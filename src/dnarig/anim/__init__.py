@@ -1,0 +1,5 @@
+"""Animation in control space: clips (named control curves over frames) and their evaluation
+on a rig; mapping, mixing, lip sync, compression and baking build on them. May import
+:mod:`dnarig.mesh`, :mod:`dnarig.rig` and :mod:`dnarig.dna`; file formats live above, in
+:mod:`dnarig.exchange`.
+"""

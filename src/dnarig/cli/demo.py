@@ -1,0 +1,93 @@
+"""The demo job (``dnarig demo``): the bundled demo head through a short expression sequence.
+
+It writes, into one folder:
+
+- ``demo_head.dna`` — the rig itself, to inspect with the other commands;
+- ``demo_head.glb`` — the skinned, morphable head with the sequence baked as an animation
+  (open it in Blender, three.js's editor or any glTF viewer);
+- ``demo_sheet.png`` — a contact sheet of the face at each expression;
+- ``demo_clip.json`` — the control curves of the sequence, a clip ``dnarig eval`` and
+  ``dnarig export --anim`` accept.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Mapping, Union
+
+import numpy as np
+
+from dnarig.cli.common import dump_json
+
+__all__ = ["expression_clip", "run_demo"]
+
+
+def expression_clip(expressions: Mapping[str, Mapping[str, float]], fps: float = 30.0, hold: float = 0.5,
+                    blend: float = 0.5):
+    """A GUI clip visiting each expression in turn: ``blend`` seconds of linear
+    interpolation from the previous one, then ``hold`` seconds still, ending back at the
+    first. Controls an expression does not name are 0 in it."""
+    from dnarig.anim.clip import Clip
+    names = tuple(dict.fromkeys(n for e in expressions.values() for n in e))
+    poses = np.array([[float(e.get(n, 0.0)) for n in names] for e in expressions.values()], np.float32)
+    poses = np.concatenate([poses, poses[:1]])
+    n_blend, n_hold = max(int(round(blend * fps)), 1), max(int(round(hold * fps)), 0)
+    frames = [np.repeat(poses[:1], n_hold, axis=0)]
+    for a, b in zip(poses[:-1], poses[1:]):
+        t = (np.arange(1, n_blend + 1, dtype=np.float32) / n_blend)[:, None]
+        frames.append(a + (b - a) * t)
+        frames.append(np.repeat(b[None], n_hold, axis=0))
+    return Clip(fps=float(fps), names=names, values=np.concatenate(frames).astype(np.float32), kind="gui")
+
+
+def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict[str, Path]:
+    """Build the demo head, evaluate its expression sequence, and write the files above.
+    Returns ``{"dna", "glb", "png", "clip"}`` paths."""
+    from dnarig.exchange.clip_files import write_clip
+    from dnarig.rigs.demo_head import DEMO_EXPRESSIONS, demo_head
+    from dnarig.exchange.gltf import export_glb
+    from dnarig.dna.io import write
+    from dnarig.mesh.render import contact_sheet
+    from dnarig.rig.rig import Rig
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dna = demo_head()
+    rig = Rig(dna)
+    clip = expression_clip(DEMO_EXPRESSIONS)
+    paths = {"dna": out / "demo_head.dna", "glb": out / "demo_head.glb", "png": out / "demo_sheet.png",
+             "clip": out / "demo_clip.json"}
+    write(dna, paths["dna"])
+    write_clip(clip, paths["clip"])
+    export_glb(dna, paths["glb"], lod=lod, clip=clip, rig=rig)
+    contact_sheet(dna, DEMO_EXPRESSIONS, paths["png"], lod=lod)
+    return paths
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from dnarig.cli.demo import run_demo
+    paths = run_demo(args.output, lod=args.lod)
+    if args.json:
+        dump_json({k: str(v) for k, v in paths.items()})
+    else:
+        from dnarig.rigs.demo_head import DEMO_EXPRESSIONS
+        print(f"dnarig demo: the bundled demo head through {len(DEMO_EXPRESSIONS)} expressions "
+              f"({', '.join(DEMO_EXPRESSIONS)})")
+        print(f"  rig            {paths['dna']}")
+        print(f"  animated glTF  {paths['glb']}  (open in Blender or any glTF viewer)")
+        print(f"  contact sheet  {paths['png']}")
+        print(f"  control clip   {paths['clip']}")
+        print("next: dnarig view (live face board), dnarig eval --clip " + str(paths["clip"]))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="run the bundled demo head: writes a .glb and a PNG contact sheet",
+                       description="Build the bundled demo head, run it through a short expression sequence, "
+                       "and write the rig, an animated glTF and a PNG contact sheet of the expressions.")
+    p.add_argument("-o", "--output", default="dnarig-demo", metavar="DIR",
+                   help="output folder (default ./dnarig-demo)")
+    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
+    p.add_argument("--json", action="store_true", help="print the written paths as JSON")
+    p.set_defaults(func=cmd_demo)

@@ -1,0 +1,717 @@
+"""Encodings of the DNA's building blocks, binary and JSON, in one place.
+
+Every field of the data model (:mod:`dnarig.dna.model`) names one :class:`Codec`. A codec knows
+how to read its value from a big-endian byte stream, write it back byte for byte, and turn it
+into (and back from) the reference's JSON structure. The layer readers and writers are then
+generic: they walk the fields of a record in declaration order, which *is* the file order.
+
+Bulk numeric data never goes through Python objects: arrays are read with one
+``numpy.frombuffer`` over the (memory-mapped) file and written with one ``tobytes``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+from typing import Any, Callable, Iterable, Optional, Sequence
+
+import numpy as np
+
+from dnarig.errors import DNAFormatError
+
+_U16 = struct.Struct(">H")
+_U32 = struct.Struct(">I")
+_I32 = struct.Struct(">i")
+_F32 = struct.Struct(">f")
+
+
+class ReadContext:
+    """Options that change how a layer is parsed (file layout, what to skip)."""
+
+    __slots__ = ("layout", "skip")
+
+    def __init__(self, layout: int = 8, skip: Iterable[str] = ()) -> None:
+        self.layout = layout  # minor version whose field list applies (1..8)
+        self.skip = frozenset(skip)  # names of optional field groups not to load
+
+
+class Cursor:
+    """A bounds-checked position in a byte buffer; errors name the offset and field."""
+
+    __slots__ = ("buf", "pos", "end", "field", "path", "ctx")
+
+    def __init__(self, buf: Any, *, path: Optional[str] = None, ctx: Optional[ReadContext] = None) -> None:
+        self.buf = buf
+        self.pos = 0
+        self.end = len(buf)
+        self.field = ""
+        self.path = path
+        self.ctx = ctx or ReadContext()
+
+    def fail(self, message: str, offset: Optional[int] = None) -> DNAFormatError:
+        return DNAFormatError(message, path=self.path, offset=self.pos if offset is None else offset,
+                              field=self.field or None)
+
+    def need(self, n: int) -> None:
+        if self.pos + n > self.end:
+            raise self.fail(f"expected {n} more byte(s), only {max(self.end - self.pos, 0)} left")
+
+    def seek(self, pos: int) -> None:
+        if pos < 0 or pos > self.end:
+            raise self.fail(f"expected an offset within the data (<= {self.end}), got {pos}")
+        self.pos = pos
+
+    def u8(self) -> int:
+        self.need(1)
+        v = self.buf[self.pos]
+        self.pos += 1
+        return int(v)
+
+    def _scalar(self, s: struct.Struct) -> Any:
+        self.need(s.size)
+        (v,) = s.unpack_from(self.buf, self.pos)
+        self.pos += s.size
+        return v
+
+    def u16(self) -> int:
+        return self._scalar(_U16)
+
+    def u32(self) -> int:
+        return self._scalar(_U32)
+
+    def i32(self) -> int:
+        return self._scalar(_I32)
+
+    def f32(self) -> float:
+        return self._scalar(_F32)
+
+    def count(self, min_item_size: int) -> int:
+        """Read an element count and check that the remaining bytes can hold it."""
+        start = self.pos
+        n = self.u32()
+        left = self.end - self.pos
+        if n * max(min_item_size, 1) > left:
+            raise self.fail(f"expected a count that fits the {left} byte(s) left "
+                            f"({max(min_item_size, 1)} byte(s) per element), got {n}", start)
+        return n
+
+    def raw(self, n: int) -> bytes:
+        self.need(n)
+        b = bytes(self.buf[self.pos:self.pos + n])
+        self.pos += n
+        return b
+
+    def array(self, dtype: np.dtype) -> np.ndarray:
+        """A count-prefixed numeric array, copied out as native-endian (hot path: inlined)."""
+        pos = self.pos
+        if pos + 4 > self.end:
+            raise self.fail("expected an element count, reached the end of the data")
+        (n,) = _U32.unpack_from(self.buf, pos)
+        nbytes = n * dtype.itemsize
+        if pos + 4 + nbytes > self.end:
+            raise self.fail(f"expected a count that fits the {self.end - pos - 4} byte(s) left "
+                            f"({dtype.itemsize} byte(s) per element), got {n}")
+        self.pos = pos + 4 + nbytes
+        return np.frombuffer(self.buf, dtype, n, pos + 4).astype(dtype.newbyteorder("="))
+
+
+# --------------------------------------------------------------------------------------------
+# Codecs
+
+
+class Codec:
+    """Binary and JSON encoding of one kind of value."""
+
+    min_size = 0  # smallest binary encoding, used to bound counts before allocating
+
+    def read(self, cur: Cursor) -> Any:
+        raise NotImplementedError
+
+    def write(self, out: bytearray, value: Any) -> None:
+        raise NotImplementedError
+
+    def to_json(self, value: Any) -> Any:
+        return value
+
+    def from_json(self, obj: Any) -> Any:
+        return obj
+
+    def default(self) -> Any:
+        raise NotImplementedError
+
+
+class Scalar(Codec):
+    """An unsigned/signed integer or float of fixed width."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self.struct = {"u16": _U16, "u32": _U32, "i32": _I32, "f32": _F32, "u8": None}[kind]
+        self.min_size = 1 if kind == "u8" else self.struct.size
+
+    def read(self, cur: Cursor) -> Any:
+        return cur.u8() if self.kind == "u8" else cur._scalar(self.struct)
+
+    def write(self, out: bytearray, value: Any) -> None:
+        if self.kind == "u8":
+            out.append(int(value) & 0xFF)
+        elif self.kind == "f32":
+            out += self.struct.pack(float(value))
+        else:
+            out += self.struct.pack(int(value))
+
+    def to_json(self, value: Any) -> Any:
+        if self.kind == "i32":  # stored as its u32 bit pattern, as the reference prints it
+            return int(value) & 0xFFFFFFFF
+        return np.float32(value) if self.kind == "f32" else int(value)
+
+    def from_json(self, obj: Any) -> Any:
+        if self.kind == "i32":
+            v = int(obj) & 0xFFFFFFFF
+            return v - (1 << 32) if v >= 1 << 31 else v
+        return float(np.float32(obj)) if self.kind == "f32" else int(obj)
+
+    def default(self) -> Any:
+        return 0.0 if self.kind == "f32" else 0
+
+
+U8, U16, U32, I32, F32 = (Scalar(k) for k in ("u8", "u16", "u32", "i32", "f32"))
+
+
+class Wrapped(Codec):
+    """A value that JSON wraps in a one-member object (``{"value": x}``)."""
+
+    def __init__(self, inner: Codec, key: str = "value") -> None:
+        self.inner, self.key, self.min_size = inner, key, inner.min_size
+
+    def read(self, cur: Cursor) -> Any:
+        return self.inner.read(cur)
+
+    def write(self, out: bytearray, value: Any) -> None:
+        self.inner.write(out, value)
+
+    def to_json(self, value: Any) -> Any:
+        return {self.key: self.inner.to_json(value)}
+
+    def from_json(self, obj: Any) -> Any:
+        return self.inner.from_json(obj[self.key])
+
+    def default(self) -> Any:
+        return self.inner.default()
+
+
+def _decode(b: bytes) -> str:
+    # The reference treats strings as opaque bytes: keep invalid UTF-8 exactly.
+    return b.decode("utf-8", "surrogateescape")
+
+
+def encode_str(s: str) -> bytes:
+    return s.encode("utf-8", "surrogateescape")
+
+
+class Str(Codec):
+    min_size = 4
+
+    def read(self, cur: Cursor) -> str:
+        n = cur.count(1)
+        return _decode(cur.raw(n))
+
+    def write(self, out: bytearray, value: str) -> None:
+        b = encode_str(value)
+        out += _U32.pack(len(b))
+        out += b
+
+    def default(self) -> str:
+        return ""
+
+
+STR = Str()
+
+
+class NumArray(Codec):
+    """``T[]`` of a numeric type, held as a native-endian numpy array."""
+
+    min_size = 4
+
+    def __init__(self, code: str) -> None:
+        self.be = np.dtype(">" + code)
+        self.native = self.be.newbyteorder("=")
+
+    def read(self, cur: Cursor) -> np.ndarray:
+        return cur.array(self.be)
+
+    def write(self, out: bytearray, value: np.ndarray) -> None:
+        a = np.asarray(value)
+        out += _U32.pack(a.size)
+        out += a.astype(self.be, copy=False).tobytes()
+
+    def to_json(self, value: np.ndarray) -> np.ndarray:
+        return np.asarray(value, self.native)
+
+    def from_json(self, obj: Any) -> np.ndarray:
+        if self.native.kind == "f":
+            return np.asarray(obj, np.float64).astype(self.native).reshape(-1)
+        return np.asarray(obj, np.int64).astype(self.native).reshape(-1)
+
+    def default(self) -> np.ndarray:
+        return np.zeros(0, self.native)
+
+
+ARR_U16, ARR_U32, ARR_F32 = NumArray("u2"), NumArray("u4"), NumArray("f4")
+
+
+class ListOf(Codec):
+    """``T[]`` of non-numeric elements (strings, records, nested arrays)."""
+
+    min_size = 4
+
+    def __init__(self, elem: Codec) -> None:
+        self.elem = elem
+
+    def read(self, cur: Cursor) -> list:
+        n = cur.count(self.elem.min_size)
+        read = self.elem.read
+        return [read(cur) for _ in range(n)]
+
+    def write(self, out: bytearray, value: Sequence) -> None:
+        out += _U32.pack(len(value))
+        for v in value:
+            self.elem.write(out, v)
+
+    def to_json(self, value: Sequence) -> list:
+        return [self.elem.to_json(v) for v in value]
+
+    def from_json(self, obj: Any) -> list:
+        return [self.elem.from_json(v) for v in obj]
+
+    def default(self) -> list:
+        return []
+
+
+STR_LIST = ListOf(STR)
+U16_MATRIX = ListOf(ARR_U16)
+
+
+class StrPair(Codec):
+    """A (key, value) pair of strings; JSON ``["key", "value"]``."""
+
+    min_size = 8
+
+    def read(self, cur: Cursor) -> tuple:
+        return (STR.read(cur), STR.read(cur))
+
+    def write(self, out: bytearray, value: tuple) -> None:
+        STR.write(out, value[0])
+        STR.write(out, value[1])
+
+    def to_json(self, value: tuple) -> list:
+        return [value[0], value[1]]
+
+    def from_json(self, obj: Any) -> tuple:
+        return (obj[0], obj[1])
+
+
+class Columns(Codec):
+    """Structure-of-arrays (``xs``, ``ys``, ``zs`` ...) held as one ``(n, k)`` array."""
+
+    def __init__(self, keys: Sequence[str], code: str = "f4") -> None:
+        self.keys = tuple(keys)
+        self.col = NumArray(code)
+        self.min_size = 4 * len(self.keys)
+
+    def read(self, cur: Cursor) -> np.ndarray:
+        start, k, buf = cur.pos, len(self.keys), cur.buf
+        cur.need(4)
+        (n,) = _U32.unpack_from(buf, start)
+        step = 4 * (n + 1)
+        end = start + k * step
+        # the usual case, k equal counts: one (k, n + 1) word block with the count column dropped
+        if end <= cur.end and all(_U32.unpack_from(buf, start + c * step)[0] == n for c in range(1, k)):
+            cur.pos = end
+            block = np.frombuffer(buf, self.col.be, k * (n + 1), start).reshape(k, n + 1)
+            return block[:, 1:].T.astype(self.col.native)
+        cols = [self.col.read(cur) for _ in self.keys]
+        raise cur.fail(f"expected {'/'.join(self.keys)} of equal length, got {[len(c) for c in cols]}", start)
+
+    def write(self, out: bytearray, value: np.ndarray) -> None:
+        a = np.asarray(value).reshape(-1, len(self.keys))
+        for k in range(len(self.keys)):
+            self.col.write(out, a[:, k])
+
+    def to_json(self, value: np.ndarray) -> dict:
+        a = np.asarray(value).reshape(-1, len(self.keys))
+        return {key: self.col.to_json(a[:, k]) for k, key in enumerate(self.keys)}
+
+    def from_json(self, obj: Any) -> np.ndarray:
+        cols = [self.col.from_json(obj[k]) for k in self.keys]
+        if any(len(c) != len(cols[0]) for c in cols):
+            raise DNAFormatError(f"expected {'/'.join(self.keys)} of equal length")
+        return np.stack(cols, axis=1) if cols[0].size else np.zeros((0, len(self.keys)), self.col.native)
+
+    def default(self) -> np.ndarray:
+        return np.zeros((0, len(self.keys)), self.col.native)
+
+
+class StructArray(Codec):
+    """``{u16 a; u16 b; ...}[]`` held as one ``(n, k)`` array; JSON a list of objects."""
+
+    min_size = 4
+
+    def __init__(self, keys: Sequence[str]) -> None:
+        self.keys = tuple(keys)
+        self.be = np.dtype(">u2")
+
+    def read(self, cur: Cursor) -> np.ndarray:
+        k = len(self.keys)
+        n = cur.count(2 * k)
+        a = np.frombuffer(cur.buf, self.be, n * k, cur.pos).astype(np.uint16).reshape(n, k)
+        cur.pos += 2 * k * n
+        return a
+
+    def write(self, out: bytearray, value: np.ndarray) -> None:
+        a = np.asarray(value).reshape(-1, len(self.keys))
+        out += _U32.pack(len(a))
+        out += a.astype(self.be).tobytes()
+
+    def to_json(self, value: np.ndarray) -> list:
+        return [dict(zip(self.keys, map(int, row))) for row in np.asarray(value).reshape(-1, len(self.keys))]
+
+    def from_json(self, obj: Any) -> np.ndarray:
+        return np.array([[int(o[k]) for k in self.keys] for o in obj], np.uint16).reshape(-1, len(self.keys))
+
+    def default(self) -> np.ndarray:
+        return np.zeros((0, len(self.keys)), np.uint16)
+
+
+class Tuple(Codec):
+    """A fixed group of scalars held as a Python tuple; JSON an object with the given keys."""
+
+    def __init__(self, keys: Sequence[str], elem: Scalar, default: tuple) -> None:
+        self.keys, self.elem, self._default = tuple(keys), elem, default
+        self.min_size = elem.min_size * len(self.keys)
+
+    def read(self, cur: Cursor) -> tuple:
+        return tuple(self.elem.read(cur) for _ in self.keys)
+
+    def write(self, out: bytearray, value: tuple) -> None:
+        for v in value:
+            self.elem.write(out, v)
+
+    def to_json(self, value: tuple) -> dict:
+        return {k: self.elem.to_json(v) for k, v in zip(self.keys, value)}
+
+    def from_json(self, obj: Any) -> tuple:
+        return tuple(self.elem.from_json(obj[k]) for k in self.keys)
+
+    def default(self) -> tuple:
+        return self._default
+
+
+# --------------------------------------------------------------------------------------------
+# Ragged arrays (per-vertex skin weights, per-face corner lists)
+
+
+@dataclasses.dataclass(eq=False)
+class Ragged:
+    """A list of variable-length arrays stored flat: element ``i`` is
+    ``values[offsets[i]:offsets[i + 1]]``. ``offsets`` has ``len + 1`` entries (int64)."""
+
+    values: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def from_arrays(cls, arrays: Sequence[Any], dtype: Any) -> "Ragged":
+        counts = np.fromiter((len(a) for a in arrays), np.int64, len(arrays))
+        offsets = np.zeros(len(arrays) + 1, np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        values = (np.concatenate([np.asarray(a, dtype) for a in arrays]) if len(arrays)
+                  else np.zeros(0, dtype))
+        return cls(values.astype(dtype, copy=False), offsets)
+
+    @classmethod
+    def empty(cls, dtype: Any) -> "Ragged":
+        return cls(np.zeros(0, dtype), np.zeros(1, np.int64))
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        return self.values[self.offsets[i]:self.offsets[i + 1]]
+
+    def __iter__(self):
+        for i in range(len(self)):
+            yield self[i]
+
+    @property
+    def counts(self) -> np.ndarray:
+        return np.diff(self.offsets)
+
+    def tolist(self) -> list:
+        return [a.tolist() for a in self]
+
+    def take(self, rows: np.ndarray) -> "Ragged":
+        """The sub-list of the given element positions, in that order."""
+        rows = np.asarray(rows, np.int64)
+        counts = self.counts[rows]
+        offsets = np.zeros(len(rows) + 1, np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        return Ragged(self.values[segment_indices(self.offsets[:-1][rows], counts)], offsets)
+
+
+def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Positions ``starts[i] + 0 .. lengths[i]-1`` for every ``i``, concatenated."""
+    offsets = np.zeros(len(lengths) + 1, np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    return np.repeat(starts - offsets[:-1], lengths) + np.arange(offsets[-1])
+
+
+def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
+    """Walk ``n`` elements from the cursor, each ``len(sizes)`` count-prefixed arrays (items
+    of ``sizes[c]`` bytes) then ``tail`` fixed bytes, in one compiled pass bounds-checked
+    against ``cur.end`` (so no count is trusted before the bytes behind it are there).
+
+    Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
+    of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
+    Raises :class:`DNAFormatError` at the first count the data cannot hold."""
+    from dnarig.dna.codec_kernels import COUNT_CUT, ITEMS_CUT, walk
+    data = np.frombuffer(cur.buf, np.uint8)
+    starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+    if status == COUNT_CUT:
+        raise cur.fail("expected an element count, reached the end of the data", at)
+    if status == ITEMS_CUT:
+        raise cur.fail(f"expected {m} element(s) of {sizes[c]} byte(s), past the end of the data", at)
+    if status:
+        raise cur.fail(f"expected {tail} more byte(s), only {max(cur.end - at, 0)} left", at)
+    return data, starts, counts, end
+
+
+def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
+    from dnarig.dna.codec_kernels import gather
+    raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
+    gather(data, starts, counts, dtype.itemsize, raw)
+    return raw.view(dtype)
+
+
+def as_stored(a: Any, dtype: np.dtype) -> np.ndarray:
+    """``a`` flattened and converted to the big-endian ``dtype`` it is written as."""
+    return np.ascontiguousarray(np.asarray(a).reshape(-1).astype(dtype, copy=False))
+
+
+def pack_ragged(counts: Sequence[Any], items: Sequence[np.ndarray], tail: int = 0) -> tuple:
+    """Encode elements of count-prefixed arrays: element ``i`` is, for every column ``c``,
+    ``u32 counts[c][i]`` then that many items taken in order from ``items[c]`` (contiguous,
+    big-endian), then ``tail`` bytes that the caller fills in. Returns the bytes and where
+    each element's tail starts."""
+    from dnarig.dna.codec_kernels import scatter
+    counts = [np.asarray(c, np.int64) for c in counts]
+    for c, w in zip(counts, items):
+        if len(c) and (c.min() < 0 or c.sum() != len(w)):
+            raise ValueError(f"expected {int(c.sum())} item(s) in runs of non-negative length, got {len(w)}")
+    lens = [4 + c * w.itemsize for c, w in zip(counts, items)]
+    at = np.zeros(len(counts[0]) + 1, np.int64)
+    np.cumsum(sum(lens) + tail, out=at[1:])
+    blob = np.empty(int(at[-1]), np.uint8)
+    part = at[:-1].copy()
+    for c, w, n in zip(counts, items, lens):
+        scatter(blob, part, c, w.itemsize, w.view(np.uint8))
+        part += n
+    return blob, part
+
+
+class RaggedList(Codec):
+    """A list of records that each hold only ``T[]`` columns (``{weights f32[], joints u16[]}``
+    per vertex, ``{layoutIndices u32[]}`` per face), held as one :class:`Ragged` per column.
+
+    Reading walks the element counts in one compiled pass and decodes every column with
+    one more; writing encodes the counts and values straight into one preallocated buffer.
+    """
+
+    min_size = 4
+
+    def __init__(self, columns: Sequence[tuple[str, str]], build: Callable[..., Any],
+                 split: Callable[[Any], Sequence[Ragged]]) -> None:
+        self.keys = [k for k, _ in columns]
+        self.dtypes = [np.dtype(">" + c) for _, c in columns]
+        self.sizes = [d.itemsize for d in self.dtypes]
+        self.build, self.split = build, split
+
+    def read(self, cur: Cursor) -> Any:
+        n = cur.count(4 * len(self.dtypes))
+        data, starts, counts, cur.pos = walk_ragged(cur, n, self.sizes)
+        raggeds = []
+        for c, dtype in enumerate(self.dtypes):
+            offsets = np.zeros(n + 1, np.int64)
+            np.cumsum(counts[c], out=offsets[1:])
+            vals = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
+            raggeds.append(Ragged(vals, offsets))
+        return self.build(*raggeds)
+
+    def write(self, out: bytearray, value: Any) -> None:
+        cols = self.split(value)
+        items = [as_stored(col.values[col.offsets[0]:col.offsets[-1]], d) for col, d in zip(cols, self.dtypes)]
+        blob, _ = pack_ragged([col.counts for col in cols], items)
+        out += _U32.pack(len(cols[0]))
+        out += memoryview(blob)
+
+    def to_json(self, value: Any) -> list:
+        cols = self.split(value)
+        return [{key: col[i] for key, col in zip(self.keys, cols)} for i in range(len(cols[0]))]
+
+    def from_json(self, obj: Any) -> Any:
+        return self.build(*[Ragged.from_arrays([np.asarray(o[key], np.float64 if d.kind == "f" else np.int64)
+                                                for o in obj], d.newbyteorder("="))
+                            for key, d in zip(self.keys, self.dtypes)])
+
+    def default(self) -> Any:
+        return self.build(*[Ragged.empty(d.newbyteorder("=")) for d in self.dtypes])
+
+
+# --------------------------------------------------------------------------------------------
+# Records
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldSpec:
+    """Where a model attribute lives: its JSON name, codec, JSON object group, binary layer."""
+
+    name: str
+    json: str
+    codec: Codec
+    group: tuple = ()
+    layer: Optional[str] = None
+    since: int = 0  # first layout version (minor) that stores the field
+    skip: Optional[str] = None  # ReadContext.skip name that leaves this field (and the rest) unread
+
+
+def spec(json: str, codec: Codec, *, group: tuple = (), layer: Optional[str] = None, since: int = 0,
+         skip: Optional[str] = None, default: Any = dataclasses.MISSING) -> Any:
+    """A dataclass field carrying its :class:`FieldSpec` (the name is filled in later)."""
+    meta = {"dna": (json, codec, tuple(group), layer, since, skip)}
+    if default is not dataclasses.MISSING:
+        return dataclasses.field(default=default, metadata=meta)
+    return dataclasses.field(default_factory=codec.default, metadata=meta)
+
+
+def field_specs(cls: type) -> list[FieldSpec]:
+    """The ordered :class:`FieldSpec` list of a model dataclass (cached on the class)."""
+    cached = cls.__dict__.get("_dna_fields")
+    if cached is None:
+        cached = [FieldSpec(f.name, *f.metadata["dna"]) for f in dataclasses.fields(cls) if "dna" in f.metadata]
+        cls._dna_fields = cached
+    return cached
+
+
+def read_fields(cur: Cursor, obj: Any, specs: Sequence[FieldSpec]) -> None:
+    layout, skip = cur.ctx.layout, cur.ctx.skip
+    for f in specs:
+        if f.since > layout:
+            continue
+        if f.skip is not None and f.skip in skip:
+            break
+        cur.field = f.name
+        setattr(obj, f.name, f.codec.read(cur))
+
+
+def write_fields(out: bytearray, obj: Any, specs: Sequence[FieldSpec], layout: int) -> None:
+    for f in specs:
+        if f.since <= layout:
+            f.codec.write(out, getattr(obj, f.name))
+
+
+def fields_to_json(obj: Any, specs: Sequence[FieldSpec], layout: int) -> dict:
+    """The reference's JSON object of these fields, nested by each field's group path."""
+    root: dict = {}
+    for f in specs:
+        if f.since > layout:
+            continue
+        node = root
+        for g in f.group:
+            node = node.setdefault(g, {})
+        node[f.json] = f.codec.to_json(getattr(obj, f.name))
+    return root
+
+
+def fields_from_json(obj: Any, target: Any, specs: Sequence[FieldSpec], layout: int, where: str) -> None:
+    for f in specs:
+        if f.since > layout:
+            continue
+        node = obj
+        path = where
+        try:
+            for g in f.group:
+                path += "/" + g
+                node = node[g]
+            path += "/" + f.json
+            value = node[f.json]
+        except (KeyError, TypeError):
+            raise DNAFormatError(f"expected a member {f.json!r}", field=path) from None
+        try:
+            setattr(target, f.name, f.codec.from_json(value))
+        except DNAFormatError as e:
+            raise DNAFormatError(e.reason, field=e.field or path) from None
+        except (KeyError, TypeError, ValueError, IndexError, OverflowError) as e:
+            raise DNAFormatError(f"expected a value of the right shape and type ({e})", field=path) from None
+
+
+class Out(bytearray):
+    """The output buffer of a binary write; ``layout`` is the target's field-list version."""
+
+    layout = 8
+
+
+class Record(Codec):
+    """A model dataclass encoded as its fields in order; optionally *sized* (``u32`` byte
+    length first, or in layout 2.1 an absolute end offset) so that readers can skip it."""
+
+    def __init__(self, cls: type, *, sized: bool = False, end_offset_in_v21: bool = False,
+                 rename: Optional[dict] = None) -> None:
+        self.cls, self.sized, self.end_offset_in_v21 = cls, sized, end_offset_in_v21
+        rename = rename or {}
+        self.specs = [dataclasses.replace(f, json=rename.get(f.json, f.json)) for f in field_specs(cls)]
+        self.min_size = (4 if sized else 0) + sum(f.codec.min_size for f in self.specs)
+
+    def read(self, cur: Cursor) -> Any:
+        obj = self.cls()
+        if not self.sized:
+            read_fields(cur, obj, self.specs)
+            return obj
+        field, start = cur.field, cur.pos
+        size = cur.u32()
+        end = size if (self.end_offset_in_v21 and cur.ctx.layout == 1) else cur.pos + size
+        if end > cur.end or end < cur.pos:
+            raise cur.fail(f"expected a record size within the data (end <= {cur.end}), got end {end}", start)
+        outer_end, cur.end = cur.end, end
+        try:
+            read_fields(cur, obj, self.specs)
+        finally:
+            cur.end = outer_end
+        cur.field = field
+        cur.pos = end
+        return obj
+
+    def write(self, out: bytearray, value: Any) -> None:
+        layout = getattr(out, "layout", 8)
+        if not self.sized:
+            write_fields(out, value, self.specs, layout)
+            return
+        at = len(out)
+        out += b"\0\0\0\0"
+        write_fields(out, value, self.specs, layout)
+        v21 = self.end_offset_in_v21 and layout == 1
+        struct.pack_into(">I", out, at, len(out) if v21 else len(out) - at - 4)
+
+    def to_json(self, value: Any) -> dict:
+        d = fields_to_json(value, self.specs, 8)
+        if self.sized:
+            buf = Out()
+            self.write(buf, value)
+            d = {"size": len(buf) - 4, **d}
+        return d
+
+    def from_json(self, obj: Any) -> Any:
+        target = self.cls()
+        fields_from_json(obj, target, self.specs, 8, "")
+        return target
+
+    def default(self) -> Any:
+        return self.cls()

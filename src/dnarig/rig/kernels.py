@@ -1,0 +1,669 @@
+"""Compiled per-frame kernels (numba) for the evaluation stages whose cost would otherwise be
+Python or numpy call overhead per frame (joint groups, PSDs, conditional tables, RBF solvers).
+
+Every kernel computes each frame's values with the same arithmetic in the same order,
+whatever the batch around it, so a batch of N frames gives bit for bit the numbers of N
+single-frame calls (``tests/test_evaluation.py`` checks it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import types
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+
+# ------------------------------------------------------------------ linear joint groups
+# riglogic-eval 7.3. Parts are stored row-major (a LOD uses a prefix of the rows and of each
+# row). Every (row, frame) value is summed in one fixed order, whichever path computes it:
+# LANES partial sums, sum l taking the columns j = l, l + LANES, ... in ascending order, one
+# fused multiply-add each (``s_l = M[r, j] * v[input j] + s_l``, from s_l = 0), then a
+# pairwise tree over l: ``s_l + s_(l + LANES/2)``, then halves again down to one value.
+#   * Frame by frame, this is a vectorised dot product: lane l of one vector holds s_l, and
+#     the tree is the usual horizontal sum. Blocks of FRAME_ROWS rows share the frame's
+#     gathered inputs.
+#   * A tile of TILE_FRAMES frames computes the partial sums one after the other, each in a
+#     register block of TILE_ROWS rows x TILE_FRAMES frames vectorised over the frames (read
+#     from a transposed copy of the tile's controls: every matrix value loaded serves the
+#     whole tile), then adds them up along the same tree.
+# Every multiply-add is an explicit fused one (``llvm.fma``) and SIMD lanes never mix, so a
+# frame's numbers depend neither on the batch around it nor on the path: batches equal single
+# frames bit for bit. The single-frame path loads whole vectors past a row's last used
+# column (masked off) and repeats a block's last row for rows past the part's (discarded);
+# the packed values end with JOINT_VALUE_PADDING zeros so that no load leaves the array.
+
+LANES = 8  #: partial sums per value (a power of two, at least 4): one 256-bit vector
+TILE_FRAMES = 96  #: frames per tile: 6 vectors
+TILE_ROWS = 4  #: rows per tile block: 4 x 6 accumulators fill 24 of the 32 vector registers
+FRAME_ROWS = 4  #: rows per single-frame block (the block is unrolled by hand for 4)
+MIN_TILE_FRAMES = 16  #: fewest frames worth a zero-padded tile; fewer go frame by frame
+JOINT_VALUE_PADDING = LANES
+
+
+def _register_block(size: int):
+    """An intrinsic returning a pointer to ``size`` float32 on the calling function's stack.
+
+    Indexed by constants once its loops are unrolled, a stack block is promoted to vector
+    registers (an ``np.empty`` array lives on the heap and never is), which makes the block
+    loops below a register-tiled FMA kernel. It also marks the calling function
+    ``"prefer-vector-width"="512"`` (clang's ``-mprefer-vector-width``): LLVM's tuning for
+    AVX-512 cores prefers 256-bit vectors, which would halve the FMA throughput; machines
+    without AVX-512 ignore it.
+    """
+
+    @intrinsic
+    def block(typingctx):
+        def codegen(context, builder, signature, args):
+            # llvmlite's attribute set admits only enum attributes; string ones print as given.
+            # A speed hint only: an llvmlite whose attribute set is no longer a set skips it.
+            try:
+                set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            except TypeError:
+                pass
+            ptr = cgutils.alloca_once(builder, ir.ArrayType(ir.FloatType(), size))
+            return builder.bitcast(ptr, ir.PointerType(ir.FloatType()))
+
+        return numba.types.CPointer(numba.float32)(), codegen
+
+    return block
+
+
+_frame_accumulators = _register_block(FRAME_ROWS * LANES)
+_tile_accumulators = _register_block(TILE_ROWS * TILE_FRAMES)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (``llvm.fma.f32``); loops of it vectorise to vector FMAs."""
+    if not all(t == numba.float32 for t in (a, b, c)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        f32 = ir.FloatType()
+        fma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(f32, [f32] * 3), "llvm.fma.f32")
+        return builder.call(fma, args)
+
+    return numba.float32(a, b, c), codegen
+
+
+@intrinsic
+def _fma_lanes(typingctx, acc, k, a, at, b, bt, n):
+    """``acc[k * LANES + l] = a[at + l] * b[bt + l] + acc[k * LANES + l]`` for the lanes
+    ``l < n`` (the others keep their value): one vector fused multiply-add (``llvm.fma``),
+    written as such because LLVM leaves the short loop it would come from scalar."""
+    if not (isinstance(acc, numba.types.CPointer) and isinstance(a, numba.types.Array)
+            and isinstance(b, numba.types.Array)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ptr, chain, a_array, a_at, b_array, b_at, count = args
+        f32, i32, vec = ir.FloatType(), ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
+
+        def vector_at(base, offset):
+            return builder.bitcast(builder.gep(base, [offset], source_etype=f32), vec.as_pointer())
+
+        acc_at = vector_at(ptr, builder.mul(chain, ir.Constant(chain.type, LANES)))
+        a_data = context.make_array(signature.args[2])(context, builder, a_array).data
+        b_data = context.make_array(signature.args[4])(context, builder, b_array).data
+        old = builder.load(acc_at, typ=vec, align=4)
+        fma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vec, [vec] * 3), f"llvm.fma.v{LANES}f32")
+        new = builder.call(fma, [builder.load(vector_at(a_data, a_at), typ=vec, align=4),
+                                 builder.load(vector_at(b_data, b_at), typ=vec, align=4), old])
+        lane_count = builder.trunc(count, i32) if count.type.width > 32 else count
+        splat = builder.shuffle_vector(builder.insert_element(ir.Constant(ir.VectorType(i32, LANES), ir.Undefined),
+                                                              lane_count, ir.Constant(i32, 0)),
+                                       ir.Constant(ir.VectorType(i32, LANES), ir.Undefined),
+                                       ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
+        live = builder.icmp_unsigned("<", ir.Constant(ir.VectorType(i32, LANES), list(range(LANES))), splat)
+        builder.store(builder.select(live, new, old), acc_at, align=4)
+        return context.get_dummy_value()
+
+    return numba.types.void(acc, k, a, at, b, bt, n), codegen
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _lane_tree(h, hb):  # pragma: no cover - compiled
+    """The partial sums ``h[hb:hb + LANES]`` added up pairwise, halving (in place)."""
+    w = LANES // 2
+    while w >= 1:
+        for l in range(w):
+            h[hb + l] = h[hb + l] + h[hb + l + w]
+        w //= 2
+    return h[hb]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _frame_columns(ptr, values, o0, o1, o2, o3, xs, j, n):  # pragma: no cover - compiled
+    """Columns ``j .. j + n`` (``n <= LANES``) of the four rows at ``values[o_k]``, inputs in
+    ``xs``; unrolled by hand: constant accumulator indices keep the block in registers."""
+    _fma_lanes(ptr, 0, values, o0 + j, xs, j, n)
+    _fma_lanes(ptr, 1, values, o1 + j, xs, j, n)
+    _fma_lanes(ptr, 2, values, o2 + j, xs, j, n)
+    _fma_lanes(ptr, 3, values, o3 + j, xs, j, n)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _frame_block(xs, out, f, values, row_at, nc, c, targets, tg, n):  # pragma: no cover - compiled
+    """``n <= FRAME_ROWS`` rows of one part for frame ``f``, whose inputs are gathered in
+    ``xs[:c]`` (then LANES floats of room and LANES of scratch): row i of the block
+    starts at ``values[row_at + i * nc]`` (rows past ``n`` repeat the last), its output slot
+    is ``targets[tg + i]``."""
+    ptr = _frame_accumulators()
+    acc = numba.carray(ptr, (FRAME_ROWS, LANES))
+    for i in range(FRAME_ROWS):
+        for l in range(LANES):
+            acc[i, l] = 0
+    o0 = row_at
+    o1 = row_at + min(1, n - 1) * nc
+    o2 = row_at + min(2, n - 1) * nc
+    o3 = row_at + min(3, n - 1) * nc
+    whole = c - c % LANES
+    for j in range(0, whole, LANES):
+        _frame_columns(ptr, values, o0, o1, o2, o3, xs, j, LANES)
+    if whole < c:
+        _frame_columns(ptr, values, o0, o1, o2, o3, xs, whole, c - whole)
+    hb = c + LANES
+    for i in range(FRAME_ROWS):  # all of them: a variable count would keep the block in memory
+        for l in range(LANES):
+            xs[hb + l] = acc[i, l]
+        total = _lane_tree(xs, hb)
+        if i < n:
+            out[f, targets[tg + i]] = total
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _tile_block(xt, out, i0, sums, values, row_at, nc, c, inputs, ib, n):  # pragma: no cover - compiled
+    """``out[i0:i0 + TILE_ROWS, :]`` = rows of one part (``n <= TILE_ROWS`` of them, rows as in
+    :func:`_frame_block`) for the frames whose controls are the columns of ``xt``
+    (``(controls, TILE_FRAMES)``); ``sums``: (LANES / 2, TILE_ROWS, TILE_FRAMES) of scratch."""
+    acc = numba.carray(_tile_accumulators(), (TILE_ROWS, TILE_FRAMES))
+    half = LANES // 2
+    for l in range(LANES):
+        for i in range(TILE_ROWS):
+            for t in range(TILE_FRAMES):
+                acc[i, t] = 0
+        for j in range(l, c, LANES):
+            x = np.uint64(inputs[ib + j])
+            for i in range(TILE_ROWS):
+                m = values[np.uint64(row_at + min(i, n - 1) * nc + j)]
+                for t in range(TILE_FRAMES):
+                    acc[i, t] = _fma(m, xt[x, t], acc[i, t])
+        q = l % half  # the tree's first level as the sums come: s_l + s_(l + LANES/2)
+        for i in range(TILE_ROWS):  # all of them: variable counts would keep the block in memory
+            for t in range(TILE_FRAMES):
+                sums[q, i, t] = acc[i, t] if l < half else sums[q, i, t] + acc[i, t]
+    w = half // 2
+    while w > 1:
+        for q in range(w):
+            for i in range(TILE_ROWS):
+                for t in range(TILE_FRAMES):
+                    sums[q, i, t] = sums[q, i, t] + sums[q + w, i, t]
+        w //= 2
+    for i in range(TILE_ROWS):
+        for t in range(TILE_FRAMES):
+            out[i0 + i, t] = sums[0, i, t] + sums[1, i, t]
+
+
+def _linear_joint_groups(controls, out, lod, part_begin, part_end, values, value_offsets, n_cols, inputs,
+                         input_offsets, targets, target_offsets, rows, cols):  # pragma: no cover - compiled
+    """``out[f, targets[r]] = sum_j M[r, j] * controls[f, inputs[j]]`` over the first ``rows``
+    rows and ``cols`` columns of each part at ``lod`` (row-major values). Whole tiles of frames
+    first, spread over threads when compiled parallel; the frames left (fewer than
+    MIN_TILE_FRAMES) then go one by one, the parts spread over threads."""
+    n_frames, n_controls = controls.shape
+    n_tiles = n_frames // TILE_FRAMES + (1 if n_frames % TILE_FRAMES >= MIN_TILE_FRAMES else 0)
+    if n_tiles:
+        max_rows = 0
+        for p in range(part_begin, part_end):
+            max_rows = max(max_rows, rows[p, lod] + TILE_ROWS)
+        for s in numba.prange(n_tiles):  # a plain loop unless compiled parallel
+            f0 = s * TILE_FRAMES
+            tile = min(TILE_FRAMES, n_frames - f0)
+            xt = np.zeros((n_controls, TILE_FRAMES), np.float32)  # per tile: private to its thread
+            for t in range(tile):
+                for x in range(n_controls):
+                    xt[x, t] = controls[f0 + t, x]
+            sums = np.empty((LANES // 2, TILE_ROWS, TILE_FRAMES), np.float32)
+            part = np.empty((max_rows, TILE_FRAMES), np.float32)
+            for p in range(part_begin, part_end):
+                r = rows[p, lod]
+                for i in range(0, r, TILE_ROWS):
+                    _tile_block(xt, part, i, sums, values, value_offsets[p] + i * n_cols[p], n_cols[p], cols[p, lod],
+                                inputs, input_offsets[p], min(TILE_ROWS, r - i))
+                tg = target_offsets[p]
+                for t in range(tile):  # frame by frame: a frame's slots of a part lie close together
+                    for i in range(r):
+                        out[f0 + t, targets[tg + i]] = part[i, t]
+    first = min(n_tiles * TILE_FRAMES, n_frames)
+    if first < n_frames:
+        for p in numba.prange(part_begin, part_end):  # parts outside: a part's values stay in cache
+            r = rows[p, lod]
+            if r == 0:
+                continue
+            c = cols[p, lod]
+            # per part (so private to its thread): its gathered inputs, room for whole vectors of
+            # them (the lanes past c are masked off) and a tree's scratch
+            xs = np.empty(c + 2 * LANES, np.float32)
+            ib = input_offsets[p]
+            for f in range(first, n_frames):
+                for j in range(c):
+                    xs[j] = controls[f, inputs[ib + j]]
+                for i in range(0, r, FRAME_ROWS):
+                    _frame_block(xs, out, f, values, value_offsets[p] + i * n_cols[p], n_cols[p], c, targets,
+                                 target_offsets[p] + i, min(FRAME_ROWS, r - i))
+
+
+#: the joint-group kernel, one thread
+linear_joint_groups = numba.njit(cache=True, boundscheck=False, nogil=True)(_linear_joint_groups)
+
+
+def _renamed(fn, name: str):
+    """``fn`` under another name, so that numba caches its second compilation separately."""
+    code = fn.__code__.replace(co_name=name, co_qualname=name) if hasattr(fn.__code__, "co_qualname") \
+        else fn.__code__.replace(co_name=name)
+    twin = types.FunctionType(code, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = name
+    return twin
+
+
+#: the same source with the tiles (or, frame by frame, the parts) spread over threads: every
+#: (row, frame) value is computed by the same code, so the numbers are identical; used only
+#: for parts with disjoint outputs
+linear_joint_groups_parallel = numba.njit(cache=True, boundscheck=False, nogil=True, parallel=True)(
+    _renamed(_linear_joint_groups, "_linear_joint_groups_parallel"))
+
+
+@numba.njit(cache=True, parallel=True)
+def _parallel_probe(n):  # pragma: no cover - compiled
+    s = 0
+    for i in numba.prange(n):
+        s += i
+    return s
+
+
+def parallel_is_safe() -> bool:
+    """Whether parallel kernels may run here: more than one core, and a threading layer that
+    tolerates calls from several Python threads at once (OpenMP or TBB, not workqueue)."""
+    global _PARALLEL_SAFE
+    if _PARALLEL_SAFE is None:
+        try:
+            _parallel_probe(4)
+            _PARALLEL_SAFE = numba.config.NUMBA_NUM_THREADS > 1 and numba.threading_layer() in ("omp", "tbb")
+        except Exception:  # noqa: BLE001 - no usable threading layer: run serially
+            _PARALLEL_SAFE = False
+    return _PARALLEL_SAFE
+
+
+_PARALLEL_SAFE = None
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
+def conditional_table(inputs, out, n_rows, input_index, output_index, lo, hi, slope, cut, skip):  # pragma: no cover
+    """Conditional-table rows over each frame: within a run the first matching row adds
+    ``slope * x + cut``; outputs are then clamped to [0, 1] (riglogic-eval 5.2)."""
+    for f in range(inputs.shape[0]):
+        for o in range(out.shape[1]):
+            out[f, o] = 0
+        r = 0
+        while r < n_rows:
+            x = inputs[f, input_index[r]]
+            if lo[r] <= x and x <= hi[r]:
+                out[f, output_index[r]] += slope[r] * x + cut[r]
+                r += skip[r]
+            r += 1
+        for o in range(out.shape[1]):
+            v = out[f, o]
+            out[f, o] = 0 if v < 0 else (1 if v > 1 else v)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
+def copy_columns(src, src_index, dst, dst_index, n):  # pragma: no cover - compiled
+    """``dst[f] = 0; dst[f, dst_index[:n]] = src[f, src_index[:n]]`` for each frame (later
+    rows win on a repeated output, as numpy's assignment does)."""
+    for f in range(src.shape[0]):
+        for o in range(dst.shape[1]):
+            dst[f, o] = 0
+        for i in range(n):
+            dst[f, dst_index[i]] = src[f, src_index[i]]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
+def psd_products(controls, computed, offset, columns, arity, weights):  # pragma: no cover - compiled
+    """``v[offset + k] = min(1, w_k * prod(clamp01(v[c])))`` for each computed PSD ``k``; all
+    inputs are read before any PSD of the frame is written (riglogic-eval 6.3)."""
+    y = np.empty(len(computed), np.float32)
+    for f in range(controls.shape[0]):
+        for i in range(len(computed)):
+            k = computed[i]
+            acc = weights[k]
+            for j in range(arity[k]):
+                x = controls[f, columns[k, j]]
+                acc = acc * (np.float32(0) if x < 0 else (np.float32(1) if x > 1 else x))
+            y[i] = acc
+        for i in range(len(computed)):
+            controls[f, offset + computed[i]] = y[i] if y[i] < 1 else np.float32(1)
+
+
+@numba.njit(cache=True, nogil=True)
+def lod_column_order(used_by, n_lods):  # pragma: no cover - compiled
+    """RigLogic's column swaps (riglogic-eval 7.3 step 4). ``used_by[c]``: how many leading
+    LODs use column ``c``. Returns (permutation, columns used per LOD).
+
+    At LOD ``l`` the last column (at or before ``start``) that LOD ``l`` does not use is
+    swapped into ``start``; the columns between it and ``start`` are all used, so one
+    downward scan per LOD suffices.
+    """
+    cols = len(used_by)
+    order = np.arange(cols)
+    counts = np.zeros(n_lods, np.int64)
+    start = cols - 1
+    lod = 0
+    scan = cols - 1
+    while start >= 0 and lod < n_lods:
+        c = min(scan, start)
+        while c >= 0 and used_by[order[c]] > lod:
+            c -= 1
+        if c >= 0:
+            tmp = order[c]
+            order[c] = order[start]
+            order[start] = tmp
+            start -= 1
+            scan = c
+        else:
+            counts[lod] = start + 1
+            lod += 1
+            scan = start
+    return order, counts
+
+
+# ------------------------------------------------------------------------------ RBF solvers
+# riglogic-eval 9, per frame. Every value is float32 and every operation is the reference's, in
+# its order (see dnarig.rig.stages.rbf). ``math.acos`` / ``math.exp`` of a float32 lower to calls of
+# the C library's ``acosf`` / ``expf`` (glibc, what the reference calls) and ``math.sqrt`` to
+# ``sqrtss``; error_model="numpy" gives IEEE results for x/0 (inf, NaN) instead of exceptions.
+# No fastmath: NaN tests and the summation order must stay as written. The helpers are inlined
+# (a call taking arrays costs atomic reference-count updates) and take offsets, not slices.
+
+RBF_EUCLIDEAN, RBF_QUATERNION, RBF_SWING, RBF_TWIST = 0, 1, 2, 3  # distance methods (DNA enumeration)
+RBF_GAUSSIAN, RBF_EXPONENTIAL, RBF_LINEAR, RBF_CUBIC, RBF_QUINTIC = 0, 1, 2, 3, 4  # function types
+
+# Packed solvers (built by dnarig.rig.stages.rbf.pack_solvers) are two flat arrays, ``ints``
+# (int64) and ``floats`` (float32). Solver s's header is ints[s * RBF_HEADER + field] for the
+# fields below; those marked [ints] / [floats] are offsets into the two arrays.
+RBF_INPUTS = 0  # n: input controls
+RBF_TARGETS = 1  # K: targets (poses)
+RBF_DISTANCE = 2
+RBF_FUNCTION = 3
+RBF_AXIS = 4  # twist axis
+RBF_ALWAYS = 5  # 1: always normalise, 0: only when the weights sum above 1
+RBF_INTERPOLATIVE = 6  # 1: weights = clamp01(coefficients @ phi)
+RBF_INPUT_AT = 7  # [ints] n input control indices
+RBF_OUTPUT_AT = 8  # [ints] the distinct controls the poses write (zeroed first)
+RBF_OUTPUT_COUNT = 9
+RBF_POSE_INPUT_AT = 10  # [ints] K + 1 positions in ints: pose t multiplies controls ints[p[t]:p[t+1]]
+RBF_POSE_OUTPUT_AT = 11  # [ints] K + 1 positions in ints: pose t adds to controls ints[p[t]:p[t+1]]
+RBF_TARGET_AT = 12  # [floats] K x n targets, row-major
+RBF_SCALE_AT = 13  # [floats] K pose scales
+RBF_COEFFICIENT_AT = 14  # [floats] K x K inverse kernel matrix, transposed: [j * K + i] = C[i][j]
+RBF_PARAMETER_AT = 15  # [floats] radius, threshold
+RBF_OMEGA_AT = 16  # [floats] one output weight per pose output entry, in the same order
+RBF_HEADER = 17
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_convert(q, qa, n, method, axis, out):  # pragma: no cover - compiled
+    """9.3: ``out[:n]`` = the swing or twist part of each quaternion of ``q[qa:qa + n]``; other
+    methods copy. Zero quaternions (for twist: no axis/w part) give NaN (0/0)."""
+    if method != RBF_SWING and method != RBF_TWIST:
+        for i in range(n):
+            out[i] = q[qa + i]
+        return
+    zero = np.float32(0)
+    for c in range(0, n - 3, 4):
+        x = q[qa + c]
+        y = q[qa + c + 1]
+        z = q[qa + c + 2]
+        w = q[qa + c + 3]
+        out[c] = zero
+        out[c + 1] = zero
+        out[c + 2] = zero
+        if method == RBF_TWIST:
+            a = q[qa + c + axis]
+            m = math.sqrt(a * a + w * w)
+            out[c + axis] = a / m
+            out[c + 3] = w / m
+        elif axis == 0:
+            wn = -math.sqrt(x * x + w * w)
+            out[c + 1] = (w * y - x * z) / wn
+            out[c + 2] = (w * z + x * y) / wn
+            out[c + 3] = wn
+        elif axis == 1:
+            wn = -math.sqrt(y * y + w * w)
+            out[c] = (w * x + y * z) / wn
+            out[c + 2] = (w * z - y * x) / wn
+            out[c + 3] = wn
+        else:
+            wn = -math.sqrt(z * z + w * w)
+            out[c] = (w * x - z * y) / wn
+            out[c + 1] = (w * y + z * x) / wn
+            out[c + 3] = wn
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_distance(t, ta, x, xa, n, method):  # pragma: no cover - compiled
+    """9.4: distance of the (converted) input ``x[xa:xa + n]`` to the target ``t[ta:ta + n]``;
+    the target is the left operand. Quaternion-like: ``sqrt(sum_g acos(2 d_g^2 - 1)^2)`` over
+    whole quaternions (trailing values ignored), ``acos`` taken as 0 where ``d_g^2 > 1``."""
+    acc = np.float32(0)
+    if method == RBF_EUCLIDEAN:
+        for i in range(n):
+            diff = t[ta + i] - x[xa + i]
+            acc = acc + diff * diff
+        return math.sqrt(acc)
+    one = np.float32(1)
+    for c in range(0, n - 3, 4):
+        dot = t[ta + c] * x[xa + c]
+        dot = dot + t[ta + c + 1] * x[xa + c + 1]
+        dot = dot + t[ta + c + 2] * x[xa + c + 2]
+        dot = dot + t[ta + c + 3] * x[xa + c + 3]
+        dsq = dot * dot
+        arc = np.float32(0) if dsq > one else math.acos(np.float32(2) * dsq - one)
+        acc = acc + arc * arc
+    return math.sqrt(acc)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_phi(d, radius, function):  # pragma: no cover - compiled
+    """9.5: the kernel weight of distance ``d`` (the polynomial kernels' ``max(u, 0)`` maps NaN to 0)."""
+    if function == RBF_GAUSSIAN:
+        return math.exp(-d / (radius * radius))
+    if function == RBF_EXPONENTIAL:
+        return math.exp((np.float32(-2) * d) / radius)
+    one = np.float32(1)
+    b = d / radius
+    if function == RBF_LINEAR:
+        u = one - b
+    elif function == RBF_CUBIC:
+        u = one - b * (b * b)
+    else:
+        u = one - b * (b * (b * (b * b)))
+    return u if u > np.float32(0) else np.float32(0)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def rbf_pose_weights(ints, floats, s, x, xc, phi, w):  # pragma: no cover - compiled
+    """9.2 up to the cut-off for solver ``s`` and one frame: ``w[:K]`` from its raw inputs
+    ``x[:n]``; ``xc`` (converted inputs) and ``phi`` are scratch of at least n and K values."""
+    h = s * RBF_HEADER
+    n = ints[h + RBF_INPUTS]
+    k = ints[h + RBF_TARGETS]
+    method = ints[h + RBF_DISTANCE]
+    function = ints[h + RBF_FUNCTION]
+    interpolative = ints[h + RBF_INTERPOLATIVE] != 0
+    ta = ints[h + RBF_TARGET_AT]
+    radius = floats[ints[h + RBF_PARAMETER_AT]]
+    threshold = floats[ints[h + RBF_PARAMETER_AT] + 1]
+    zero = np.float32(0)
+    one = np.float32(1)
+    rbf_convert(x, 0, n, method, ints[h + RBF_AXIS], xc)  # swing / twist parts; a copy for the other methods
+    kw = phi if interpolative else w  # kernel weights; two passes, so that targets overlap
+    for t in range(k):
+        kw[t] = rbf_distance(floats, ta + t * n, xc, 0, n, method)
+    for t in range(k):
+        kw[t] = rbf_phi(kw[t], radius, function)
+    if interpolative:
+        # w_i = sum_j C[i][j] phi_j from 0, j ascending (j outside: the rows are independent, and
+        # with range indices into a 2-D view the inner loop is a contiguous SIMD loop)
+        ca = ints[h + RBF_COEFFICIENT_AT]
+        coefficients = floats[ca:ca + k * k].reshape((k, k))  # [j, i] = C[i][j]
+        for i in range(k):
+            w[i] = zero
+        for j in range(k):
+            p = phi[j]
+            for i in range(k):
+                w[i] = w[i] + coefficients[j, i] * p
+        for i in range(k):  # clamp to [0, 1]; NaN stays NaN
+            v = w[i]
+            if v < zero:
+                w[i] = zero
+            elif v > one:
+                w[i] = one
+    total = zero
+    for t in range(k):
+        total = total + w[t]
+    ratio = one / total if (total > one or ints[h + RBF_ALWAYS] != 0) else one
+    sa = ints[h + RBF_SCALE_AT]
+    for t in range(k):
+        v = (w[t] * ratio) * floats[sa + t]
+        w[t] = v if v > threshold else zero  # NaN fails: 0
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_solvers(controls, solvers, ints, floats):  # pragma: no cover - compiled
+    """The RBF stage on each frame of ``controls (N, C)`` in place: for each solver of
+    ``solvers`` in order, zero its outputs, read its inputs, compute its pose weights and, pose
+    by pose, add ``omega * w * prod(pose input controls)`` to the pose's outputs (a pose reads
+    the live vector, so it sees what earlier poses and solvers wrote)."""
+    max_n = 0
+    max_k = 0
+    for s in solvers:
+        max_n = max(max_n, ints[s * RBF_HEADER + RBF_INPUTS])
+        max_k = max(max_k, ints[s * RBF_HEADER + RBF_TARGETS])
+    x = np.empty(max_n, np.float32)  # per call: the kernel is safe to run from many threads
+    xc = np.empty(max_n, np.float32)
+    phi = np.empty(max_k, np.float32)
+    w = np.empty(max_k, np.float32)
+    for f in range(controls.shape[0]):
+        for s in solvers:
+            h = s * RBF_HEADER
+            oa = ints[h + RBF_OUTPUT_AT]
+            for j in range(ints[h + RBF_OUTPUT_COUNT]):
+                controls[f, ints[oa + j]] = np.float32(0)
+            k = ints[h + RBF_TARGETS]
+            if k == 0:
+                continue
+            ia = ints[h + RBF_INPUT_AT]
+            for i in range(ints[h + RBF_INPUTS]):
+                x[i] = controls[f, ints[ia + i]]
+            rbf_pose_weights(ints, floats, s, x, xc, phi, w)
+            pin = ints[h + RBF_POSE_INPUT_AT]
+            pout = ints[h + RBF_POSE_OUTPUT_AT]
+            omega = ints[h + RBF_OMEGA_AT] - ints[pout]  # floats[omega + p]: the weight of entry ints[p]
+            for t in range(k):
+                iw = np.float32(1)
+                for p in range(ints[pin + t], ints[pin + t + 1]):
+                    iw = iw * controls[f, ints[p]]
+                wt = w[t]
+                for p in range(ints[pout + t], ints[pout + t + 1]):
+                    c = ints[p]
+                    controls[f, c] = controls[f, c] + (floats[omega + p] * wt) * iw
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_weights(x, solver, ints, floats, out):  # pragma: no cover - compiled
+    """``out[f, :K]`` = the final pose weights of ``solver`` for its raw inputs ``x[f, :n]``."""
+    n = ints[solver * RBF_HEADER + RBF_INPUTS]
+    k = ints[solver * RBF_HEADER + RBF_TARGETS]
+    xf = np.empty(n, np.float32)
+    xc = np.empty(n, np.float32)
+    phi = np.empty(k, np.float32)
+    w = np.empty(k, np.float32)
+    for f in range(x.shape[0]):
+        for i in range(n):
+            xf[i] = x[f, i]
+        rbf_pose_weights(ints, floats, solver, xf, xc, phi, w)
+        for t in range(k):
+            out[f, t] = w[t]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_distances(targets, x, n, method, out):  # pragma: no cover - compiled
+    """``out[f, t]`` = distance of input ``f`` to target ``t``; ``targets`` and ``x`` are the
+    flattened ``(K, n)`` and ``(N, n)`` arrays (both already converted)."""
+    for f in range(out.shape[0]):
+        for t in range(out.shape[1]):
+            out[f, t] = rbf_distance(targets, t * n, x, f * n, n, method)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_kernel(d, radius, function, out):  # pragma: no cover - compiled
+    """``out[i]`` = kernel weight of distance ``d[i]`` (1-D)."""
+    for i in range(len(d)):
+        out[i] = rbf_phi(d[i], radius, function)
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def rbf_convert_rows(q, n, method, axis, out):  # pragma: no cover - compiled
+    """:func:`rbf_convert` on each row of the flattened ``(M, n)`` array ``q`` into ``out (M, n)``."""
+    for r in range(out.shape[0]):
+        rbf_convert(q, r * n, n, method, axis, out[r])
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
+def quaternion_joint_groups(controls, acc, lod, quats, quat_offsets, n_cols, inputs, input_offsets, cols,
+                            joint_counts, acc_offsets):  # pragma: no cover - compiled
+    """Quaternion-represented joints (riglogic-eval 7.5): per joint, for each used column,
+    the column's quaternion lerped from identity by its control (shortest arc), normalised,
+    and multiplied onto the accumulator from the left. ``acc[f, acc_offsets[p, lod] + j]``
+    receives joint ``j`` of part ``p``; ``quats`` holds each part's (joint, column, xyzw)."""
+    one = np.float32(1)
+    for f in range(controls.shape[0]):
+        for p in range(len(n_cols)):
+            nj = joint_counts[p, lod]
+            nc = cols[p, lod]
+            base = acc_offsets[p, lod]
+            ib = input_offsets[p]
+            for j in range(nj):
+                ax = np.float32(0)
+                ay = np.float32(0)
+                az = np.float32(0)
+                aw = one
+                for c in range(nc):
+                    w = controls[f, inputs[ib + c]]
+                    q = quat_offsets[p] + (j * n_cols[p] + c) * 4
+                    qw = quats[q + 3]
+                    s = one if qw >= 0 else -one
+                    tx = quats[q] * w
+                    ty = quats[q + 1] * w
+                    tz = quats[q + 2] * w
+                    tw = qw * w + s * (one - w)
+                    inv = one / np.sqrt(tx * tx + ty * ty + tz * tz + tw * tw)
+                    tx *= inv
+                    ty *= inv
+                    tz *= inv
+                    tw *= inv
+                    nx = tw * ax + tx * aw + ty * az - tz * ay
+                    ny = tw * ay + ty * aw + tz * ax - tx * az
+                    nz = tw * az + tz * aw + tx * ay - ty * ax
+                    aw = tw * aw - tx * ax - ty * ay - tz * az
+                    ax, ay, az = nx, ny, nz
+                acc[f, base + j, 0] = ax
+                acc[f, base + j, 1] = ay
+                acc[f, base + j, 2] = az
+                acc[f, base + j, 3] = aw

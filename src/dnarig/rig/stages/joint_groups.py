@@ -1,0 +1,243 @@
+"""Joint groups (``riglogic-eval.md`` 7.2-7.5): the dense joint-matrix blocks.
+
+Each group is split into a *linear* part (translations, scales, and rotations of Euler
+joints: ``out[row] = M[row] . v[inputs]``) and a *quaternion* part (rotation rows of joints
+whose rotation representation is quaternion: one quaternion per column, blended by the
+column's control and multiplied up). Both parts are pruned and their columns reordered so
+that every LOD uses a prefix of rows and columns: switching LOD only changes two counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from dnarig.rig import kernels
+from dnarig.dna.model import DNA, JointGroup
+from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
+from dnarig.rig.stages.base import F32, Frame, Layout
+
+
+def lod_column_order(nonzero: np.ndarray, rows_per_lod: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """RigLogic's column reordering (7.3 step 4): swap columns so that each LOD's used
+    columns form a prefix. ``nonzero`` is ``(rows, cols)``; returns (column permutation,
+    columns used per LOD). The swap order matters for quaternion parts and is reproduced."""
+    n_rows, cols = nonzero.shape
+    rows = np.asarray(rows_per_lod, np.int64)
+    # first row with a non-zero per column; LOD l uses column c iff that row < rows[l]
+    first = np.where(nonzero.any(axis=0), nonzero.argmax(axis=0), n_rows) if n_rows else np.zeros(cols, np.int64)
+    used_by = (rows[None, :] > first[:, None]).sum(axis=1).astype(np.int64)
+    order, counts = kernels.lod_column_order(used_by, len(rows))
+    return order.astype(np.intp), counts.astype(np.intp)
+
+
+@dataclass(frozen=True)
+class GroupPart:
+    """One pruned, column-ordered part of a joint group."""
+
+    matrix: np.ndarray  # (rows, cols) float32, rows and columns in evaluation order
+    inputs: np.ndarray  # (cols,) control indices
+    outputs: np.ndarray  # (rows,) joint * 9 + attribute
+    rows: np.ndarray  # (lods,) rows used per LOD
+    cols: np.ndarray  # (lods,) columns used per LOD
+
+    def registered_inputs(self, lod: int) -> np.ndarray:
+        return self.inputs[:self.cols[lod]]
+
+
+def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
+                thresholds: Sequence[float], first_lod: int = 0) -> tuple[GroupPart, GroupPart]:
+    """The (linear, quaternion) parts of a group, pruned by ``thresholds`` (translation,
+    rotation, scale) and with columns reordered (7.2, 7.3). Only the rows and columns that
+    LODs ``>= first_lod`` use are kept (they are prefixes)."""
+    lods = np.asarray(group.lods, np.intp)
+    lods = np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count]
+    n_rows = int(lods[0]) if len(lods) else 0
+    n_cols = len(group.input_indices)
+    matrix = np.asarray(group.values, F32).reshape(len(group.output_indices), n_cols)[:n_rows]
+    outputs = np.asarray(group.output_indices, np.intp)[:n_rows]
+    attribute = outputs % 9
+    is_quat = quaternion_joint[outputs // 9] & (attribute >= 3) & (attribute < 6)
+    thr = np.asarray(thresholds, F32)[attribute // 3]
+    parts = []
+    for mask in (~is_quat, is_quat):
+        idx = np.nonzero(mask)[0]
+        nz = np.abs(matrix[idx]) > thr[idx, None]
+        keep = nz.any(axis=1)
+        rows = np.array([np.count_nonzero(keep[idx < n]) for n in lods], np.intp)
+        idx, nz = idx[keep], nz[keep]
+        used = nz.any(axis=0)
+        col_idx = np.nonzero(used)[0]
+        order, cols = lod_column_order(nz[:, col_idx], rows)
+        rows, cols = np.minimum(rows, rows[first_lod]), np.minimum(cols, cols[first_lod])
+        idx, col_idx = idx[:rows[first_lod]], col_idx[order][:cols[first_lod]]
+        parts.append(GroupPart(np.ascontiguousarray(matrix[np.ix_(idx, col_idx)]),
+                               np.asarray(group.input_indices, np.intp)[col_idx], outputs[idx], rows, cols))
+    return parts[0], parts[1]
+
+
+def _first_appearance(joints: np.ndarray) -> np.ndarray:
+    _, first = np.unique(joints, return_index=True)
+    return joints[np.sort(first)]
+
+
+def _joints_up_to(order: np.ndarray, row_joints: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Per LOD: how many of ``order`` are evaluated (up to the joint of the last used row)."""
+    out = np.zeros(len(rows), np.intp)
+    for lod, n in enumerate(rows):
+        if n:
+            out[lod] = int(np.nonzero(order == row_joints[n - 1])[0][0]) + 1
+    return out
+
+
+#: joint-matrix values a LOD must use before its parts are spread over threads
+PARALLEL_WORK = 200_000
+
+
+class LinearGroups:
+    """The linear parts of all joint groups, plus the Euler -> quaternion conversion of their
+    joints in quaternion output mode (7.3, 7.4).
+
+    All parts are packed into flat arrays (row-major values, inputs, output slots, per-LOD row
+    and column counts) evaluated by one compiled kernel (:mod:`dnarig.rig.kernels`).
+    """
+
+    def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True) -> None:
+        self.layout = layout
+        self.parts = [p for p in parts if len(p.outputs)]
+        lods = max(layout.lod_count, 1)
+
+        def offsets(sizes) -> np.ndarray:
+            return np.concatenate(([0], np.cumsum(sizes, dtype=np.int64))).astype(np.int64)
+
+        ps = self.parts
+        # row-major parts, then the zeros that the kernel's vector loads may read past the last row
+        self.values = np.concatenate([p.matrix.reshape(-1) for p in ps] + [np.zeros(kernels.JOINT_VALUE_PADDING, F32)])
+        self.value_offsets = offsets([p.matrix.size for p in ps])
+        self.n_cols = np.array([p.matrix.shape[1] for p in ps], np.int64)
+        self.inputs = np.concatenate([p.inputs for p in ps]).astype(np.int64) if ps else np.zeros(0, np.int64)
+        self.input_offsets = offsets([len(p.inputs) for p in ps])
+        self.targets = (np.concatenate([layout.output_attribute(p.outputs) for p in ps]).astype(np.int64)
+                        if ps else np.zeros(0, np.int64))
+        self.target_offsets = offsets([len(p.outputs) for p in ps])
+        self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
+        self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
+        # spread the parts over threads where a LOD has enough work, if outputs are disjoint
+        # (else "the later group wins" needs the serial order) and the machine allows it
+        disjoint = len(np.unique(self.targets)) == len(self.targets)
+        work = (self.rows * self.cols).sum(axis=0) if ps else np.zeros(lods, np.int64)
+        big = work >= PARALLEL_WORK
+        usable = bool(disjoint and parallel and big.any() and kernels.parallel_is_safe())
+        self.parallel_lods = big & usable
+        # quaternion output: joints to convert per part and LOD; one batched conversion per LOD
+        # when no joint is written by two parts (else part by part, as the reference re-converts)
+        self.convert = []
+        if layout.quaternion:
+            for p in ps:
+                order = _first_appearance(p.outputs // 9)
+                self.convert.append((order, _joints_up_to(order, p.outputs // 9, p.rows)))
+        all_joints = np.concatenate([o for o, _ in self.convert]) if self.convert else np.zeros(0, np.intp)
+        self.shared_joints = len(np.unique(all_joints)) != len(all_joints)
+        self.convert_at_lod = [np.concatenate([o[:n[lod]] for o, n in self.convert] or [np.zeros(0, np.intp)])
+                               for lod in range(lods)]
+
+    def registered_inputs(self, lod: int) -> list[np.ndarray]:
+        return [p.registered_inputs(lod) for p in self.parts]
+
+    def _kernel(self, frame: Frame, lod: int, begin: int, end: int) -> None:
+        kernel = kernels.linear_joint_groups_parallel if self.parallel_lods[lod] else kernels.linear_joint_groups
+        kernel(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets, self.n_cols,
+               self.inputs, self.input_offsets, self.targets, self.target_offsets, self.rows, self.cols)
+
+    def run(self, frame: Frame, lod: int) -> None:
+        if not self.parts:
+            return
+        if not self.layout.quaternion:
+            self._kernel(frame, lod, 0, len(self.parts))
+        elif not self.shared_joints:
+            self._kernel(frame, lod, 0, len(self.parts))
+            self._to_quaternions(frame.joints, self.convert_at_lod[lod])
+        else:
+            for k, (order, counts) in enumerate(self.convert):
+                self._kernel(frame, lod, k, k + 1)
+                self._to_quaternions(frame.joints, order[:counts[lod]])
+
+    def _to_quaternions(self, out: np.ndarray, joints: np.ndarray) -> None:
+        slots = joints[:, None] * 10 + np.arange(3, 7)
+        euler = out[:, slots[:, :3]]
+        if self.layout.degrees:
+            euler = euler * DEG2RAD
+        out[:, slots] = euler_to_quaternion(euler, self.layout.rotation_sequence, self.layout.rotation_sign)
+
+
+class QuaternionGroups:
+    """Rotation rows of quaternion-represented joints (7.5): per column a quaternion, lerped
+    from identity by the column's control, normalised and multiplied onto an accumulator
+    (compiled kernel); the results are written as quaternions or converted to Euler angles."""
+
+    def __init__(self, parts: list[GroupPart], layout: Layout) -> None:
+        self.layout = layout
+        lods = max(layout.lod_count, 1)
+        quats, orders, counts, kept = [], [], [], []
+        for p in parts:
+            if not len(p.outputs):
+                continue
+            row_joints = p.outputs // 9
+            order = _first_appearance(row_joints)
+            euler = np.zeros((len(order), p.matrix.shape[1], 3), F32)
+            where = np.searchsorted(np.sort(order), row_joints)
+            joint_pos = np.argsort(order)[where]
+            euler[joint_pos, :, p.outputs % 9 - 3] = p.matrix
+            if layout.degrees:
+                euler = euler * DEG2RAD
+            quats.append(euler_to_quaternion(euler, layout.rotation_sequence, layout.rotation_sign).reshape(-1))
+            orders.append(order)
+            counts.append(_joints_up_to(order, row_joints, p.rows))
+            kept.append(p)
+        self.parts = kept
+        sizes = [len(q) for q in quats]
+        self.quats = np.concatenate(quats).astype(F32) if quats else np.zeros(0, F32)
+        self.quat_offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+        self.n_cols = np.array([p.matrix.shape[1] for p in kept], np.int64)
+        self.inputs = np.concatenate([p.inputs for p in kept]).astype(np.int64) if kept else np.zeros(0, np.int64)
+        self.input_offsets = np.concatenate(([0], np.cumsum([len(p.inputs) for p in kept]))).astype(np.int64)
+        self.cols = np.array([p.cols for p in kept], np.int64).reshape(len(kept), lods)
+        self.joint_counts = np.array(counts, np.int64).reshape(len(kept), lods)
+        self.acc_offsets = np.zeros((len(kept), lods), np.int64)
+        self.acc_offsets[1:] = np.cumsum(self.joint_counts, axis=0)[:-1]
+        # output slot of every accumulated joint, per LOD (parts in order: a later part wins)
+        self.slots = [np.concatenate([o[:n[lod]] for o, n in zip(orders, counts)] or [np.zeros(0, np.intp)])
+                      * layout.attributes + 3 for lod in range(lods)]
+
+    def registered_inputs(self, lod: int) -> list[np.ndarray]:
+        return [p.registered_inputs(lod) for p in self.parts]
+
+    def run(self, frame: Frame, lod: int) -> None:
+        slots = self.slots[lod]
+        if not len(slots):
+            return
+        acc = np.empty((frame.count, len(slots), 4), F32)
+        kernels.quaternion_joint_groups(frame.controls, acc, lod, self.quats, self.quat_offsets, self.n_cols,
+                                        self.inputs, self.input_offsets, self.cols, self.joint_counts,
+                                        self.acc_offsets)
+        out = frame.joints
+        if self.layout.quaternion:
+            out[:, slots[:, None] + np.arange(4)] = acc
+        else:
+            e = quaternion_to_euler(acc, self.layout.rotation_sequence, self.layout.rotation_sign)
+            out[:, slots[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
+
+
+def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], first_lod: int = 0,
+                       parallel: bool = True) -> tuple[LinearGroups, QuaternionGroups]:
+    """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
+    jbmd = dna.joint_behavior_metadata
+    quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
+    linear, quaternion = [], []
+    for g in (dna.behavior.joint_groups if dna.behavior else []):
+        lin, qua = split_group(g, quat, layout.lod_count, thresholds, first_lod)
+        linear.append(lin)
+        quaternion.append(qua)
+    return LinearGroups(linear, layout, parallel), QuaternionGroups(quaternion, layout)
