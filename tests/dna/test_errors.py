@@ -337,8 +337,8 @@ FIXTURES = sorted(p.name for p in (CORPUS / "fixtures").glob("fx_v2*.dna"))
 @pytest.mark.parametrize("name", NATIVE)
 def test_corpus_validates_clean(name: str) -> None:
     dna = dnarig.read(CORPUS / name)
-    assert dnarig.dna.validate(dna) == []
-    assert dnarig.dna.validate(dna, raise_on_error=True) == []
+    assert dnarig.validate(dna) == []
+    assert dnarig.validate(dna, raise_on_error=True) == []
 
 
 @pytest.mark.parametrize("layers", ["descriptor", "definition", "behavior", "geometry", "ml", "rbf",
@@ -346,7 +346,7 @@ def test_corpus_validates_clean(name: str) -> None:
 @pytest.mark.parametrize("name", ["tiny.dna", "ml_ext.dna", "small.v24.dna"])
 def test_partial_loads_validate_clean(name: str, layers: str) -> None:
     """Bounds that depend on layers not loaded are not checked (not reported as broken)."""
-    assert dnarig.dna.validate(dnarig.read(CORPUS / name, layers=layers)) == []
+    assert dnarig.validate(dnarig.read(CORPUS / name, layers=layers)) == []
 
 
 @pytest.mark.parametrize("name", DOWNGRADED)
@@ -356,7 +356,7 @@ def test_downgraded_files_only_reference_dropped_controls(name: str) -> None:
     dna = dnarig.read(CORPUS / name)
     full = dnarig.read(CORPUS / (name.split(".")[0] + ".dna"))
     available = dna.raw_control_count + dna.psd_count + dna.ml_control_count
-    problems = dnarig.dna.validate(dna)
+    problems = dnarig.validate(dna)
     assert problems
     for p in problems:
         assert "not a control index" in p, p
@@ -371,7 +371,7 @@ def test_downgraded_files_only_reference_dropped_controls(name: str) -> None:
 def test_reference_fixtures_known_inconsistencies(name: str) -> None:
     """The reference's hand-written byte fixtures test the layout, not the semantics: PSD rows
     start at raw control 8 (< R = 9), and 2.4+ quaternion RBF solvers have 1 or 2 inputs."""
-    problems = dnarig.dna.validate(dnarig.read(CORPUS / "fixtures" / name))
+    problems = dnarig.validate(dnarig.read(CORPUS / "fixtures" / name))
     expected = [f"behavior.psd_rows[{i}] = 8 is not a PSD control" for i in range(3)]
     if int(name[5]) >= 4:
         expected += [f"rbf.solvers[{s}].raw_control_indices has {n} entries; a quaternion distance"
@@ -383,24 +383,24 @@ def test_reference_fixtures_known_inconsistencies(name: str) -> None:
 
 def test_spec_worked_example_validates_clean() -> None:
     from dnarig.rigs.examples import two_joint_rig
-    assert dnarig.dna.validate(two_joint_rig()) == []
+    assert dnarig.validate(two_joint_rig()) == []
 
 
 def test_fresh_dna_validates_clean() -> None:
-    assert dnarig.dna.validate(dnarig.DNA()) == []
+    assert dnarig.validate(dnarig.DNA()) == []
 
 
 @pytest.fixture(scope="module")
 def base_tiny() -> dnarig.DNA:
     dna = dnarig.read(CORPUS / "tiny.dna")
-    assert dnarig.dna.validate(dna) == []
+    assert dnarig.validate(dna) == []
     return dna
 
 
 @pytest.fixture(scope="module")
 def base_ml_ext() -> dnarig.DNA:
     dna = dnarig.read(CORPUS / "ml_ext.dna")
-    assert dnarig.dna.validate(dna) == []
+    assert dnarig.validate(dna) == []
     return dna
 
 
@@ -615,12 +615,12 @@ TINY_CASES = [
 def test_validate_catches_broken_tiny(base_tiny: dnarig.DNA, rule: str, mutate, expected: str) -> None:
     dna = base_tiny.copy()
     mutate(dna)
-    problems = dnarig.dna.validate(dna)
+    problems = dnarig.validate(dna)
     assert any(p.startswith(expected) for p in problems), problems
     with pytest.raises(DNAValidationError) as info:
-        dnarig.dna.validate(dna, raise_on_error=True)
+        dnarig.validate(dna, raise_on_error=True)
     assert info.value.problems == problems
-    assert dnarig.dna.validate(base_tiny) == []  # the corpus DNA itself was not touched
+    assert dnarig.validate(base_tiny) == []  # the corpus DNA itself was not touched
 
 
 ML_EXT_CASES = [
@@ -659,7 +659,7 @@ ML_EXT_CASES = [
 def test_validate_catches_broken_ml_ext(base_ml_ext: dnarig.DNA, rule: str, mutate, expected: str) -> None:
     dna = base_ml_ext.copy()
     mutate(dna)
-    problems = dnarig.dna.validate(dna)
+    problems = dnarig.validate(dna)
     assert any(p.startswith(expected) for p in problems), problems
 
 
@@ -667,7 +667,7 @@ def test_validate_reports_many_errors_compactly(base_tiny: dnarig.DNA) -> None:
     dna = base_tiny.copy()
     group = dna.behavior.joint_groups[1]
     group.output_indices = np.full_like(group.output_indices, 9000)
-    problems = [p for p in dnarig.dna.validate(dna) if "output_indices" in p]
+    problems = [p for p in dnarig.validate(dna) if "output_indices" in p]
     assert problems[:3] == [f"behavior.joint_groups[1].output_indices[{i}] = 9000 is not a joint attribute "
                             f"(< 9 * 8)" for i in range(3)]
     assert problems[3] == ("behavior.joint_groups[1].output_indices: 11 more entries are not a joint attribute "
@@ -678,7 +678,7 @@ def test_validation_error_message(base_tiny: dnarig.DNA) -> None:
     dna = base_tiny.copy()
     dna.behavior.psd_rows = dna.behavior.psd_rows + 100
     with pytest.raises(DNAValidationError, match=r"validation problem\(s\): behavior\.psd_rows\[0\] = 112") as info:
-        dnarig.dna.validate(dna, raise_on_error=True)
+        dnarig.validate(dna, raise_on_error=True)
     assert len(info.value.problems) == 4 and isinstance(info.value, dnarig.DNAError)
 
 
@@ -686,14 +686,14 @@ def test_validate_survives_wrong_structure(base_tiny: dnarig.DNA) -> None:
     """A layer whose attributes have the wrong type is reported, not a crash."""
     dna = base_tiny.copy()
     dna.behavior.joint_groups = [None]
-    problems = dnarig.dna.validate(dna)
+    problems = dnarig.validate(dna)
     assert len(problems) == 1 and problems[0].startswith("behavior: cannot be checked")
 
 
 def test_control_vector_beyond_u16(base_tiny: dnarig.DNA) -> None:
     dna = base_tiny.copy()
     dna.behavior.psd_count = 65535
-    assert any("more than u16 indices can address" in p for p in dnarig.dna.validate(dna))
+    assert any("more than u16 indices can address" in p for p in dnarig.validate(dna))
 
 
 def test_pose_controls_synthesised_past_u16_wrap() -> None:
@@ -703,4 +703,4 @@ def test_pose_controls_synthesised_past_u16_wrap() -> None:
     broken = patched(data, index_table(data)["bhvr"][0], ">H", 0xFFFF)
     dna = dnarig.read(broken)
     assert dna.rbf.pose_controls[0].output_control_indices.tolist() == [(12 + 0xFFFF + 3) & 0xFFFF]
-    assert any("more than u16 indices can address" in p for p in dnarig.dna.validate(dna))
+    assert any("more than u16 indices can address" in p for p in dnarig.validate(dna))

@@ -199,7 +199,7 @@ def check_case(data: bytes, layers: str, unknown: str, via_file: Optional[Path] 
     if not deep:
         return True, None
     try:  # a DNA that reads can be validated, written, and written back identically
-        problems = dnarig.dna.validate(dna)
+        problems = dnarig.validate(dna)
         broken = [p for p in problems if "cannot be checked" in p]
         if broken or not all(isinstance(p, str) for p in problems):
             return True, f"validate: {broken[:2]}"
@@ -442,7 +442,7 @@ def test_random_dna_round_trips_at_every_version(case: tuple[DNA, int]) -> None:
         assert back.version == version
         assert write_binary(back) == first, f"not byte-identical at {version}"
     # the validator copes with any structure the format can hold
-    problems = dnarig.dna.validate(dna)
+    problems = dnarig.validate(dna)
     assert all(isinstance(p, str) and "cannot be checked" not in p for p in problems)
 
 

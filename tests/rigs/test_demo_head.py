@@ -103,7 +103,7 @@ HOLES = [openings(lod) for lod in range(LOD_COUNT)]
 
 
 def test_validates_clean() -> None:
-    assert dnarig.dna.validate(DNA) == []
+    assert dnarig.validate(DNA) == []
 
 
 def test_binary_and_json_round_trips_are_unchanged() -> None:

@@ -16,6 +16,7 @@ import pytest
 
 import dnarig
 from dnarig.cli import main
+from dnarig.mesh.deform import DeformableMesh
 from dnarig.rigs.synth import (PRESETS, BodyDimensions, Dimensions, HeadDimensions, describe, preset_dimensions,
                           synthesize)
 
@@ -48,12 +49,12 @@ def unit_quaternion_frames(dna: dnarig.DNA, n: int, rng: np.random.Generator) ->
 
 @pytest.mark.parametrize("preset", ALL)
 def test_every_preset_validates(preset: str) -> None:
-    assert dnarig.dna.validate(rig(preset)) == []
+    assert dnarig.validate(rig(preset)) == []
 
 
 @pytest.mark.parametrize("preset", SMALL)
 def test_small_presets_with_geometry_validate(preset: str) -> None:
-    assert dnarig.dna.validate(rig(preset, geometry=True)) == []
+    assert dnarig.validate(rig(preset, geometry=True)) == []
 
 
 @pytest.mark.parametrize("preset", ALL)
@@ -62,14 +63,14 @@ def test_lod_filtered_loads_stay_valid(preset: str) -> None:
     keeps their numbers) leaves a valid rig at every LOD."""
     data = rig_bytes(preset)
     for lod in range(rig(preset).lod_count):
-        assert dnarig.dna.validate(dnarig.read(data, max_lod=lod)) == [], lod
-    assert dnarig.dna.validate(dnarig.read(data, min_lod=0, max_lod=0)) == []
+        assert dnarig.validate(dnarig.read(data, max_lod=lod)) == [], lod
+    assert dnarig.validate(dnarig.read(data, min_lod=0, max_lod=0)) == []
 
 
 def test_other_seeds_validate() -> None:
     for seed in (1, 7, 12345):
         for preset in ALL:
-            assert dnarig.dna.validate(synthesize(preset, seed)) == [], (preset, seed)
+            assert dnarig.validate(synthesize(preset, seed)) == [], (preset, seed)
 
 
 # ---------------------------------------------------------------------------- determinism
@@ -281,7 +282,7 @@ def head_with_geometry() -> dnarig.DNA:
 
 def test_head_geometry(head_with_geometry: dnarig.DNA) -> None:
     dna = head_with_geometry
-    assert dnarig.dna.validate(dna) == []
+    assert dnarig.validate(dna) == []
     data = dnarig.to_bytes(dna)
     assert dnarig.to_bytes(dnarig.read(data)) == data
     meshes, dims = dna.geometry.meshes, HeadDimensions()
@@ -335,7 +336,7 @@ def test_scaled_down_head() -> None:
                                vertices_per_lod=(600, 400, 300, 200, 150, 100, 60, 40),
                                extra_meshes=(("eyeLeft_lod0_mesh", 50, 8),))
     dna = synthesize(dims, 9, geometry=True)
-    assert dnarig.dna.validate(dna) == []
+    assert dnarig.validate(dna) == []
     info = describe(dna)
     assert info["joints_per_lod"] == [100, 80, 60, 40, 20, 16, 12, 10] and info["joint_group_rows"] == 400
     assert abs(info["joint_group_values"] - 40_000) < 800
@@ -347,7 +348,7 @@ def test_custom_body_variant() -> None:
                                rbf_solvers_per_lod=(20, 20, 10, 5), rbf_poses=(4, 9), quaternion_inputs=20, raw=84,
                                joint_groups=10, quaternion_joints=5, blend_shapes=6, animated_maps=2)
     dna = synthesize(dims, 2)
-    assert dnarig.dna.validate(dna) == []
+    assert dnarig.validate(dna) == []
     assert describe(dna)["raw_controls"] == 84
     out = dnarig.Rig(dna).evaluate(raw=unit_quaternion_frames(dna, 4, np.random.default_rng(0)), lod=3)
     assert np.isfinite(out.joints).all()
@@ -383,7 +384,7 @@ def test_cli_synth_json_output_and_summary(capsys, tmp_path: Path) -> None:
     assert info["file"] == str(out) and info["preset"] == "small" and info["geometry"] is True
     assert info["joints_per_lod"] == [27, 20, 12] and info["bytes"] == out.stat().st_size
     dna = dnarig.read(out)
-    assert dnarig.dna.validate(dna) == [] and dnarig.to_bytes(dna) == rig_bytes("small", 0, True)
+    assert dnarig.validate(dna) == [] and dnarig.to_bytes(dna) == rig_bytes("small", 0, True)
 
 
 def test_cli_synth_help_and_bad_preset(capsys) -> None:
@@ -397,7 +398,7 @@ def test_cli_synth_help_and_bad_preset(capsys) -> None:
 
 def test_body_geometry() -> None:
     dna = synthesize("metahuman-body", 0, geometry=True)
-    assert dnarig.dna.validate(dna) == []
+    assert dnarig.validate(dna) == []
     assert [len(m.positions) for m in dna.geometry.meshes] == list(BodyDimensions().vertices_per_lod)
     data = dnarig.to_bytes(dna)
     assert dnarig.to_bytes(dnarig.read(data)) == data
@@ -410,3 +411,23 @@ def test_small_exercises_every_rbf_variant(seed: int) -> None:
     assert {int(s.function_type) for s in solvers} == {0, 1, 2, 3, 4}
     for attr in ("solver_type", "automatic_radius", "normalize_method"):
         assert {int(getattr(s, attr)) for s in solvers} == {0, 1}, attr
+
+
+@pytest.mark.parametrize("preset", list(PRESETS))
+def test_rest_controls_give_the_neutral_mesh(preset):
+    """Zero controls with unit quaternions (``rig.rest_raw``) leave every joint, blend shape and
+    vertex where the neutral pose puts them, as in a real MetaHuman: no RBF pose, ML network or
+    additive solver fires at rest."""
+    dna = synthesize(preset, seed=1, geometry=True)
+    rig = dnarig.Rig(dna)
+    out = rig.evaluate(raw=rig.rest_raw)
+    assert np.abs(out.joints).max(initial=0) < 1e-5
+    assert np.abs(out.blend_shapes).max(initial=0) == 0
+    for i in range(len(dna.geometry.meshes)):
+        mesh = DeformableMesh.from_dna(dna, i)
+        neutral = np.asarray(mesh.positions)
+        if not len(neutral):
+            continue
+        posed, _ = rig.deform(out, mesh, normals=False)
+        diagonal = float(np.linalg.norm(neutral.max(axis=0) - neutral.min(axis=0)))
+        assert np.abs(posed - neutral).max() <= 1e-6 * diagonal + 1e-5, dna.definition.mesh_names[i]

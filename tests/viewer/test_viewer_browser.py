@@ -216,8 +216,11 @@ def test_clip_scrub_and_glb_export(page, tmp_path):
     settled(page, frames)
     assert page.evaluate(f"window.dnarigViewer.values[{json.dumps(SMILE[0])}]") == 0.75
     canvas_pixels(page, "clip-frame-3")
+    finished = page.evaluate("window.dnarigViewer.playbacksFinished")
     page.click("#clip-play")
-    page.wait_for_function("document.getElementById('clip-play').textContent === 'Play'", timeout=10000)
+    # only the end of a playback counts it: the 'Play' label is there before playback starts too
+    page.wait_for_function(f"window.dnarigViewer.playbacksFinished === {finished + 1}", timeout=20000)
+    assert page.locator("#clip-play").inner_text() == "Play"
     assert page.locator("#clip-frame").inner_text() == "3 / 3"  # played through to the end
     with page.expect_download() as dl:
         page.click("#export-glb")

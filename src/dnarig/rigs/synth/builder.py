@@ -19,6 +19,11 @@ from dnarig.rigs.synth.skeletons import _BodyShape, _HeadShape, _SWING_SPECS, _T
 
 # ==================================================================================== the builder
 
+#: RBF pose weights at or below it count as 0: above the float32 residue that an interpolative
+#: solver's inverted kernel matrix leaves on the other poses at its rest pose
+WEIGHT_THRESHOLD = 0.01
+
+
 class _Builder:
     """Builds one rig; every part draws from its own stream."""
 
@@ -168,14 +173,23 @@ class _Builder:
                     if other not in outs:
                         outs.append(other)
                         weights.append(float(rng.choice([0.3, 0.5, 0.8])))
-                gate = (np.array([int(rng.integers(d.expressions))], U16)
-                        if d.expressions and rng.random() < d.rbf_pose_input_chance else np.zeros(0, U16))
+                # an additive solver weighs every pose by its kernel alone, so poses near the rest
+                # input would fire at rest: gate them by an expression control (0 at rest)
+                gated = bool(d.expressions) and (rng.random() < d.rbf_pose_input_chance or not interpolative)
+                gate = np.array([int(rng.integers(d.expressions))], U16) if gated else np.zeros(0, U16)
+                if k == 0:  # the first target is the rest input: at rest the rig stays neutral
+                    outs, weights = [], []
                 pose_controls.append(RBFPoseControls(gate, np.asarray(outs, U16), np.asarray(weights, F32)))
+            radius = float(rng.choice([30.0, 45.0, 60.0, 90.0]))
+            if not interpolative and not d.expressions:
+                # no control to gate with: a radius that keeps every other pose's kernel under
+                # the weight threshold at rest
+                radius, automatic = _rest_quiet_radius(targets, method, int(function_of[s])), False
             solvers.append(RBFSolver(
                 name=name, raw_control_indices=np.asarray(inputs, U16),
                 pose_indices=np.arange(first_pose, first_pose + n, dtype=U16),
                 raw_control_values=targets.astype(F32).reshape(-1),
-                radius=float(rng.choice([30.0, 45.0, 60.0, 90.0])), weight_threshold=0.001,
+                radius=radius, weight_threshold=WEIGHT_THRESHOLD,
                 solver_type=int(interpolative), automatic_radius=0 if automatic else 1, distance_method=method,
                 normalize_method=int(always_of[s]), function_type=int(function_of[s]), twist_axis=0))
         per_lod = d.rbf_solvers_per_lod or (S,) * L
@@ -530,3 +544,18 @@ class _Builder:
                     layout_texture_coordinates=(uniq % len(uvs)).astype(U32), layout_normals=lay_pos.copy(),
                     faces=faces, maximum_influence_per_vertex=self.dims.max_influences, skin_weights=skin,
                     blend_shape_targets=bst)
+
+
+def _rest_quiet_radius(targets: np.ndarray, method: int, function: int) -> float:
+    """A radius in degrees for which the kernel ``function`` (riglogic-eval.md 9.5) of every
+    target ``(K, 4)`` but the first (the rest pose), at its ``method`` distance (9.4) from the
+    rest input, stays below :data:`WEIGHT_THRESHOLD`, so an additive solver is quiet at rest."""
+    if method == EUCLIDEAN:
+        distances = np.linalg.norm(targets[1:] - targets[0], axis=1)
+    else:
+        dots = np.clip(np.abs(targets[1:] @ targets[0]), 0.0, 1.0)
+        distances = np.arccos(2 * dots ** 2 - 1)
+    nearest = float(distances.min()) if len(distances) else math.pi
+    margin = -math.log(WEIGHT_THRESHOLD) * 1.2  # kernel < exp(-margin) < WEIGHT_THRESHOLD
+    radius = {0: math.sqrt(nearest / margin), 1: 2 * nearest / margin}.get(function, 0.9 * nearest)
+    return math.degrees(radius)

@@ -10,6 +10,7 @@ from typing import Iterator
 import numpy as np
 
 from dnarig.dna.model import (ConditionalTable, MachineLearnedBehavior, MLOperation, MLTypeData, NeuralNetwork, NeuralNetworkLayer)
+from dnarig.rig.stages.ml import activate
 from dnarig.rigs.synth.common import F32, U16, U32, _apportion, _lod_mapping, _snake, _unique_names
 from dnarig.rigs.synth.dimensions import Dimensions
 from dnarig.rigs.synth.skeletons import _driver_names
@@ -275,6 +276,11 @@ def _ml(dims: Dimensions, rng: np.random.Generator, ml_offset: int, mesh_count: 
             params = np.array([0.1], F32) if function == 2 else np.zeros(0, F32)
             w = (rng.standard_normal((sizes[k + 1], sizes[k])) / math.sqrt(sizes[k])).astype(F32)
             b = (0.1 * rng.standard_normal(sizes[k + 1])).astype(F32)
+            if k == 1:  # output 0 at rest (zero inputs): the rig stays neutral there
+                first = layers[0]
+                alpha = F32(first.activation_parameters[0]) if len(first.activation_parameters) else F32(0)
+                rest = activate(first.biases, first.activation_function, alpha)
+                b = (-(w.astype(np.float64) @ rest.astype(np.float64))).astype(F32)
             layers.append(NeuralNetworkLayer(b, w.reshape(-1), function, params))
         nets.append(NeuralNetwork(outputs.astype(U16), inputs.astype(U16), layers))
     lists = [list(range(N)) if l < max(L - 1, 1) else list(range((N + 1) // 2)) for l in range(L)]

@@ -14,6 +14,7 @@ const MESH_COLORS = [[/teeth/i, 0xf2ead8], [/eye/i, 0xf4f4f4], [/tongue/i, 0xc85
 const viewer = {
   rig: null, values: {}, lod: 0, skeleton: false,
   ready: false, framesApplied: 0, renders: 0, lastSummary: null, vertexCount: 0, errors: [],
+  playbacksFinished: 0,  // clip playbacks that ran to their last frame (tests wait on it)
   stats: { latencies: [], server: [] },
 };
 window.dnarigViewer = viewer;
@@ -385,7 +386,13 @@ function showClipFrame(k) {
 function clipTick(now) {
   if (!clip.playing) return;
   const k = Math.floor(((now - clip.start) / 1000) * clip.data.fps);
-  if (k >= clip.data.frames.length) { setPlaying(false); return; }
+  if (k >= clip.data.frames.length) {
+    // a slow page may skip frames, but playback always ends on the last one
+    if (clip.frame !== clip.data.frames.length - 1) showClipFrame(clip.data.frames.length - 1);
+    setPlaying(false);
+    viewer.playbacksFinished += 1;
+    return;
+  }
   if (k !== clip.frame) showClipFrame(k);
   requestAnimationFrame(clipTick);
 }
