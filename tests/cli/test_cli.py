@@ -217,6 +217,14 @@ def test_export_glb_and_obj_from_the_command_line(capsys, tmp_path: Path) -> Non
     assert len(scene.geometry) == len(dnarig.mesh.meshes.lod_meshes(dnarig.rigs.demo_head.demo_head(), 1))
     code, out, _ = run(capsys, "export", "-o", str(obj), "--anim", str(clip), "--frame", "2")
     assert code == 0 and obj.read_text().count("\no ") == len(dnarig.mesh.meshes.lod_meshes(dnarig.rigs.demo_head.demo_head(), 0))
+    assert "frame 2 of 3, m" in out and "3 frames" not in out  # one frame written, not the clip
+    metres = np.array([[float(x) for x in line.split()[1:]] for line in obj.read_text().splitlines()
+                       if line.startswith("v ")])
+    code, out, _ = run(capsys, "export", "-o", str(obj), "--anim", str(clip), "--frame", "2", "--units", "cm")
+    centimetres = np.array([[float(x) for x in line.split()[1:]] for line in obj.read_text().splitlines()
+                            if line.startswith("v ")])
+    assert code == 0 and "frame 2 of 3, cm" in out
+    np.testing.assert_allclose(centimetres, 100 * metres, rtol=1e-6)
     with pytest.raises(SystemExit) as e:
         main(["export", "-o", str(tmp_path / "x.fbx")])
     assert e.value.code == 2

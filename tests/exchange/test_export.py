@@ -169,6 +169,42 @@ def quaternion_matrix(q) -> np.ndarray:
 
 # ------------------------------------------------------------------------ glTF
 
+def dna_target_names(gl_mesh: dict) -> list:
+    """A glTF mesh's morph targets by their DNA channel names (the full names where long ones
+    were shortened for Blender)."""
+    extras = gl_mesh.get("extras", {})
+    return extras.get("dnaTargetNames", extras.get("targetNames", []))
+
+
+def kept_joints(dna: dnarig.DNA, lod: int) -> tuple[list[int], dict]:
+    """What a glTF of ``lod`` should hold, worked out joint by joint: the LOD's joints, the
+    twist/swing outputs, the first root and all their ancestors, plus the root above any skinned joint that reaches no
+    kept joint; and for every skinned joint the kept joint it should skin with (itself or its
+    nearest kept ancestor)."""
+    parent = [int(p) for p in dna.definition.joint_hierarchy]
+    roots = [j for j, p in enumerate(parent) if p == j]
+    kept = set(int(j) for j in dna.definition.lod_joint_mapping.for_lod(lod)) | {roots[0]}
+    if dna.twist_swing is not None:  # twist/swing drives its joints at every LOD
+        kept |= {int(j) for s in list(dna.twist_swing.twists) + list(dna.twist_swing.swings)
+                 for j in s.output_joint_indices}
+    for j in list(kept):
+        while parent[j] != j:
+            j = parent[j]
+            kept.add(j)
+    target = {}
+    for m in lod_meshes(dna, lod):
+        sw = dna.geometry.meshes[m].skin_weights
+        for j, w in zip(np.asarray(sw.joint_indices.values).tolist(), np.asarray(sw.weights.values).tolist()):
+            if w == 0:
+                continue
+            k = j
+            while k not in kept and parent[k] != k:
+                k = parent[k]
+            target[j] = k
+    kept |= set(target.values())
+    return sorted(kept), target
+
+
 @pytest.fixture(scope="module")
 def exports(tmp_path_factory):
     """Every rig exported at LOD 0 and at its last LOD (no clip), validated once each."""
@@ -205,7 +241,7 @@ def test_meshes_skeleton_and_morph_targets(exports, name):
             np.testing.assert_allclose(normals, render.normals / np.linalg.norm(render.normals, axis=1)[:, None],
                                        atol=1e-6)
             # morph targets: one per channel with targets on this mesh, named after it
-            names = gl_mesh.get("extras", {}).get("targetNames", [])
+            names = dna_target_names(gl_mesh)
             channels = [dna.definition.blend_shape_channel_names.index(n) for n in names]
             assert sorted(channels) == sorted({int(t.blend_shape_channel_index) for t in mesh.blend_shape_targets})
             targets = prim.get("targets", [])
@@ -218,21 +254,26 @@ def test_meshes_skeleton_and_morph_targets(exports, name):
             assert len(joints) == len(weights) == -(-int(np.diff(mesh.skin_weights.weights.offsets).max()) // 4)
             j, w = np.concatenate(joints, axis=1), np.concatenate(weights, axis=1).astype(np.float64)
             np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=2e-7)
+            kept, target = kept_joints(dna, lod)
             for corner in range(0, render.vertex_count, 3):
                 p = render.position_index[corner]
                 dna_w = mesh.skin_weights.weights[p] / mesh.skin_weights.weights[p].sum()
-                expected = dict(zip(mesh.skin_weights.joint_indices[p].tolist(), dna_w.tolist()))
+                expected: dict = {}
+                for joint, weight in zip(mesh.skin_weights.joint_indices[p].tolist(), dna_w.tolist()):
+                    if weight:
+                        node = kept.index(target[joint])
+                        expected[node] = expected.get(node, 0.0) + weight
                 got = {int(a): b for a, b in zip(j[corner], w[corner]) if b != 0}
                 assert got.keys() == expected.keys()
                 np.testing.assert_allclose([got[k] for k in expected], list(expected.values()), atol=1e-6)
 
-        # skeleton: every DNA joint is a node with its name; IBMs invert the neutral world
-        joint_count = len(dna.definition.joint_names)
+        # skeleton: each joint the LOD needs is a node with its name; IBMs invert the neutral world
+        kept, _ = kept_joints(dna, lod)
         (skin,) = doc["skins"]
-        assert skin["joints"] == list(range(joint_count))
-        assert [doc["nodes"][j]["name"] for j in skin["joints"]] == dna.definition.joint_names
+        assert skin["joints"] == list(range(len(kept)))
+        assert [doc["nodes"][j]["name"] for j in skin["joints"]] == [dna.definition.joint_names[j] for j in kept]
         ibm = glb.accessor(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
-        np.testing.assert_allclose(ibm, np.linalg.inv(Skeleton.from_dna(dna).neutral_world_matrices()),
+        np.testing.assert_allclose(ibm, np.linalg.inv(Skeleton.from_dna(dna).neutral_world_matrices())[kept],
                                    rtol=1e-5, atol=1e-4)
         world = glb.world_matrices()
         basis = world[skin["skeleton"]]
@@ -255,7 +296,7 @@ def test_trimesh_reads_the_same_meshes(exports, name):
 
 def _target_channels(glb: GLB, dna: dnarig.DNA, mesh: int) -> list[int]:
     names = dna.definition.blend_shape_channel_names
-    return [names.index(n) for n in glb.doc["meshes"][mesh]["extras"]["targetNames"]]
+    return [names.index(n) for n in dna_target_names(glb.doc["meshes"][mesh])]
 
 
 def test_morph_targets_sum_repeats_in_order_of_appearance(tmp_path):
@@ -341,8 +382,10 @@ def test_clip_baked_as_animation(tmp_path, name):
         else:
             trs.setdefault(target["node"], {})[target["path"]] = value
     moved = np.flatnonzero(np.any(outputs.joints != 0, axis=(0, 2)))
-    assert set(moved) | set(rig.joint_indices(lod).tolist()) == set(trs)
-    for joint, paths in trs.items():
+    kept, _ = kept_joints(dna, lod)
+    assert set(moved) | set(rig.joint_indices(lod).tolist()) == {kept[node] for node in trs}
+    for node, paths in trs.items():
+        joint = kept[node]
         for k in range(frames):
             m = np.eye(4)
             m[:3, :3] = quaternion_matrix(paths["rotation"][k]) * paths["scale"][k]
@@ -354,9 +397,102 @@ def test_clip_baked_as_animation(tmp_path, name):
                glb.doc["meshes"][n["mesh"]]["primitives"][0]]
     assert sorted(weights) == morphed
     for node in morphed:
-        names = glb.doc["meshes"][nodes[node]["mesh"]]["extras"]["targetNames"]
+        names = dna_target_names(glb.doc["meshes"][nodes[node]["mesh"]])
         channels = [dna.definition.blend_shape_channel_names.index(n) for n in names]
         np.testing.assert_array_equal(weights[node], outputs.blend_shapes[:, channels])
+
+
+def skinned_positions(glb: GLB, mesh: int) -> np.ndarray:
+    """A mesh's render vertices as an importer poses them from the file alone: each vertex by
+    its JOINTS/WEIGHTS through ``world(joint) @ inverseBind``, in glTF space."""
+    doc = glb.doc
+    prim = doc["meshes"][mesh]["primitives"][0]
+    attrs = prim["attributes"]
+    (skin,) = doc["skins"]
+    world = glb.world_matrices()
+    ibm = glb.accessor(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
+    joint_matrix = np.stack([world[n] @ ibm[k] for k, n in enumerate(skin["joints"])])
+    positions = glb.accessor(attrs["POSITION"]).astype(np.float64)
+    points = np.c_[positions, np.ones(len(positions))]
+    out = np.zeros_like(points)
+    k = 0
+    while f"JOINTS_{k}" in attrs:
+        joints, weights = glb.accessor(attrs[f"JOINTS_{k}"]), glb.accessor(attrs[f"WEIGHTS_{k}"]).astype(np.float64)
+        out += np.einsum("vk,vkij,vj->vi", weights, joint_matrix[joints.astype(np.int64)], points)
+        k += 1
+    return out[:, :3]
+
+
+@pytest.mark.parametrize("lod", [0, 3, 7])
+def test_lod_skeleton_as_blender_reads_it(tmp_path, lod):
+    """A glTF of LOD k holds only the joints that LOD needs (LOD 7 of the MetaHuman-scale rig:
+    a few dozen of 870), yet an importer posing the file from its nodes and skin alone lands
+    every vertex where the rig's own deformation at that LOD puts it."""
+    dna = dnarig.read(corpus_dir() / "metahuman_scale_behavior.dna")
+    kept, _ = kept_joints(dna, lod)
+    rig = Rig(dna)
+    raw = np.load(corpus_dir() / "metahuman_scale_behavior.eval.npz")["raw/inputs"][:3]
+    clip = Clip(24.0, tuple(rig.raw_names), raw, "raw")
+    path = export_glb(dna, tmp_path / f"lod{lod}.glb", lod=lod, clip=clip, rig=rig)
+    report = validate(path)
+    glb = GLB(path)
+    bones = glb.doc["skins"][0]["joints"]
+    assert len(bones) == len(kept) and report["info"]["animationCount"] == 1
+    if lod == 7:
+        assert len(bones) < 0.2 * len(dna.definition.joint_names)
+    full = GLB(export_glb(dna, tmp_path / "all.glb", lod=lod, all_joints=True))
+    assert len(full.doc["skins"][0]["joints"]) == len(dna.definition.joint_names)
+    # pose the last clip frame from the animation's samplers, as an importer does
+    (animation,) = glb.doc["animations"]
+    for channel in animation["channels"]:
+        if channel["target"]["path"] != "weights":
+            value = glb.accessor(animation["samplers"][channel["sampler"]]["output"])[-1]
+            glb.doc["nodes"][channel["target"]["node"]][channel["target"]["path"]] = value.tolist()
+    frame = rig.evaluate(raw=raw[-1], lod=lod)
+    basis = glb.world_matrices()[glb.doc["skins"][0]["skeleton"]]
+    skin = Skeleton.from_dna(dna).skin_matrices(frame.joints)
+    meshes = [i for i in lod_meshes(dna, lod) if RenderMesh.from_dna(dna, i).triangle_count]
+    for gl_index, dna_index in enumerate(meshes):
+        render = RenderMesh.from_dna(dna, dna_index)
+        # skinning alone (the morph weights are not applied by this reader)
+        unblended, _ = DeformableMesh.from_dna(dna, dna_index).deform(None, skin, normals=False)
+        expected = unblended[render.position_index] @ basis[:3, :3].T + basis[:3, 3]
+        got = skinned_positions(glb, gl_index)
+        diagonal = np.linalg.norm(np.ptp(expected, axis=0))
+        assert np.abs(got - expected).max() <= 1e-5 * diagonal, dna.definition.mesh_names[dna_index]
+
+
+def test_long_names_shortened_for_blender(tmp_path):
+    """Names over 63 bytes (Blender's limit) become unique shortened names with a warning, and
+    the full name stays in extras."""
+    dna = _dna("small")
+    long = "CTRL_expressions_" + "x" * 60
+    names = dna.definition.blend_shape_channel_names
+    names[0], names[1] = long + "_a", long + "_b"  # the same first 63 bytes
+    dna.definition.joint_names[1] = "joint_" + "é" * 40  # 86 bytes of UTF-8
+    with pytest.warns(dnarig.DNAWarning, match="longer than 63 bytes"):
+        path = export_glb(dna, tmp_path / "long.glb")
+    validate(path)
+    doc = GLB(path).doc
+    nodes = [n for n in doc["nodes"] if n.get("extras", {}).get("dnaName") == dna.definition.joint_names[1]]
+    assert len(nodes) == 1 and len(nodes[0]["name"].encode("utf-8")) <= 63
+    shortened = {}
+    for mesh in doc["meshes"]:
+        extras = mesh.get("extras", {})
+        for short, full in zip(extras.get("targetNames", []), extras.get("dnaTargetNames", [])):
+            assert len(short.encode("utf-8")) <= 63
+            shortened.setdefault(full, set()).add(short)
+    assert {long + "_a", long + "_b"} <= set(shortened)
+    assert all(len(s) == 1 for s in shortened.values())  # one short name per DNA name, in every mesh
+    assert shortened[long + "_a"] != shortened[long + "_b"]
+
+
+def test_clip_fps_in_extras(tmp_path):
+    dna = _dna("small")
+    path = export_glb(dna, tmp_path / "fps.glb", clip=_raw_clip("small", Rig(dna)))
+    doc = GLB(path).doc
+    assert doc["animations"][0]["extras"] == {"fps": 24.0}
+    assert doc["scenes"][0]["extras"] == {"fps": 24.0}
 
 
 def test_gui_clip_on_a_rig_with_quaternion_inputs(tmp_path):
@@ -471,7 +607,7 @@ def test_obj_posed(tmp_path):
     dna = _dna("small")
     rig = Rig(dna)
     frame = rig.evaluate(raw=np.load(corpus_dir() / "small.eval.npz")["raw/inputs"][5])
-    path = export_posed_obj(tmp_path / "posed.obj", dna, 0, frame)
+    path = export_posed_obj(tmp_path / "posed.obj", dna, 0, frame, units="cm")  # the DNA's: cm, glTF axes
     obj = parse_obj(path)
     skin = Skeleton.from_dna(dna).skin_matrices(frame.joints)
     positions, normals = DeformableMesh.from_dna(dna, 0).deform(frame.blend_shapes, skin)
@@ -494,7 +630,7 @@ def test_obj_several_meshes_as_objects(tmp_path):
     rig = Rig(dna)
     frame = rig.evaluate(raw=np.load(corpus_dir() / "medium.eval.npz")["raw/inputs"][3], lod=1)
     indices = lod_meshes(dna, 1)
-    path = export_posed_obj(tmp_path / "lod1.obj", dna, indices, frame)
+    path = export_posed_obj(tmp_path / "lod1.obj", dna, indices, frame, units="cm")
     text = path.read_text()
     names = [line[2:] for line in text.splitlines() if line.startswith("o ")]
     assert names == [dna.definition.mesh_names[i] for i in indices]
@@ -507,3 +643,27 @@ def test_obj_several_meshes_as_objects(tmp_path):
         expected.append(positions[render.position_index][render.triangles])
     corners = obj["f"] - 1
     np.testing.assert_allclose(obj["v"][corners[..., 0]], np.concatenate(expected), rtol=1e-6, atol=1e-5)
+
+
+@pytest.mark.parametrize("axes", [None, ("left", "up", "back"), ("right", "front", "down"), ("left", "up", "front")])
+def test_obj_lands_where_the_gltf_does(tmp_path, axes):
+    """``units="m"`` (the default) puts an OBJ at the size and place of the glTF of the same
+    rig, whatever the DNA's axes; ``"cm"`` is 100 times larger. A mirroring basis, which glTF
+    expresses as a negative scale, turns the OBJ's triangles around instead."""
+    dna = _dna("synth")
+    if axes:
+        transform_coordinate_system(dna, axes=axes)
+    glb = GLB(export_glb(dna, tmp_path / "head.glb"))
+    basis = glb.world_matrices()[glb.doc["skins"][0]["skeleton"]]
+    prim = glb.doc["meshes"][0]["primitives"][0]
+    in_gltf = glb.accessor(prim["attributes"]["POSITION"]).astype(np.float64) @ basis[:3, :3].T + basis[:3, 3]
+    triangles = glb.accessor(prim["indices"]).reshape(-1, 3)
+    if np.linalg.det(basis[:3, :3]) < 0:
+        triangles = triangles[:, ::-1]
+    for units, factor in (("m", 1.0), ("cm", 100.0)):
+        obj = parse_obj(export_posed_obj(tmp_path / f"head_{units}.obj", dna, 0, units=units))
+        corners = obj["f"] - 1
+        np.testing.assert_allclose(obj["v"][corners[..., 0]], factor * in_gltf[triangles], rtol=1e-6, atol=1e-6 * factor)
+    assert (tmp_path / "head_m.obj").read_text().startswith("# dnarig OBJ export, m, +Y up")
+    with pytest.raises(ValueError, match="units"):
+        export_posed_obj(tmp_path / "bad.obj", dna, 0, units="mm")

@@ -19,11 +19,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     if suffix == ".glb":
         from dnarig.exchange.gltf import export_glb
         export_glb(dna, args.output, lod=args.lod, clip=clip, blend_shapes=not args.no_blend_shapes,
-                   progress=show_progress(args))
+                   all_joints=args.all_joints, progress=show_progress(args))
+        written = f"{clip.frame_count} frames" if clip else "neutral"
     elif suffix == ".obj":
         from dnarig.exchange.obj import export_posed_obj
         from dnarig.mesh.meshes import lod_meshes
-        outputs = None
+        outputs, written = None, "neutral"
         if clip is not None:
             from dnarig.anim.clip import evaluate_clip
             from dnarig.rig.rig import Rig
@@ -33,12 +34,13 @@ def cmd_export(args: argparse.Namespace) -> int:
             rig = Rig(dna)
             one = type(clip)(clip.fps, clip.names, clip.values[frame:frame + 1], clip.kind)
             outputs = evaluate_clip(rig, one, lod=args.lod).frame(0)
-        export_posed_obj(args.output, dna, lod_meshes(dna, args.lod), outputs)
+            written = f"frame {frame} of {clip.frame_count}"
+        export_posed_obj(args.output, dna, lod_meshes(dna, args.lod), outputs, units=args.units)
+        written += f", {args.units}"
     else:
         usage_error(f"{args.output}: the output must end in .glb or .obj")
     if not args.quiet:
-        print(f"wrote {args.output} (LOD {args.lod}{', ' + str(clip.frame_count) + ' frames' if clip else ''}, "
-              f"{os.path.getsize(args.output):,} bytes)")
+        print(f"wrote {args.output} (LOD {args.lod}, {written}, {os.path.getsize(args.output):,} bytes)")
     return 0
 
 
@@ -54,5 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, help="frame rate of a CSV clip without one")
     p.add_argument("--frame", type=int, default=-1, help="for .obj with --anim: the frame to pose (default last)")
     p.add_argument("--no-blend-shapes", action="store_true", help="glTF without morph targets")
+    p.add_argument("--all-joints", action="store_true", help="glTF with every DNA joint, not only the LOD's joints, "
+                   "the joints its meshes are skinned to and their ancestors")
+    p.add_argument("--units", choices=["m", "cm"], default="m",
+                   help="OBJ units (default m, as glTF; both in glTF's axes)")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_export)

@@ -9,11 +9,11 @@ What the file holds
   vertex's weights normalised to sum 1. A vertex without influences is bound to the skeleton
   root at weight 1 (the same rule :mod:`dnarig.dna.lods` applies when LOD filtering leaves a vertex
   with nothing).
-* **Skeleton**: every DNA joint (not only the LOD's, since skin weights may name any joint) is
-  one node, glTF node ``j`` = DNA joint ``j``, with its neutral translation, rotation
-  (quaternion of the DNA Euler angles, sequence and signs honoured) and scale 1; one skin
-  over all joints with inverse bind matrices ``inv(neutral world)`` from
-  :class:`dnarig.rig.skeleton.Skeleton`.
+* **Skeleton**: the joints the LOD uses, the joints its meshes are skinned to and all their
+  ancestors (every DNA joint with ``all_joints=True``), in DNA order, one node each (glTF node
+  ``k`` = the ``k``-th kept joint), with its neutral translation, rotation (quaternion of the
+  DNA Euler angles, sequence and signs honoured) and scale 1; one skin over those joints with
+  inverse bind matrices ``inv(neutral world)`` from :class:`dnarig.rig.skeleton.Skeleton`.
 * **Blend shapes**: each blend shape channel with DNA targets on a mesh becomes a morph target
   of ``POSITION`` deltas per render vertex, named after the channel in
   ``mesh.extras.targetNames``. Targets are sparse accessors (zero base, only the render vertices
@@ -24,7 +24,12 @@ What the file holds
   at the clip's fps with LINEAR interpolation: the local translation/rotation/scale of every
   joint the LOD uses or the clip moves (``t = neutral + dt``, rotation from the neutral plus
   delta Euler angles, ``s = 1 + ds``, as :meth:`Skeleton.local_matrices` composes them) and
-  each mesh's morph target weights (the channels' values).
+  each mesh's morph target weights (the channels' values). The clip's frame rate is in the
+  animation's and the scene's ``extras`` as ``fps``.
+* **Names** over 63 UTF-8 bytes (Blender's limit for bones, objects and shape keys) get a
+  unique shortened form (:func:`dnarig.exchange.names.short_names`) and a
+  :class:`~dnarig.errors.DNAWarning`; the full name stays in the node's or mesh's ``extras``
+  (``dnaName``; ``dnaTargetNames`` beside ``targetNames``).
 
 Units and axes
 --------------
@@ -41,6 +46,7 @@ inverse bind matrices remain those of the DNA skeleton.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any, Optional, Union
 
@@ -52,7 +58,8 @@ from pygltflib import (ANIM_LINEAR, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, G
 from pygltflib import Mesh as GLMesh
 
 from dnarig.anim.clip import Clip, evaluate_clip
-from dnarig.errors import ClipError
+from dnarig.errors import ClipError, DNAWarning
+from dnarig.exchange.names import BLENDER_NAME_BYTES, short_names
 from dnarig.dna.coordsys import change_of_basis
 from dnarig.mesh.deform import vertex_normals
 from dnarig.dna.io import atomic_write
@@ -142,22 +149,24 @@ def _unit_normals(render: RenderMesh) -> np.ndarray:
     return (n / length).astype(np.float32)
 
 
-def _skin_sets(mesh: Mesh, render: RenderMesh, root_joint: int) -> list[tuple[np.ndarray, np.ndarray]]:
+def _skin_sets(mesh: Mesh, render: RenderMesh, root_joint: int,
+               joint_map: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """The mesh's skin weights per render vertex as ``[(joints (V, 4) uint16, weights (V, 4)
-    float32), ...]``: zero weights dropped, repeated joints merged, heaviest first, padded with
-    joint 0 at weight 0, each vertex normalised to sum 1 (float32 rounding put on the heaviest)."""
+    float32), ...]`` with DNA joint ``j`` as skin joint ``joint_map[j]``: zero weights dropped,
+    repeated joints merged, heaviest first, padded with joint 0 at weight 0, each vertex
+    normalised to sum 1 (float32 rounding put on the heaviest)."""
     positions = len(mesh.positions)
     sw = mesh.skin_weights
     counts = np.diff(np.asarray(sw.weights.offsets, np.int64))
     vertex = np.repeat(np.arange(len(counts)), counts)
     weight = np.asarray(sw.weights.values, np.float64)[:len(vertex)]
-    joint = np.asarray(sw.joint_indices.values, np.int64)[:len(vertex)]
+    joint = joint_map[np.asarray(sw.joint_indices.values, np.int64)[:len(vertex)]]
     keep = (vertex < positions) & (weight != 0)
     vertex, weight, joint = vertex[keep], weight[keep], joint[keep]
     # a vertex with nothing follows the root joint
     bare = np.setdiff1d(np.arange(positions), vertex)
     vertex = np.concatenate([vertex, bare])
-    joint = np.concatenate([joint, np.full(len(bare), root_joint, np.int64)])
+    joint = np.concatenate([joint, np.full(len(bare), joint_map[root_joint], np.int64)])
     weight = np.concatenate([weight, np.ones(len(bare))])
     # merge repeats of a joint within a vertex
     span = int(joint.max(initial=0)) + 1
@@ -309,21 +318,68 @@ def _floats(values: np.ndarray) -> list[float]:
     return [float(v) for v in values]
 
 
-def _add_skeleton(gltf: GLTF2, dna: DNA, skeleton: Skeleton) -> list[int]:
-    """Joint nodes ``0 .. J-1`` in their neutral pose, children of each other as in the DNA;
-    returns the DNA's root joints (to be parented under the change-of-basis node)."""
-    neutral = _finite(skeleton.local_matrices(), "the neutral joint transforms")
-    rotations = matrix_to_quaternion(neutral[:, :3, :3])
-    names = dna.definition.joint_names
+def _kept_joints(dna: DNA, skeleton: Skeleton, lod: int, mesh_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The joints a glTF of ``lod`` keeps, ascending (those the LOD uses, those twist/swing
+    set-ups drive at every LOD, the skeleton's root and every ancestor of them), and for every DNA joint the kept joint its skin influences go
+    to: itself, or its nearest kept ancestor. A joint the LOD does not use has zero deltas at
+    that LOD, so its skin matrix equals that ancestor's and the mesh deforms the same. A root
+    that only such joints hang from is kept too (it may sit anywhere)."""
     parents = skeleton.parents
-    gltf.nodes.extend(Node(name=names[j], translation=_floats(neutral[j, :3, 3]), rotation=_floats(rotations[j]),
-                           children=np.flatnonzero(parents == j).tolist())
-                      for j in range(skeleton.joint_count))
+    need = np.zeros(skeleton.joint_count, bool)
+    need[np.asarray(dna.definition.lod_joint_mapping.for_lod(lod), np.int64)] = True
+    need[int(skeleton.levels[0][0])] = True
+    if dna.twist_swing is not None:
+        for setup in list(dna.twist_swing.twists) + list(dna.twist_swing.swings):
+            need[np.asarray(setup.output_joint_indices, np.int64)] = True
+    for level in reversed(skeleton.levels[1:]):  # children before parents: one pass reaches the roots
+        need[parents[level[need[level]]]] = True
+    skinned = np.zeros(skeleton.joint_count, bool)
+    for index in mesh_indices:
+        sw = dna.geometry.meshes[index].skin_weights
+        joints = np.asarray(sw.joint_indices.values, np.int64)
+        skinned[joints[np.asarray(sw.weights.values)[:len(joints)] != 0]] = True
+    target = np.arange(skeleton.joint_count)
+    for depth, level in enumerate(skeleton.levels):
+        if depth == 0:
+            need[level[~need[level] & skinned[level]]] = True  # a root is its own nearest ancestor
+            continue
+        moved = level[~need[level]]
+        target[moved] = target[parents[moved]]
+    below = np.zeros(skeleton.joint_count, bool)  # unkept roots that skinned joints map to
+    below[target[skinned]] = True
+    need |= below
+    return np.flatnonzero(need), target
+
+
+def _named(names: list[str], what: str) -> tuple[list[str], list[dict]]:
+    """``names`` made safe for Blender (:func:`short_names`) and each one's ``extras`` (the
+    full name where it was shortened); warns once when any was."""
+    short = short_names(names)
+    cut = [n for n, s in zip(names, short) if n != s]
+    if cut:
+        warnings.warn(DNAWarning(f"{len(cut)} {what} name(s) longer than {BLENDER_NAME_BYTES} bytes shortened for "
+                                 f"Blender (full names in extras), e.g. {cut[0]!r}"), stacklevel=3)
+    return short, [{"dnaName": n} if n != s else {} for n, s in zip(names, short)]
+
+
+def _add_skeleton(gltf: GLTF2, dna: DNA, skeleton: Skeleton, kept: np.ndarray) -> list[int]:
+    """Nodes ``0 .. len(kept)-1`` for the ``kept`` joints in their neutral pose, children of
+    each other as in the DNA; returns the root joints' nodes (to be parented under the
+    change-of-basis node)."""
+    neutral = _finite(skeleton.local_matrices()[kept], "the neutral joint transforms")
+    rotations = matrix_to_quaternion(neutral[:, :3, :3])
+    names, extras = _named([dna.definition.joint_names[j] for j in kept], "joint")
+    node_of = np.full(skeleton.joint_count, -1, np.int64)
+    node_of[kept] = np.arange(len(kept))
+    parents = np.where(skeleton.parents[kept] >= 0, node_of[np.maximum(skeleton.parents[kept], 0)], -1)
+    gltf.nodes.extend(Node(name=names[k], translation=_floats(neutral[k, :3, 3]), rotation=_floats(rotations[k]),
+                           children=np.flatnonzero(parents == k).tolist(), extras=extras[k])
+                      for k in range(len(kept)))
     return np.flatnonzero(parents < 0).tolist()
 
 
-def _add_animation(gltf: GLTF2, binary: _Binary, skeleton: Skeleton, clip: Clip, rig: Any, lod: int,
-                   morph_nodes: list[tuple[int, list[int]]], progress: bool) -> None:
+def _add_animation(gltf: GLTF2, binary: _Binary, skeleton: Skeleton, kept: np.ndarray, clip: Clip, rig: Any,
+                   lod: int, morph_nodes: list[tuple[int, list[int]]], progress: bool) -> None:
     """Bake ``clip`` (evaluated on ``rig`` at ``lod``) into one glTF animation."""
     outputs = evaluate_clip(rig, clip, lod, progress=progress)
     joints = np.asarray(outputs.joints, np.float64)
@@ -350,27 +406,29 @@ def _add_animation(gltf: GLTF2, binary: _Binary, skeleton: Skeleton, clip: Clip,
         if joints.shape[1] != skeleton.joint_count:
             raise ValueError(f"the rig outputs {joints.shape[1]} joints, the DNA has {skeleton.joint_count}")
         moved = np.flatnonzero(np.any(joints != 0, axis=(0, 2)))
-        animated = np.union1d(np.asarray(rig.joint_indices(lod), np.int64), moved)
+        animated = np.intersect1d(np.union1d(np.asarray(rig.joint_indices(lod), np.int64), moved), kept)
+        node_of = {int(j): k for k, j in enumerate(kept)}
         unscaled = joints.copy()
         unscaled[..., 6:9] = 0  # rotation and translation from the composition, scale added below
         local = skeleton.local_matrices(unscaled)
         rotations = _continuous(matrix_to_quaternion(local[..., :3, :3]))
         for j in animated.tolist():
-            channel(j, "translation", local[:, j, :3, 3], 3)
-            channel(j, "rotation", rotations[:, j], 4)
-            channel(j, "scale", 1.0 + joints[:, j, 6:9], 3)
+            channel(node_of[j], "translation", local[:, j, :3, 3], 3)
+            channel(node_of[j], "rotation", rotations[:, j], 4)
+            channel(node_of[j], "scale", 1.0 + joints[:, j, 6:9], 3)
     for node, mapped in morph_nodes:
         values = weights[:, mapped] if weights.shape[1] else np.zeros((clip.frame_count, len(mapped)))
         channel(node, "weights", values.reshape(-1), 1)
     if channels:
         gltf.animations.append(Animation(name=f"clip_{clip.frame_count}f_{clip.fps:g}fps", samplers=samplers,
-                                         channels=channels))
+                                         channels=channels, extras={"fps": clip.fps}))
 
 
 def _add_mesh(gltf: GLTF2, binary: _Binary, dna: DNA, index: int, render: RenderMesh,
-              root_joint: Optional[int], blend_shapes: bool) -> list[int]:
-    """Append DNA mesh ``index`` as a glTF mesh of one primitive (skinned unless ``root_joint``
-    is ``None``, i.e. the DNA has no joints); returns the channels of its morph targets."""
+              root_joint: Optional[int], node_of: np.ndarray, blend_shapes: bool, name: str, extras: dict) -> list[int]:
+    """Append DNA mesh ``index`` as a glTF mesh ``name`` (with ``extras``) of one primitive
+    (skinned unless ``root_joint`` is ``None``, i.e. the DNA has no joints; ``node_of`` maps DNA
+    joints to skin joints); returns the channels of its morph targets."""
     mesh = dna.geometry.meshes[index]
     uvs = render.uvs.copy()
     uvs[:, 1] = 1.0 - uvs[:, 1]
@@ -379,29 +437,31 @@ def _add_mesh(gltf: GLTF2, binary: _Binary, dna: DNA, index: int, render: Render
                   "NORMAL": binary.add(_unit_normals(render), target=ARRAY_BUFFER),
                   "TEXCOORD_0": binary.add(uvs, target=ARRAY_BUFFER)}
     if root_joint is not None:
-        for k, (joints, weights) in enumerate(_skin_sets(mesh, render, root_joint)):
+        for k, (joints, weights) in enumerate(_skin_sets(mesh, render, root_joint, node_of)):
             attributes[f"JOINTS_{k}"] = binary.add(joints, target=ARRAY_BUFFER)
             attributes[f"WEIGHTS_{k}"] = binary.add(weights, target=ARRAY_BUFFER)
     primitive = Primitive(attributes=Attributes(**attributes), mode=TRIANGLES,
                           indices=binary.add(render.triangles.reshape(-1), target=ELEMENT_ARRAY_BUFFER))
-    gl_mesh = GLMesh(name=render.name, primitives=[primitive])
+    gl_mesh = GLMesh(name=name, primitives=[primitive], extras=dict(extras))
     channels: list[int] = []
     if blend_shapes and mesh.blend_shape_targets:
         channels, offsets, vertices, deltas = _morph_targets(mesh, render)
         primitive.targets = [Attributes(POSITION=a) for a in binary.sparse(
             render.vertex_count, offsets, vertices, deltas, f"the blend shape deltas of mesh {render.name!r}")]
         gl_mesh.weights = [0.0] * len(channels)
-        names = dna.definition.blend_shape_channel_names
-        gl_mesh.extras = {"targetNames": [names[c] for c in channels]}
+        full = [dna.definition.blend_shape_channel_names[c] for c in channels]
+        short, _ = _named(full, "blend shape")
+        gl_mesh.extras = {**extras, "targetNames": short, **({"dnaTargetNames": full} if short != full else {})}
     gltf.meshes.append(gl_mesh)
     return channels
 
 
 def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = None, rig: Any = None, *,
-               blend_shapes: bool = True, progress: bool = False) -> Path:
+               blend_shapes: bool = True, all_joints: bool = False, progress: bool = False) -> Path:
     """Write the meshes of ``lod`` with skeleton, skin and (``blend_shapes``) morph targets as
     a glTF 2.0 binary at ``path``, atomically; with ``clip``, also the clip baked as an
-    animation, evaluated on ``rig`` (built with ``rotation="euler"`` when ``None``). See the
+    animation, evaluated on ``rig`` (built with ``rotation="euler"`` when ``None``). The
+    skeleton holds the joints the LOD needs (``all_joints``: every DNA joint). See the
     module docstring for the layout and the change of units and axes. The document is built
     and serialised with pygltflib. ``progress`` shows a bar while the clip is evaluated.
     Returns the path."""
@@ -414,14 +474,19 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     gltf = GLTF2(asset=Asset(generator="dnarig", version="2.0"), scene=0)
     binary = _Binary(gltf)
     nodes = gltf.nodes
-    joint_count = skeleton.joint_count
+    kept, target = ((np.arange(skeleton.joint_count),) * 2 if all_joints or not skeleton.joint_count
+                    else _kept_joints(dna, skeleton, lod, mesh_indices))
+    node_of = np.zeros(skeleton.joint_count, np.int64)
+    node_of[kept] = np.arange(len(kept))
+    node_of = node_of[target]  # a joint left out skins with its nearest kept ancestor
+    joint_count = len(kept)
     root = joint_count  # node index of the change-of-basis node
-    root_joints = _add_skeleton(gltf, dna, skeleton)
+    root_joints = _add_skeleton(gltf, dna, skeleton, kept)
     nodes.append(Node(name="DNA_to_glTF", rotation=_floats(matrix_to_quaternion(rotation)), scale=[scale] * 3,
                       children=root_joints))
     scene_nodes = [root]
     if joint_count:
-        ibm = np.ascontiguousarray(skeleton.inverse_bind_matrices().transpose(0, 2, 1), np.float32)
+        ibm = np.ascontiguousarray(skeleton.inverse_bind_matrices()[kept].transpose(0, 2, 1), np.float32)
         ibm[:, :3, 3] = 0.0  # column-major: the bottom row of every affine matrix is exactly 0 0 0 1
         ibm[:, 3, 3] = 1.0
         gltf.skins.append(Skin(name="skeleton", joints=list(range(joint_count)), skeleton=root,
@@ -429,23 +494,28 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     root_joint = int(skeleton.levels[0][0]) if joint_count else None
 
     morph_nodes: list[tuple[int, list[int]]] = []
+    names, extras = _named([dna.definition.mesh_names[i] for i in mesh_indices], "mesh")
+    mesh_names, mesh_extras = dict(zip(mesh_indices, names)), dict(zip(mesh_indices, extras))
     for index in mesh_indices:
         render = RenderMesh.from_dna(dna, index)
         if render.triangle_count == 0:
             continue  # glTF has no empty accessors: a mesh without faces draws nothing anyway
-        channels = _add_mesh(gltf, binary, dna, index, render, root_joint, blend_shapes)
-        nodes.append(Node(name=render.name, mesh=len(gltf.meshes) - 1, skin=0 if joint_count else None))
+        channels = _add_mesh(gltf, binary, dna, index, render, root_joint, node_of, blend_shapes,
+                             mesh_names[index], mesh_extras[index])
+        nodes.append(Node(name=mesh_names[index], mesh=len(gltf.meshes) - 1, skin=0 if joint_count else None,
+                          extras=mesh_extras[index]))
         (scene_nodes if joint_count else nodes[root].children).append(len(nodes) - 1)
         if channels:
             morph_nodes.append((len(nodes) - 1, channels))
 
     if clip is not None:
         from dnarig.rig.rig import Rig  # imported here: it loads numba, which exporting alone does not need
-        _add_animation(gltf, binary, skeleton, clip, rig if rig is not None else Rig(dna, rotation="euler"), lod,
-                       morph_nodes, progress)
+        _add_animation(gltf, binary, skeleton, kept, clip, rig if rig is not None else Rig(dna, rotation="euler"),
+                       lod, morph_nodes, progress)
     if not binary.size:  # pygltflib always writes a buffer, and glTF forbids an empty one
         raise ValueError(f"nothing to export: LOD {lod} has no faces and the DNA no joints")
-    gltf.scenes.append(Scene(name=dna.descriptor.name or "dna", nodes=scene_nodes))
+    gltf.scenes.append(Scene(name=dna.descriptor.name or "dna", nodes=scene_nodes,
+                             extras={"fps": clip.fps} if clip is not None else {}))
     gltf.buffers.append(Buffer(byteLength=binary.size))
     gltf.set_binary_blob(binary.blob())
     path = Path(path)
