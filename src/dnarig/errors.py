@@ -82,3 +82,16 @@ class ClipError(DNAError):
 
 class DNAWarning(UserWarning):
     """Something was dropped or adjusted while converting (e.g. writing an older version)."""
+
+
+class PacketError(ClipError):
+    """A Live Link Face packet (in a capture file or off the network) is unusable; ``packet``
+    (0-based) and ``column`` (the packet field) say where."""
+
+    def __init__(self, message: str, *, path: Optional[os.PathLike | str] = None, packet: Optional[int] = None,
+                 column: Optional[str] = None) -> None:
+        super().__init__(message, path=path, column=column)
+        self.packet = packet
+        where = [p for p in (self.path, None if packet is None else f"packet {packet}",
+                             None if column is None else f"column {column!r}") if p]
+        self.args = (f"{', '.join(where)}: {message}" if where else message,)

@@ -3,3 +3,5 @@ on a rig; mapping, mixing, lip sync, compression and baking build on them. May i
 :mod:`dnarig.mesh`, :mod:`dnarig.rig` and :mod:`dnarig.dna`; file formats live above, in
 :mod:`dnarig.exchange`.
 """
+
+from dnarig.anim.mapping import map_take  # noqa: E402  (performance takes onto a rig: dnarig.anim.map_take)

@@ -1,0 +1,84 @@
+"""Smoothing of control curves as clip operations: the One-Euro filter (causal, adaptive: strong
+smoothing when a curve rests, little lag when it moves) and Savitzky-Golay (zero-phase, from
+scipy.signal). Both act on every curve of a :class:`dnarig.anim.clip.Clip` at its own fps and
+return a new clip."""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from dnarig.anim.clip import Clip
+from dnarig.errors import ClipError
+
+__all__ = ["one_euro", "savgol", "FILTERS", "ONE_EURO_DEFAULTS", "SAVGOL_DEFAULTS", "apply_filter"]
+
+FILTERS = ("one-euro", "savgol", "none")
+#: defaults: min_cutoff (Hz) at rest, beta (cutoff gain per unit/s of speed), d_cutoff (Hz)
+ONE_EURO_DEFAULTS = {"min_cutoff": 5.0, "beta": 0.5, "d_cutoff": 4.0}
+#: defaults: window in seconds (rounded to an odd frame count >= order + 2), polynomial order
+SAVGOL_DEFAULTS = {"window_s": 0.2, "order": 3}
+
+
+@nb.njit(cache=True, nogil=True)
+def _one_euro(x, rate, min_cutoff, beta, d_cutoff):
+    n, c = x.shape
+    out = np.empty_like(x)
+    te = 1.0 / rate
+    a_d = 1.0 / (1.0 + 1.0 / (2.0 * math.pi * d_cutoff * te))
+    for j in range(c):
+        prev = x[0, j]
+        dprev = 0.0
+        out[0, j] = prev
+        for i in range(1, n):
+            dx = (x[i, j] - prev) * rate
+            dprev = a_d * dx + (1.0 - a_d) * dprev
+            cutoff = min_cutoff + beta * abs(dprev)
+            a = 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff * te))
+            prev = a * x[i, j] + (1.0 - a) * prev
+            out[i, j] = prev
+    return out
+
+
+def one_euro(clip: Clip, min_cutoff: float = ONE_EURO_DEFAULTS["min_cutoff"],
+             beta: float = ONE_EURO_DEFAULTS["beta"], d_cutoff: float = ONE_EURO_DEFAULTS["d_cutoff"]) -> Clip:
+    """The One-Euro filter (Casiez, Roussel, Vogel 2012) on every curve of ``clip``: a first-order
+    low-pass whose cutoff is ``min_cutoff + beta * |speed|`` Hz (speed in units per second,
+    itself low-passed at ``d_cutoff`` Hz). Causal; the first frame passes unchanged."""
+    for name, v in (("min_cutoff", min_cutoff), ("d_cutoff", d_cutoff)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number of Hz, got {v}")
+    if not (math.isfinite(beta) and beta >= 0):
+        raise ValueError(f"beta must be a number >= 0, got {beta}")
+    values = _one_euro(np.ascontiguousarray(clip.values, np.float64), float(clip.fps), float(min_cutoff),
+                       float(beta), float(d_cutoff))
+    return Clip(clip.fps, clip.names, values.astype(np.float32), clip.kind)
+
+
+def savgol(clip: Clip, window_s: float = SAVGOL_DEFAULTS["window_s"], order: int = SAVGOL_DEFAULTS["order"]) -> Clip:
+    """Savitzky-Golay smoothing (``scipy.signal.savgol_filter``, zero phase) of every curve over a
+    window of ``window_s`` seconds (an odd frame count, at least ``order + 2``; a clip shorter
+    than the window is returned unchanged)."""
+    try:
+        from scipy.signal import savgol_filter
+    except ImportError:
+        raise ClipError("Savitzky-Golay filtering needs scipy: pip install 'dnarig[take]'") from None
+
+    frames = max(int(round(window_s * clip.fps)) | 1, (order + 2) | 1)
+    if clip.frame_count < frames:
+        return clip
+    values = savgol_filter(clip.values.astype(np.float64), frames, order, axis=0, mode="interp")
+    return Clip(clip.fps, clip.names, values.astype(np.float32), clip.kind)
+
+
+def apply_filter(clip: Clip, name: str) -> Clip:
+    """``clip`` through the filter called ``name`` (one of :data:`FILTERS`) at its defaults."""
+    if name == "one-euro":
+        return one_euro(clip)
+    if name == "savgol":
+        return savgol(clip)
+    if name == "none":
+        return clip
+    raise ValueError(f"unknown filter {name!r}: expected one of {', '.join(FILTERS)}")
