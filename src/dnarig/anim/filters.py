@@ -13,7 +13,8 @@ import numpy as np
 from dnarig.anim.clip import Clip
 from dnarig.errors import ClipError
 
-__all__ = ["one_euro", "savgol", "FILTERS", "ONE_EURO_DEFAULTS", "SAVGOL_DEFAULTS", "apply_filter"]
+__all__ = ["one_euro", "savgol", "FILTERS", "ONE_EURO_DEFAULTS", "SAVGOL_DEFAULTS", "apply_filter",
+           "high_frequency_energy", "peak_lags"]
 
 FILTERS = ("one-euro", "savgol", "none")
 #: defaults: min_cutoff (Hz) at rest, beta (cutoff gain per unit/s of speed), d_cutoff (Hz)
@@ -82,3 +83,27 @@ def apply_filter(clip: Clip, name: str) -> Clip:
     if name == "none":
         return clip
     raise ValueError(f"unknown filter {name!r}: expected one of {', '.join(FILTERS)}")
+
+
+# ---------------------------------------------------------------------------------- measures
+
+def high_frequency_energy(values: np.ndarray, fps: float, above_hz: float = 8.0) -> float:
+    """Spectral energy above ``above_hz`` of ``values (F, C)`` sampled at ``fps`` (each curve's
+    mean removed): the jitter a filter should take out."""
+    x = np.asarray(values, np.float64)
+    spectrum = np.fft.rfft(x - x.mean(axis=0), axis=0)
+    return float((np.abs(spectrum[np.fft.rfftfreq(len(x), 1.0 / fps) > above_hz]) ** 2).sum())
+
+
+def peak_lags(raw: np.ndarray, filtered: np.ndarray, prominence: float = 0.1, search: int = 6) -> np.ndarray:
+    """Frames from each peak of ``raw (F, C)`` (prominence at least ``prominence``) to the
+    highest ``filtered`` value within ``search`` frames of it: the lag a filter adds at peaks
+    (int64, positive = late)."""
+    from scipy.signal import find_peaks
+
+    lags = []
+    for j in range(raw.shape[1]):
+        for k in find_peaks(raw[:, j], prominence=prominence)[0]:
+            a, b = max(0, k - search), min(len(filtered), k + search + 1)
+            lags.append(a + int(np.argmax(filtered[a:b, j])) - k)
+    return np.asarray(lags, np.int64)
