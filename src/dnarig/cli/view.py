@@ -9,7 +9,7 @@ from dnarig.cli.common import load_dna
 def cmd_view(args: argparse.Namespace) -> int:
     from dnarig.viewer import serve
     dna, _ = load_dna(args.file)
-    serve(dna, host=args.host, port=args.port, open_browser=not args.no_browser)
+    serve(dna, host=args.host, port=args.port, open_browser=not args.no_browser, livelink_port=args.livelink_port)
     return 0
 
 
@@ -21,4 +21,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--livelink-port", type=int, metavar="PORT",
+                   help="also listen for Live Link Face UDP packets on PORT (e.g. 11111) and drive the board")
     p.set_defaults(func=cmd_view)

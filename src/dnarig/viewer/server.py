@@ -41,6 +41,7 @@ from dnarig.exchange.clip_files import read_clip
 from dnarig.exchange.gltf import export_glb
 from dnarig.dna.model import DNA
 from dnarig.viewer.board import Board
+from dnarig.viewer.livelink import LiveLink
 from dnarig.viewer.protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
 
 __all__ = ["create_app", "serve", "STATIC_DIR"]
@@ -132,7 +133,8 @@ def _export(board: Board, lod: int, clip: Clip) -> bytes:
         return path.read_bytes()
 
 
-def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes: int = 16 * 1024 * 1024) -> Starlette:
+def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes: int = 16 * 1024 * 1024,
+               livelink_port: Optional[int] = None) -> Starlette:
     """The viewer app for ``dna`` (needs its definition and behavior layers; meshes are drawn
     when it has geometry). WebSocket messages over ``max_message_bytes`` and uploads over
     ``max_upload_bytes`` are refused with an error."""
@@ -270,17 +272,20 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         WebSocketRoute("/ws", websocket),
         Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
     ]
-    app = Starlette(routes=routes)
-    app.state.board = board
+    live = LiveLink(board.rig, livelink_port) if livelink_port is not None else None  # Live Link Face packets
+    routes = (live.routes() if live else LiveLink.disabled_routes()) + routes
+    app = Starlette(routes=routes, lifespan=live.lifespan if live else None)
+    app.state.board, app.state.livelink = board, live
     return app
 
 
-def serve(dna: DNA, host: str = "127.0.0.1", port: int = 8000, open_browser: bool = True) -> None:
+def serve(dna: DNA, host: str = "127.0.0.1", port: int = 8000, open_browser: bool = True,
+          livelink_port: Optional[int] = None) -> None:
     """Serve the viewer for ``dna`` until interrupted; ``port=0`` picks a free port. Prints
     the URL (and opens it in a browser unless ``open_browser`` is false)."""
     import uvicorn
 
-    app = create_app(dna)
+    app = create_app(dna, livelink_port=livelink_port)
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -290,6 +295,8 @@ def serve(dna: DNA, host: str = "127.0.0.1", port: int = 8000, open_browser: boo
     shown = f"[{host}]" if family == socket.AF_INET6 else host
     url = f"http://{shown}:{bound}/"
     print(f"dnarig view: serving {app.state.board.name or 'rig'} at {url} (Ctrl+C to stop)", flush=True)
+    if livelink_port is not None:
+        print(f"dnarig view: listening for Live Link Face packets on UDP port {livelink_port}", flush=True)
     if open_browser:
         threading.Timer(0.5, webbrowser.open, args=(url,)).start()
     uvicorn.Server(uvicorn.Config(app, log_level="warning")).run(sockets=[sock])

@@ -212,6 +212,17 @@ function requestDone(id) {
   return inputTime;
 }
 
+// Live Link Face (dnarig view --livelink-port): the sliders follow the newest packet's controls
+function followLive() {
+  const live = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/live`);
+  live.onmessage = (e) => {
+    const msg = JSON.parse(e.data);
+    for (const [name, value] of Object.entries(msg.controls)) if (sliders.has(name)) setValue(name, value);
+    viewer.liveSeq = msg.seq;
+    changed();
+  };
+}
+
 function connect() {
   return new Promise((resolve) => {
     const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`;
@@ -457,6 +468,7 @@ async function main() {
   resize();
   await loadLod(0);
   await connect();
+  if ((await fetchJson("/api/livelink")).enabled) followLive();
   changed();
   viewer.ready = true;
 }
