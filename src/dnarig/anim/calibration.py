@@ -47,11 +47,11 @@ def calibrate(take: Take, neutral: Union[str, int, None] = "auto", bipolar=()) -
     is_bipolar = np.array([n in set(bipolar) for n in names], bool)
     if neutral is None or neutral == "none":
         return Calibration(names, np.zeros(C, np.float32), np.ones(C, np.float32))
-    valid = take.values[take.valid].astype(np.float64)
+    low, median, high = np.percentile(take.values[take.valid], [NEUTRAL_PERCENTILE, 50.0, HIGH_PERCENTILE], axis=0)
     if isinstance(neutral, str):
         if neutral != "auto":
             raise ClipError(f"neutral must be 'auto', 'none' or a frame number, got {neutral!r}", path=take.path)
-        base = np.where(is_bipolar, np.median(valid, axis=0), np.percentile(valid, NEUTRAL_PERCENTILE, axis=0))
+        base = np.where(is_bipolar, median, low).astype(np.float64)
     else:
         frame = int(neutral)
         if not 0 <= frame < take.frame_count:
@@ -59,6 +59,5 @@ def calibrate(take: Take, neutral: Union[str, int, None] = "auto", bipolar=()) -
         if not take.valid[frame]:
             raise ClipError(f"neutral frame {frame} is a dropout (no face tracked)", path=take.path, row=frame)
         base = take.values[frame].astype(np.float64)
-    high = np.percentile(valid, HIGH_PERCENTILE, axis=0)
     gain = np.where(is_bipolar, 1.0, 1.0 / np.maximum(high - base, MIN_SPAN))
     return Calibration(names, base.astype(np.float32), gain.astype(np.float32))

@@ -27,19 +27,17 @@ SAVGOL_DEFAULTS = {"window_s": 0.2, "order": 3}
 def _one_euro(x, rate, min_cutoff, beta, d_cutoff):
     n, c = x.shape
     out = np.empty_like(x)
-    te = 1.0 / rate
-    a_d = 1.0 / (1.0 + 1.0 / (2.0 * math.pi * d_cutoff * te))
-    for j in range(c):
-        prev = x[0, j]
-        dprev = 0.0
-        out[0, j] = prev
-        for i in range(1, n):
-            dx = (x[i, j] - prev) * rate
-            dprev = a_d * dx + (1.0 - a_d) * dprev
-            cutoff = min_cutoff + beta * abs(dprev)
-            a = 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff * te))
-            prev = a * x[i, j] + (1.0 - a) * prev
-            out[i, j] = prev
+    k = 2.0 * math.pi / rate  # alpha = 1 / (1 + 1 / (2 pi fc Te)) = k fc / (1 + k fc)
+    a_d = k * d_cutoff / (1.0 + k * d_cutoff)
+    prev = x[0].copy()
+    dprev = np.zeros(c)
+    out[0] = prev
+    for i in range(1, n):
+        for j in range(c):
+            dprev[j] = a_d * (x[i, j] - prev[j]) * rate + (1.0 - a_d) * dprev[j]
+            kc = k * (min_cutoff + beta * abs(dprev[j]))
+            prev[j] += kc / (1.0 + kc) * (x[i, j] - prev[j])
+            out[i, j] = prev[j]
     return out
 
 

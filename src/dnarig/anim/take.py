@@ -66,8 +66,9 @@ class Take:
             k = int(np.argmax(steps <= 0)) + 1
             raise ClipError(f"time stamps must increase: {times[k]:.6f} s after {times[k - 1]:.6f} s",
                             row=k, **where)
-        bad = np.argwhere(valid[:, None] & ~np.isfinite(values))
-        if len(bad):
+        finite = np.isfinite(values)
+        if not finite[valid].all():
+            bad = np.argwhere(valid[:, None] & ~finite)
             raise ClipError("value is not finite", row=int(bad[0, 0]), column=self.names[bad[0, 1]], **where)
         values[~valid] = np.nan
         for name, a in (("values", values), ("times", times), ("valid", valid)):
