@@ -82,3 +82,12 @@ class ClipError(DNAError):
 
 class DNAWarning(UserWarning):
     """Something was dropped or adjusted while converting (e.g. writing an older version)."""
+
+
+class EditError(DNAError):
+    """An edit command failed (:mod:`dnarig.edit`): names the command index, the op and the problem."""
+
+    def __init__(self, problem: str, *, index: Optional[int] = None, op: Optional[str] = None) -> None:
+        self.problem, self.index, self.op = problem, index, op
+        where = f"command {index} ({op}): " if index is not None else ""
+        super().__init__(where + problem)

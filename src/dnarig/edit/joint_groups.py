@@ -1,0 +1,215 @@
+"""Authoring joint groups from a joint matrix (joint attribute x input control).
+
+The behaviour's joint deltas are ``delta = M @ controls`` with ``M`` of shape
+``(joints * 9, controls)``: row ``j * 9 + a`` is attribute ``a`` (tx ty tz rx ry rz sx sy sz)
+of joint ``j``. RigLogic stores ``M`` as dense sub-matrices (joint groups). This module
+builds them: small values pruned, joints grouped by region and by the inputs they share so
+that each block is dense, rows ordered so that each LOD's rows are a prefix, and a report of
+the error that pruning introduces per joint attribute over sampled poses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from dnarig.dna.model import DNA, JointGroup
+from dnarig.errors import EditError
+from dnarig.edit.indices import ATTRS
+
+#: bytes a group costs besides its values: five array counts and its LOD row counts (u16 each)
+_GROUP_BYTES = 5 * 4
+
+
+def joint_matrix(dna: DNA) -> sp.csr_array:
+    """The behaviour's joint matrix ``(joints * 9, controls)`` float32, from every joint
+    group's rows (LOD 0 rows; a later group's value for the same entry wins, as in RigLogic)."""
+    d, b = dna.definition, dna.behavior
+    shape = (len(d.joint_names) * ATTRS,
+             dna.raw_control_count + dna.psd_count + dna.ml_control_count + dna.rbf_pose_control_count)
+    rows, cols, vals = [], [], []
+    for g in b.joint_groups:
+        n = int(g.lods[0]) if len(g.lods) else 0
+        m = g.matrix[:n]
+        r, c = np.nonzero(m)
+        rows.append(np.asarray(g.output_indices, np.int64)[r])
+        cols.append(np.asarray(g.input_indices, np.int64)[c])
+        vals.append(m[r, c])
+    if not rows:
+        return sp.csr_array(shape, dtype=np.float32)
+    r, c, v = (np.concatenate(x) for x in (rows, cols, vals))
+    key = r * shape[1] + c
+    _, last = np.unique(key[::-1], return_index=True)  # the last write of each entry wins
+    last = len(key) - 1 - last
+    return sp.csr_array((v[last].astype(np.float32), (r[last], c[last])), shape=shape)
+
+
+def lod_joint_lists(dna: DNA) -> list[np.ndarray]:
+    """The joint indices of every LOD (``definition.lod_joint_mapping``), LOD 0 first."""
+    m = dna.definition.lod_joint_mapping
+    return [np.asarray(m.for_lod(lod), np.int64) for lod in range(dna.lod_count)]
+
+
+@dataclass
+class PruningReport:
+    """What pruning at ``threshold`` kept and the error it introduced.
+
+    ``error`` ``(rows,)`` float64: per joint attribute ``j * 9 + a``, the largest absolute
+    change of its delta over the sampled poses (controls uniform in [0, 1])."""
+
+    threshold: float
+    values_in: int  # non-zero values of the input matrix
+    values_kept: int  # non-zero values stored after pruning
+    groups: int
+    stored_values: int  # values stored in the groups (dense blocks, zeros included)
+    size_bytes: int  # the joint groups' size in the file
+    samples: int
+    error: np.ndarray = field(repr=False)
+
+    def max_error(self) -> dict:
+        """The largest error per kind of attribute: translation, rotation, scale."""
+        kinds = np.arange(len(self.error)) % ATTRS // 3
+        return {name: float(self.error[kinds == k].max(initial=0.0))
+                for k, name in enumerate(("translation", "rotation", "scale"))}
+
+
+@dataclass
+class AuthoredJointGroups:
+    groups: list  # of JointGroup
+    report: PruningReport
+
+
+def _clusters(support: sp.csr_array, rows: np.ndarray, region: np.ndarray, min_density: float) -> list[np.ndarray]:
+    """Joints grouped greedily: start from joints with identical (region, inputs), then merge
+    the pair of clusters of one region that saves the most bytes, while the merged block
+    stays at least ``min_density`` non-zero. ``support`` ``(joints, controls)`` marks each
+    joint's inputs, ``rows`` ``(joints,)`` counts its non-zero rows. Returns joint index arrays."""
+    keys: dict = {}
+    members: list[list[int]] = []
+    indptr, indices = support.indptr, support.indices
+    for j in range(support.shape[0]):
+        key = (region[j], indices[indptr[j]:indptr[j + 1]].tobytes())
+        if key not in keys:
+            keys[key] = len(members)
+            members.append([])
+        members[keys[key]].append(j)
+    if not members:
+        return []
+    first = np.array([m[0] for m in members], np.int64)
+    dense = support[first].toarray().astype(np.float64)  # (k, C) 0/1 inputs per cluster
+    r = np.array([rows[m].sum() for m in members], np.float64)
+    c = dense.sum(axis=1)
+    values = r * c  # non-zero values (each joint's rows use all of its inputs)
+    reg = region[first]
+    alive = np.ones(len(members), bool)
+
+    def savings(i: np.ndarray) -> np.ndarray:
+        """Bytes saved by merging each cluster ``i`` with every cluster ``(len(i), k)``;
+        -inf where not allowed."""
+        inter = dense[i] @ dense.T
+        union = c[i, None] + c[None, :] - inter
+        merged = (r[i, None] + r[None, :]) * union
+        out = 4 * ((r * c)[i, None] + (r * c)[None, :] - merged) + 2 * (c[i, None] + c[None, :] - union) \
+            + _GROUP_BYTES
+        ok = (reg[i, None] == reg[None, :]) & alive[None, :] & alive[i, None] & (out > 0) \
+            & ((values[i, None] + values[None, :]) >= min_density * merged)
+        ok[np.arange(len(i)), i] = False
+        return np.where(ok, out, -np.inf)
+
+    saving = savings(np.arange(len(members)))
+    while len(members) > 1:
+        a, b = np.unravel_index(np.argmax(saving), saving.shape)
+        if not np.isfinite(saving[a, b]):
+            break
+        members[a] += members[b]
+        alive[b] = False
+        dense[a] = np.maximum(dense[a], dense[b])
+        r[a] += r[b]
+        values[a] += values[b]
+        c[a] = dense[a].sum()
+        saving[b, :] = saving[:, b] = -np.inf
+        saving[a, :] = saving[:, a] = savings(np.array([a]))[0]
+    return [np.sort(np.asarray(members[i], np.int64)) for i in np.nonzero(alive)[0]]
+
+
+def _depths(lods: Sequence[Any], joints: int) -> np.ndarray:
+    """Per joint, the number of leading LODs that list it (0: in no LOD)."""
+    depth = np.zeros(joints, np.int64)
+    for lod, idx in enumerate(lods):
+        idx = np.asarray(idx, np.int64)
+        at = idx[(idx >= 0) & (idx < joints)]
+        depth[at[depth[at] == lod]] = lod + 1
+    return depth
+
+
+def _group(m: sp.csr_array, joints: np.ndarray, depth: np.ndarray, lod_count: int) -> JointGroup:
+    """One joint group of ``joints``: rows ordered by LOD depth (deepest first), joint and
+    attribute; columns ascending."""
+    joints = joints[np.lexsort((joints, -depth[joints]))]
+    rows = np.concatenate([j * ATTRS + np.arange(ATTRS) for j in joints])
+    block = m[rows]
+    nz = np.diff(block.indptr) > 0
+    rows, block = rows[nz], block[nz]
+    cols = np.unique(block.indices)
+    values = block[:, cols].toarray().astype(np.float32)
+    row_depth = depth[rows // ATTRS]
+    lods = np.array([np.count_nonzero(row_depth > lod) for lod in range(lod_count)], np.uint16)
+    return JointGroup(lods, cols.astype(np.uint16), rows.astype(np.uint16), values.reshape(-1),
+                      joints.astype(np.uint16))
+
+
+def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: float = 0.0,
+                             regions: Optional[Sequence[Any]] = None, min_density: float = 0.5,
+                             samples: int = 256, seed: int = 0) -> AuthoredJointGroups:
+    """Joint groups for the joint matrix ``matrix`` ``(joints * 9, controls)`` (dense or
+    ``scipy.sparse``; float32 values are stored).
+
+    ``lods``: the joint indices of each LOD, LOD 0 first, nested (as
+    :func:`lod_joint_lists` gives); rows of joints in no LOD are dropped. Values with
+    ``|v| < threshold`` are pruned. ``regions`` ``(joints,)``: labels; joints of different
+    regions never share a group. ``min_density``: the least fraction of non-zero values a
+    merged group keeps. The report samples ``samples`` poses (controls uniform in [0, 1],
+    ``seed``) and measures each joint attribute's change caused by pruning."""
+    m0 = sp.csr_array(matrix, dtype=np.float32)
+    m0.eliminate_zeros()
+    n_rows, n_cols = m0.shape
+    if n_rows % ATTRS:
+        raise EditError(f"the joint matrix must have joints * {ATTRS} rows, got {n_rows}")
+    joints = n_rows // ATTRS
+    if not np.isfinite(m0.data).all():
+        raise EditError("the joint matrix must be finite")
+    depth = _depths(lods, joints)
+    m = m0.copy()
+    m.data[np.abs(m.data) < threshold] = 0
+    m.data[np.repeat(depth[np.arange(n_rows) // ATTRS] == 0, np.diff(m.indptr))] = 0
+    m.eliminate_zeros()
+    region = np.zeros(joints, object) if regions is None else np.asarray(list(regions), object)
+    if len(region) != joints:
+        raise EditError(f"regions must have one label per joint ({joints}), got {len(region)}")
+    per_joint = sp.csr_array((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape)
+    pick = sp.csr_array((np.ones(n_rows), (np.arange(n_rows) // ATTRS, np.arange(n_rows))), shape=(joints, n_rows))
+    support = (pick @ per_joint).tocsr()
+    support.data[:] = 1
+    support.sort_indices()
+    row_counts = np.bincount(np.arange(n_rows)[np.diff(m.indptr) > 0] // ATTRS, minlength=joints)
+    live = np.nonzero(row_counts)[0]
+    clusters = _clusters(support[live], row_counts[live], region[live], min_density)
+    groups = [_group(m, live[c], depth, len(lods)) for c in clusters]
+    groups.sort(key=lambda g: (int(g.output_indices[0]) if len(g.output_indices) else 0))
+    stored = sum(g.values.size for g in groups)
+    size = sum(_GROUP_BYTES + 4 * g.values.size + 2 * (len(g.input_indices) + len(g.output_indices)
+                                                         + len(g.joint_indices) + len(g.lods)) for g in groups)
+    x = np.random.default_rng(seed).uniform(0.0, 1.0, (n_cols, samples))
+    error = np.abs((m0 - m) @ x).max(axis=1) if samples else np.zeros(n_rows)
+    report = PruningReport(float(threshold), int(m0.nnz), int(m.nnz), len(groups), int(stored), int(size),
+                           int(samples), np.asarray(error, np.float64))
+    return AuthoredJointGroups(groups, report)
+
+
+def set_joint_groups(dna: DNA, groups: list) -> DNA:
+    """Replace the behaviour's joint groups by ``groups`` (in place; returns ``dna``)."""
+    dna.behavior.joint_groups = list(groups)
+    return dna
