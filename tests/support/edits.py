@@ -60,6 +60,20 @@ def raw_frames(dna: dnarig.DNA, n: int = 16, seed: int = 0) -> np.ndarray:
     return x
 
 
+def smooth_frames(dna: dnarig.DNA, n: int = 4, seed: int = 0) -> np.ndarray:
+    """:func:`raw_frames` with the quaternion inputs of twist/swing and RBF solvers at rest
+    (random quaternions there make twist/swing NaN)."""
+    x = raw_frames(dna, n, seed)
+    rest = Rig(dna).rest_raw
+    quats = [s.input_control_indices for s in (dna.twist_swing.twists + dna.twist_swing.swings)] \
+        if dna.twist_swing is not None else []
+    quats += [s.raw_control_indices for s in dna.rbf.solvers] if dna.rbf is not None else []
+    if quats:
+        at = np.unique(np.concatenate([np.asarray(q, np.int64) for q in quats]))
+        x[:, at] = rest[at]
+    return x
+
+
 def evaluable(dna: dnarig.DNA) -> bool:
     """Whether RigLogic can evaluate ``dna``: the corpus's 2.1-2.3 files dropped the ML/RBF
     layers whose controls their behaviour still reads."""
