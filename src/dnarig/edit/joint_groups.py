@@ -47,6 +47,17 @@ def joint_matrix(dna: DNA) -> sp.csr_array:
     return sp.csr_array((v[last].astype(np.float32), (r[last], c[last])), shape=shape)
 
 
+def column_order(dna: DNA) -> np.ndarray:
+    """The controls in the order the behaviour's joint groups first list them (pass it to
+    :func:`joint_groups_from_matrix` to rebuild a rig's groups with their column order)."""
+    cols = [np.asarray(g.input_indices, np.int64) for g in dna.behavior.joint_groups]
+    if not cols:
+        return np.zeros(0, np.int64)
+    allc = np.concatenate(cols)
+    _, first = np.unique(allc, return_index=True)
+    return allc[np.sort(first)]
+
+
 def lod_joint_lists(dna: DNA) -> list[np.ndarray]:
     """The joint indices of every LOD (``definition.lod_joint_mapping``), LOD 0 first."""
     m = dna.definition.lod_joint_mapping
@@ -99,17 +110,16 @@ def _clusters(support: sp.csr_array, rows: np.ndarray, region: np.ndarray, min_d
     if not members:
         return []
     first = np.array([m[0] for m in members], np.int64)
-    dense = support[first].toarray().astype(np.float64)  # (k, C) 0/1 inputs per cluster
+    dense = support[first].toarray().astype(np.float32)  # (k, C) 0/1 inputs per cluster (exact counts)
     r = np.array([rows[m].sum() for m in members], np.float64)
     c = dense.sum(axis=1)
     values = r * c  # non-zero values (each joint's rows use all of its inputs)
     reg = region[first]
     alive = np.ones(len(members), bool)
 
-    def savings(i: np.ndarray) -> np.ndarray:
-        """Bytes saved by merging each cluster ``i`` with every cluster ``(len(i), k)``;
-        -inf where not allowed."""
-        inter = dense[i] @ dense.T
+    def savings(i: np.ndarray, inter: np.ndarray) -> np.ndarray:
+        """Bytes saved by merging each cluster ``i`` with every cluster ``(len(i), k)``, given
+        their shared input counts ``inter``; -inf where not allowed."""
         union = c[i, None] + c[None, :] - inter
         merged = (r[i, None] + r[None, :]) * union
         out = 4 * ((r * c)[i, None] + (r * c)[None, :] - merged) + 2 * (c[i, None] + c[None, :] - union) \
@@ -119,7 +129,7 @@ def _clusters(support: sp.csr_array, rows: np.ndarray, region: np.ndarray, min_d
         ok[np.arange(len(i)), i] = False
         return np.where(ok, out, -np.inf)
 
-    saving = savings(np.arange(len(members)))
+    saving = savings(np.arange(len(members)), dense @ dense.T)
     while len(members) > 1:
         a, b = np.unravel_index(np.argmax(saving), saving.shape)
         if not np.isfinite(saving[a, b]):
@@ -131,7 +141,7 @@ def _clusters(support: sp.csr_array, rows: np.ndarray, region: np.ndarray, min_d
         values[a] += values[b]
         c[a] = dense[a].sum()
         saving[b, :] = saving[:, b] = -np.inf
-        saving[a, :] = saving[:, a] = savings(np.array([a]))[0]
+        saving[a, :] = saving[:, a] = savings(np.array([a]), (dense @ dense[a])[None, :])[0]
     return [np.sort(np.asarray(members[i], np.int64)) for i in np.nonzero(alive)[0]]
 
 
@@ -145,15 +155,16 @@ def _depths(lods: Sequence[Any], joints: int) -> np.ndarray:
     return depth
 
 
-def _group(m: sp.csr_array, joints: np.ndarray, depth: np.ndarray, lod_count: int) -> JointGroup:
+def _group(m: sp.csr_array, joints: np.ndarray, depth: np.ndarray, lod_count: int, rank: np.ndarray) -> JointGroup:
     """One joint group of ``joints``: rows ordered by LOD depth (deepest first), joint and
-    attribute; columns ascending."""
+    attribute; columns by ``rank`` (controls,)."""
     joints = joints[np.lexsort((joints, -depth[joints]))]
     rows = np.concatenate([j * ATTRS + np.arange(ATTRS) for j in joints])
     block = m[rows]
     nz = np.diff(block.indptr) > 0
     rows, block = rows[nz], block[nz]
     cols = np.unique(block.indices)
+    cols = cols[np.argsort(rank[cols], kind="stable")]
     values = block[:, cols].toarray().astype(np.float32)
     row_depth = depth[rows // ATTRS]
     lods = np.array([np.count_nonzero(row_depth > lod) for lod in range(lod_count)], np.uint16)
@@ -163,7 +174,8 @@ def _group(m: sp.csr_array, joints: np.ndarray, depth: np.ndarray, lod_count: in
 
 def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: float = 0.0,
                              regions: Optional[Sequence[Any]] = None, min_density: float = 0.5,
-                             samples: int = 256, seed: int = 0) -> AuthoredJointGroups:
+                             samples: int = 256, seed: int = 0,
+                             column_order: Optional[Sequence[int]] = None) -> AuthoredJointGroups:
     """Joint groups for the joint matrix ``matrix`` ``(joints * 9, controls)`` (dense or
     ``scipy.sparse``; float32 values are stored).
 
@@ -172,7 +184,11 @@ def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: flo
     ``|v| < threshold`` are pruned. ``regions`` ``(joints,)``: labels; joints of different
     regions never share a group. ``min_density``: the least fraction of non-zero values a
     merged group keeps. The report samples ``samples`` poses (controls uniform in [0, 1],
-    ``seed``) and measures each joint attribute's change caused by pruning."""
+    ``seed``) and measures each joint attribute's change caused by pruning.
+
+    ``column_order``: controls in the order their columns should take inside a group (the
+    rest follow, ascending); default ascending. It matters for quaternion-represented joints,
+    whose per-column rotations RigLogic multiplies in column order, and for float32 rounding."""
     m0 = sp.csr_array(matrix, dtype=np.float32)
     m0.eliminate_zeros()
     n_rows, n_cols = m0.shape
@@ -197,7 +213,11 @@ def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: flo
     row_counts = np.bincount(np.arange(n_rows)[np.diff(m.indptr) > 0] // ATTRS, minlength=joints)
     live = np.nonzero(row_counts)[0]
     clusters = _clusters(support[live], row_counts[live], region[live], min_density)
-    groups = [_group(m, live[c], depth, len(lods)) for c in clusters]
+    rank = np.full(n_cols, n_cols, np.int64) + np.arange(n_cols)
+    if column_order is not None:
+        order = np.asarray(column_order, np.int64)
+        rank[order] = np.arange(len(order))
+    groups = [_group(m, live[c], depth, len(lods), rank) for c in clusters]
     groups.sort(key=lambda g: (int(g.output_indices[0]) if len(g.output_indices) else 0))
     stored = sum(g.values.size for g in groups)
     size = sum(_GROUP_BYTES + 4 * g.values.size + 2 * (len(g.input_indices) + len(g.output_indices)
