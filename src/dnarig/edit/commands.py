@@ -20,6 +20,7 @@ from dnarig.dna.model import DNA
 from dnarig.dna.validate import validate
 from dnarig.errors import DNAError, EditError
 from dnarig.edit.calibrate import calibrate
+from dnarig.edit.lod_generation import generate_lods
 from dnarig.edit.lods import set_lods
 from dnarig.edit.naming import rename
 from dnarig.edit.removal import (clear_blend_shapes, remove_animated_map, remove_blend_shape, remove_joint,
@@ -47,6 +48,7 @@ OPS: dict[str, Callable[..., DNA]] = {
     "clear_blend_shapes": clear_blend_shapes,
     "set_lods": set_lods,
     "calibrate": calibrate,
+    "generate_lods": generate_lods,
 }
 
 #: JSON keys that are Python keywords
@@ -56,11 +58,6 @@ _FILES = {
     "positions_file": "positions",
     "file": {"set_skin_weights": "weights", "set_blend_shape_deltas": "deltas"},
 }
-
-
-def register(name: str, fn: Callable[..., DNA]) -> None:
-    """Add an op (used by modules that depend on optional libraries)."""
-    OPS[name] = fn
 
 
 def load_array(path: str) -> Any:

@@ -45,7 +45,7 @@ def _merge(first: list, second: list) -> list:
     return out
 
 
-def _freeze_column_order(dna: DNA, lod_count: int) -> None:
+def freeze_column_order(dna: DNA, lod_count: int) -> None:
     """Store each joint group's columns in the order RigLogic evaluates them at the current
     LODs. That order (a LOD-prefix order) survives dropping LODs, so the quaternion joints,
     whose per-column rotations are multiplied in column order, evaluate as they did."""
@@ -92,7 +92,7 @@ def set_lods(dna: DNA, keep: Sequence[int]) -> DNA:
     maps = _kept(d.lod_animated_map_mapping, keep, len(d.animated_map_names))
     _keep_mlp_rows(dna, keep, n)
     if b is not None and dna.joint_behavior_metadata is not None:
-        _freeze_column_order(dna, n)
+        freeze_column_order(dna, n)
     filter_lods(dna, keep)
     if b is not None:
         for attr, new in (("blend_shape_output_indices", channels), (None, maps)):
