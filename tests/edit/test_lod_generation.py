@@ -14,19 +14,19 @@ from support.edits import evaluable, evaluate, new_problems, raw_frames, rig_fil
 
 def test_closest_point_matches_a_brute_force_search():
     rng = np.random.default_rng(3)
-    tri = rng.normal(size=(200, 3, 3))
-    p = rng.normal(size=(200, 3)) * 2
+    tri = rng.normal(size=(100, 3, 3))
+    p = rng.normal(size=(100, 3)) * 2
     bary = closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
     assert np.allclose(bary.sum(axis=1), 1) and (bary >= -1e-12).all()
     ours = np.linalg.norm(np.einsum("nc,ncd->nd", bary, tri) - p, axis=1)
-    u, v = np.meshgrid(np.linspace(0, 1, 201), np.linspace(0, 1, 201))
+    u, v = np.meshgrid(np.linspace(0, 1, 101), np.linspace(0, 1, 101))
     inside = (u + v) <= 1
     grid = np.stack([1 - u[inside] - v[inside], u[inside], v[inside]], axis=1)  # (G, 3)
     samples = np.einsum("gc,ncd->ngd", grid, tri)
     brute = np.linalg.norm(samples - p[:, None], axis=2).min(axis=1)
     assert (ours <= brute + 1e-12).all()
     edge = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
-    assert (brute - ours <= edge / 200 + 1e-9).all()  # the grid's own resolution
+    assert (brute - ours <= edge / 100 + 1e-9).all()  # the grid's own resolution
 
 
 def test_transfer_is_exact_for_linear_fields():

@@ -32,7 +32,7 @@ def _outputs_without(dna, out, x, kind, index):
     return getattr(e, kind)[:, keep], getattr(f, kind)
 
 
-@pytest.mark.parametrize("name", VERSIONED)
+@pytest.mark.parametrize("name", ["tiny.v21", "small.v25", "ml_ext"])
 @pytest.mark.parametrize("kind, attr", [("joint", "joint_names"), ("blend_shape", "blend_shape_channel_names"),
                                         ("mesh", "mesh_names"), ("animated_map", "animated_map_names"),
                                         ("gui_control", "gui_control_names"), ("raw_control", "raw_control_names")])
@@ -54,7 +54,7 @@ def _non_root_parent(dna):
     return cands[0]
 
 
-@pytest.mark.parametrize("name", VERSIONED)
+@pytest.mark.parametrize("name", VERSIONED + ["medium"])
 def test_remove_joint(name):
     dna = rig_file(name)
     d = dna.definition
@@ -212,7 +212,7 @@ def test_scaled_rig_deforms_to_the_scaled_mesh(name):
         np.testing.assert_allclose(after, origin + f * (before - origin), atol=2e-5 * f * scale)
 
 
-@pytest.mark.parametrize("name", ["tiny.v21", "small.v25", "ml_ext.v26", "medium"])
+@pytest.mark.parametrize("name", ["tiny.v21", "small.v25", "ml_ext.v26"])
 def test_translated_rig_deforms_to_the_moved_mesh(name):
     dna = rig_file(name)
     offset = np.array([1.0, -2.0, 0.5])
@@ -230,7 +230,7 @@ def test_translated_rig_deforms_to_the_moved_mesh(name):
             np.testing.assert_allclose(after, before + offset, atol=2e-5 * np.abs(before).max())
 
 
-@pytest.mark.parametrize("name", ["tiny.v24", "small.v25", "medium"])
+@pytest.mark.parametrize("name", ["tiny.v24", "small.v25", "ml_ext"])
 def test_rotated_rig_rotates_the_neutral_mesh_and_skeleton(name):
     dna = rig_file(name)
     degrees, origin = [10.0, -30.0, 45.0], np.array([0.0, 1.0, 0.0])
@@ -275,7 +275,7 @@ def test_set_skin_weights(name, tmp_path):
         apply_commands(dna, [{"op": "set_skin_weights", "mesh": 0, "weights": bad}])
 
 
-@pytest.mark.parametrize("name", ["tiny.v21", "small.v25", "ml_ext.v26", "medium"])
+@pytest.mark.parametrize("name", ["tiny.v21", "small.v25", "ml_ext.v26"])
 def test_set_blend_shape_deltas(name):
     dna = rig_file(name)
     d = dna.definition

@@ -16,7 +16,7 @@ from support.reference_view import corpus_dir
 CORPUS = corpus_dir()
 
 #: conformance rigs at several file versions (2.1-2.3 files lack layers their behaviour refers to)
-VERSIONED = ["tiny.v21", "small.v22", "ml_ext.v23", "tiny.v24", "small.v25", "ml_ext.v26", "small.v27", "medium"]
+VERSIONED = ["tiny.v21", "small.v22", "ml_ext.v23", "tiny.v24", "small.v25", "ml_ext.v26", "small.v27", "ml_ext"]
 
 
 @lru_cache(maxsize=None)

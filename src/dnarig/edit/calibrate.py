@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 
 from dnarig.dna.model import DNA
 from dnarig.rig.skeleton import Skeleton
-from dnarig.edit.setters import _array, mesh_of
+from dnarig.edit.setters import checked_array, mesh_of
 
 #: vertices whose displacement a joint follows (inverse-distance weighted)
 NEIGHBOURS = 8
@@ -24,7 +24,7 @@ def calibrate(dna: DNA, mesh: Any, positions: Any, neighbours: int = NEIGHBOURS)
     returns ``dna``)."""
     m, g = mesh_of(dna, mesh)
     old = np.asarray(g.positions, np.float64)
-    new = _array(positions, old.shape, f"positions of mesh {dna.definition.mesh_names[m]!r}")
+    new = checked_array(positions, old.shape, f"positions of mesh {dna.definition.mesh_names[m]!r}")
     d = dna.definition
     sk = Skeleton.from_dna(dna)
     world = sk.neutral_world_matrices()  # (J, 4, 4)

@@ -86,9 +86,8 @@ def skin_to_dense_rows(weights: Ragged, joints: Ragged) -> tuple[np.ndarray, np.
 
 
 def skin_from_triplets(n: int, vid: np.ndarray, jid: np.ndarray, w: np.ndarray):
-    """Skin weights from ``(vertex, joint, weight)`` triplets sorted by vertex: weights of each
+    """Skin weights from ``(vertex, joint, weight)`` triplets (any order): weights of each
     vertex renormalised to sum 1 (float64 sums, float32 stored)."""
-    from dnarig.dna.model import SkinWeights
     order = np.lexsort((jid, vid))
     vid, jid, w = vid[order], jid[order], np.asarray(w, np.float64)[order]
     sums = np.bincount(vid, weights=w, minlength=n)

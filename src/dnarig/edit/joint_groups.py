@@ -47,7 +47,7 @@ def joint_matrix(dna: DNA) -> sp.csr_array:
     return sp.csr_array((v[last].astype(np.float32), (r[last], c[last])), shape=shape)
 
 
-def column_order(dna: DNA) -> np.ndarray:
+def joint_column_order(dna: DNA) -> np.ndarray:
     """The controls in the order the behaviour's joint groups first list them (pass it to
     :func:`joint_groups_from_matrix` to rebuild a rig's groups with their column order)."""
     cols = [np.asarray(g.input_indices, np.int64) for g in dna.behavior.joint_groups]

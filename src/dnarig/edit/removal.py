@@ -35,8 +35,10 @@ def _drop_joint_outputs(dna: DNA, j: int) -> None:
     attrs = ml_joint_attribute_count(ml)
     if attrs is not None and len(ml.joint_output_indices):
         keep = np.asarray(ml.joint_output_indices, np.int64) // attrs != j
+        inputs = np.asarray(ml.joint_input_indices)
+        m = min(len(inputs), len(keep))  # inputs pair with outputs; extra inputs stay
         ml.joint_output_indices = np.asarray(ml.joint_output_indices)[keep].copy()
-        ml.joint_input_indices = np.asarray(ml.joint_input_indices)[keep].copy()
+        ml.joint_input_indices = np.concatenate([inputs[:m][keep[:m]], inputs[m:]]).astype(inputs.dtype)
 
 
 def remove_joint_animation(dna: DNA, name: str) -> DNA:
@@ -50,7 +52,7 @@ def _reparented_neutral(dna: DNA, j: int, children: np.ndarray) -> tuple[np.ndar
     """Neutral local translations and rotations ``(k, 3)`` of ``children`` once their parent
     ``j`` is gone, so that their world rest transforms stay where they were."""
     sk = Skeleton.from_dna(dna)
-    d, desc = dna.definition, dna.descriptor
+    desc = dna.descriptor
     local = sk.local_matrices()
     composed = local[j] @ local[children]  # (k, 4, 4) column-vector matrices
     t = composed[:, :3, 3]

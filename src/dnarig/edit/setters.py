@@ -20,7 +20,7 @@ def mesh_of(dna: DNA, mesh: Any) -> tuple[int, Mesh]:
     return m, dna.geometry.meshes[m]
 
 
-def _array(value: Any, shape: tuple, what: str) -> np.ndarray:
+def checked_array(value: Any, shape: tuple, what: str) -> np.ndarray:
     """``value`` as a finite float64 array of ``shape`` (``-1`` = any length)."""
     a = np.asarray(value, np.float64)
     if a.ndim != len(shape) or any(s not in (-1, n) for s, n in zip(shape, a.shape)):
@@ -41,7 +41,7 @@ def set_neutral_joint(dna: DNA, name: str, translation: Optional[Sequence[float]
     j = find(d.joint_names, name, "joint")
     for value, attr in ((translation, "neutral_joint_translations"), (rotation, "neutral_joint_rotations")):
         if value is not None:
-            v = _array(value, (3,), attr.split("_")[-1])
+            v = checked_array(value, (3,), attr.split("_")[-1])
             arr = np.asarray(getattr(d, attr), np.float32).copy()
             arr[j] = v.astype(np.float32)
             setattr(d, attr, arr)
@@ -52,7 +52,7 @@ def set_vertex_positions(dna: DNA, mesh: Any, positions: Any) -> DNA:
     """Replace the vertex positions of ``mesh`` (name or index) by ``positions`` ``(V, 3)``,
     ``V`` the mesh's vertex count (in place; returns ``dna``)."""
     m, g = mesh_of(dna, mesh)
-    p = _array(positions, (len(g.positions), 3), f"positions of mesh {dna.definition.mesh_names[m]!r}")
+    p = checked_array(positions, (len(g.positions), 3), f"positions of mesh {dna.definition.mesh_names[m]!r}")
     g.positions = p.astype(np.float32)
     return dna
 
@@ -65,7 +65,7 @@ def set_skin_weights(dna: DNA, mesh: Any, weights: Any) -> DNA:
     m, g = mesh_of(dna, mesh)
     V, J = len(g.positions), len(dna.definition.joint_names)
     what = f"skin weights of mesh {dna.definition.mesh_names[m]!r}"
-    coo = sp.coo_array(weights) if sp.issparse(weights) else sp.coo_array(_array(weights, (V, J), what))
+    coo = sp.coo_array(weights) if sp.issparse(weights) else sp.coo_array(checked_array(weights, (V, J), what))
     if coo.shape != (V, J):
         raise EditError(f"{what} must have shape ({V} x {J}), got {coo.shape}")
     w = np.asarray(coo.data, np.float64)
@@ -88,7 +88,7 @@ def set_blend_shape_deltas(dna: DNA, mesh: Any, blend_shape: Any, deltas: Any) -
     m, g = mesh_of(dna, mesh)
     d = dna.definition
     c = find(d.blend_shape_channel_names, blend_shape, "blend shape")
-    a = _array(deltas, (len(g.positions), 3), f"deltas of {d.blend_shape_channel_names[c]!r} "
+    a = checked_array(deltas, (len(g.positions), 3), f"deltas of {d.blend_shape_channel_names[c]!r} "
                                                f"on mesh {d.mesh_names[m]!r}").astype(np.float32)
     rows = np.nonzero((a != 0).any(axis=1))[0]
     target = BlendShapeTarget(a[rows].copy(), rows.astype(np.uint32), c)
