@@ -57,7 +57,8 @@ def freeze_column_order(dna: DNA, lod_count: int) -> None:
         linear, quat = split_group(g, quaternion, lod_count, (0.0, 0.0, 0.0))
         position = {int(c): k for k, c in enumerate(np.asarray(g.input_indices))}
         order = _merge([position[int(c)] for c in quat.inputs], [position[int(c)] for c in linear.inputs])
-        order += [k for k in range(len(g.input_indices)) if k not in set(order)]
+        placed = set(order)
+        order += [k for k in range(len(g.input_indices)) if k not in placed]
         if order != list(range(len(order))):
             g.values = np.ascontiguousarray(g.matrix[:, order]).reshape(-1)
             g.input_indices = np.asarray(g.input_indices)[order].copy()
