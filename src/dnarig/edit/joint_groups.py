@@ -110,9 +110,9 @@ def _clusters(support: sp.csr_array, rows: np.ndarray, region: np.ndarray, min_d
     if not members:
         return []
     first = np.array([m[0] for m in members], np.int64)
-    dense = support[first].toarray().astype(np.float32)  # (k, C) 0/1 inputs per cluster (exact counts)
+    dense = support[first].toarray() > 0  # (k, C) the inputs of each cluster
     r = np.array([rows[m].sum() for m in members], np.float64)
-    c = dense.sum(axis=1)
+    c = dense.sum(axis=1).astype(np.float64)
     values = r * c  # non-zero values (each joint's rows use all of its inputs)
     reg = region[first]
     alive = np.ones(len(members), bool)
@@ -129,19 +129,21 @@ def _clusters(support: sp.csr_array, rows: np.ndarray, region: np.ndarray, min_d
         ok[np.arange(len(i)), i] = False
         return np.where(ok, out, -np.inf)
 
-    saving = savings(np.arange(len(members)), dense @ dense.T)
+    as_float = dense.astype(np.float32)
+    saving = savings(np.arange(len(members)), as_float @ as_float.T)  # exact: integer counts
     while len(members) > 1:
         a, b = np.unravel_index(np.argmax(saving), saving.shape)
         if not np.isfinite(saving[a, b]):
             break
         members[a] += members[b]
         alive[b] = False
-        dense[a] = np.maximum(dense[a], dense[b])
+        dense[a] |= dense[b]
         r[a] += r[b]
         values[a] += values[b]
         c[a] = dense[a].sum()
         saving[b, :] = saving[:, b] = -np.inf
-        saving[a, :] = saving[:, a] = savings(np.array([a]), (dense @ dense[a])[None, :])[0]
+        shared = np.count_nonzero(dense & dense[a], axis=1).astype(np.float64)  # no BLAS: cheap and exact
+        saving[a, :] = saving[:, a] = savings(np.array([a]), shared[None, :])[0]
     return [np.sort(np.asarray(members[i], np.int64)) for i in np.nonzero(alive)[0]]
 
 
