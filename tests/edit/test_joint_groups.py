@@ -85,3 +85,14 @@ def test_regions_never_share_a_group():
     assert sorted(np.concatenate([g.joint_indices for g in authored.groups]).tolist()) == \
         sorted(np.unique(np.nonzero(dense.any(axis=1))[0] // 9).tolist())
     assert joints == len(regions)
+
+
+def test_column_order_reproduces_the_quaternion_joints():
+    from dnarig.edit.joint_groups import joint_column_order
+    dna = rig_file("tiny")  # one quaternion-represented joint: its column order decides its rotation
+    authored = joint_groups_from_matrix(joint_matrix(dna), lod_joint_lists(dna), column_order=joint_column_order(dna))
+    out = dna.copy()
+    out.behavior.joint_groups = authored.groups
+    x = np.random.default_rng(2).uniform(0, 1, (16, dna.raw_control_count)).astype(np.float32)
+    for lod in range(dna.lod_count):
+        assert np.array_equal(evaluate(dna, x, lod).joints, evaluate(out, x, lod).joints, equal_nan=True)
