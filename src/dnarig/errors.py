@@ -95,3 +95,12 @@ class PacketError(ClipError):
         where = [p for p in (self.path, None if packet is None else f"packet {packet}",
                              None if column is None else f"column {column!r}") if p]
         self.args = (f"{', '.join(where)}: {message}" if where else message,)
+
+
+class EditError(DNAError):
+    """An edit command failed (:mod:`dnarig.edit`): names the command index, the op and the problem."""
+
+    def __init__(self, problem: str, *, index: Optional[int] = None, op: Optional[str] = None) -> None:
+        self.problem, self.index, self.op = problem, index, op
+        where = f"command {index} ({op}): " if index is not None else ""
+        super().__init__(where + problem)
