@@ -80,5 +80,14 @@ class ClipError(DNAError):
         super().__init__(f"{', '.join(where)}: {message}" if where else message)
 
 
+class ClipFormatError(ClipError):
+    """A packed clip file (``.dnaclip``) is truncated, corrupt or of an unknown version;
+    ``offset`` is the byte where the problem was found."""
+
+    def __init__(self, message: str, *, path: Optional[os.PathLike | str] = None, offset: int = 0) -> None:
+        super().__init__(f"offset {offset}: {message}", path=path)
+        self.offset, self.reason = offset, message
+
+
 class DNAWarning(UserWarning):
     """Something was dropped or adjusted while converting (e.g. writing an older version)."""

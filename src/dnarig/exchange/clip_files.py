@@ -40,12 +40,18 @@ import numpy as np
 
 from dnarig.anim.clip import DEFAULT_FPS, Clip, is_float32
 from dnarig.dna.io import atomic_write
+from dnarig.exchange.clip_npz import read_npz_clip, write_npz_clip
+from dnarig.exchange.dnaclip import read_dnaclip, write_dnaclip
 from dnarig.errors import ClipError
 
 __all__ = ["read_clip", "write_clip"]
 
 PathLike = Union[str, os.PathLike]
 
+#: binary clip formats: suffix -> (reader, writer)
+_BINARY = {".npz": (read_npz_clip, write_npz_clip),
+           ".dnaclip": (lambda path: read_dnaclip(path).to_clip(), write_dnaclip)}
+_FORMATS = ".csv, .json, .npz or .dnaclip"
 #: header names of an optional first CSV column that is not a control
 _INDEX_COLUMNS = ("frame", "time")
 
@@ -139,13 +145,17 @@ def _read_json(path: PathLike, text: str) -> tuple[dict, tuple, np.ndarray]:
 
 
 def read_clip(path: PathLike, *, fps: Optional[float] = None, kind: Optional[str] = None) -> Clip:
-    """Read a clip from ``.csv`` or ``.json`` (see the module docstring for both formats).
+    """Read a clip from ``.csv`` or ``.json`` (see the module docstring for both formats),
+    ``.npz`` (:mod:`dnarig.exchange.clip_npz`) or ``.dnaclip`` (:mod:`dnarig.exchange.dnaclip`).
 
     ``fps`` and ``kind`` override what the file says; without either, 30 fps and ``"gui"``."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix in _BINARY:
+        clip = _BINARY[suffix][0](path)
+        return Clip(clip.fps if fps is None else fps, clip.names, clip.values, clip.kind if kind is None else kind)
     if suffix not in (".csv", ".json"):
-        raise ClipError(f"unknown clip format {suffix!r}: expected .csv or .json", path=path)
+        raise ClipError(f"unknown clip format {suffix!r}: expected {_FORMATS}", path=path)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
@@ -163,9 +173,12 @@ def read_clip(path: PathLike, *, fps: Optional[float] = None, kind: Optional[str
 
 def write_clip(clip: Clip, path: PathLike) -> Path:
     """Write ``clip`` as ``.csv`` (with ``# fps=`` / ``# kind=`` comments and a ``frame``
-    column) or ``.json``, atomically; float32 values round-trip exactly. Returns the path."""
+    column), ``.json``, ``.npz`` or ``.dnaclip`` (lossless), atomically; float32 values
+    round-trip exactly. Returns the path."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix in _BINARY:
+        return _BINARY[suffix][1](clip, path)
     if suffix == ".csv":
         buf = io.StringIO()
         buf.write(f"# fps={clip.fps!r}\n# kind={clip.kind}\n")
@@ -179,7 +192,7 @@ def write_clip(clip: Clip, path: PathLike) -> Path:
                "controls": {name: [float(str(v)) for v in col] for name, col in zip(clip.names, clip.values.T)}}
         data = json.dumps(doc, indent=1) + "\n"
     else:
-        raise ClipError(f"unknown clip format {suffix!r}: expected .csv or .json", path=path)
+        raise ClipError(f"unknown clip format {suffix!r}: expected {_FORMATS}", path=path)
     atomic_write(path, data.encode("utf-8"))
     return path
 

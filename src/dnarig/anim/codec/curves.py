@@ -1,0 +1,168 @@
+"""The curve codec: float32 curves ``(frames, curves)`` in, independently decodable chunks of
+frames out, lossless or with every value within a bound.
+
+How a clip is coded
+-------------------
+* Each curve gets a **mode**: ``CONSTANT`` (one float32 for every frame: exactly equal values
+  when lossless, or a range within ``2 * error``), ``LOSSLESS`` (the float32 bits as ordered
+  integers) or ``LATTICE`` (integers ``k`` with value ``float32(k * step)``, ``step`` just under
+  ``2 * error``; bounded error only, the nearest lattice point, so that ``|decoded - original| <= error``; a curve the lattice cannot hold,
+  such as one with a NaN, falls back to ``LOSSLESS``).
+* The frames are cut into **chunks** of ``chunk_frames`` (the last may be shorter). In a chunk,
+  every non-constant curve picks the prediction order (0: none, 1: previous value, 2: linear
+  extrapolation) that suits it, and stores the exact integer residuals (mod 2**32, zigzagged)
+  as four byte planes compressed by zstd. A chunk uses no history from before it, so frame
+  ``k`` decodes from one chunk, forwards or backwards alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import zstandard
+
+from dnarig.anim.codec import kernels
+from dnarig.errors import ClipError, ClipFormatError
+
+CONSTANT, LOSSLESS, LATTICE = 0, 1, 2
+MODES = (CONSTANT, LOSSLESS, LATTICE)
+#: frames per chunk: the unit of random access
+DEFAULT_CHUNK_FRAMES = 256
+DEFAULT_LEVEL = 3
+#: the lattice step as a fraction of ``2 * error`` (a hair under 1, so rounding never crosses the bound)
+_STEP_FRACTION = 1.0 - 2.0 ** -20
+
+
+@dataclass(frozen=True, eq=False)
+class EncodedCurves:
+    """A coded ``(frames, curves)`` float32 array.
+
+    ``modes`` ``(curves,)`` uint8 (:data:`MODES`), ``constants`` ``(curves,)`` float32 (the
+    value of ``CONSTANT`` curves, 0 elsewhere), ``steps`` ``(curves,)`` float64 (the lattice
+    step of ``LATTICE`` curves, 0 elsewhere), ``chunks``: one ``bytes`` per chunk (the prediction
+    orders of the coded curves, one byte each, then one zstd frame of their residual planes);
+    ``chunk_offsets`` ``(chunks,)`` int64, where each chunk sits in its file (for errors)."""
+
+    frame_count: int
+    chunk_frames: int
+    error: float
+    modes: np.ndarray
+    constants: np.ndarray
+    steps: np.ndarray
+    chunks: tuple[bytes, ...]
+    chunk_offsets: Optional[np.ndarray] = None
+
+    @property
+    def curve_count(self) -> int:
+        return int(self.modes.size)
+
+    @property
+    def coded(self) -> np.ndarray:
+        """Indices of the curves stored in the chunks (not ``CONSTANT``), ``(n,)`` int64."""
+        return np.flatnonzero(self.modes != CONSTANT)
+
+    def chunk_range(self, index: int) -> tuple[int, int]:
+        """First and one-past-last frame of chunk ``index``."""
+        start = index * self.chunk_frames
+        return start, min(start + self.chunk_frames, self.frame_count)
+
+
+def _constant(column: np.ndarray, error: float) -> "np.float32 | None":
+    """The one float32 standing for every value of ``column``, or None."""
+    bits = column.view(np.uint32)
+    if np.all(bits == bits[0]):
+        return column[0]
+    if error > 0 and np.all(np.isfinite(column)):
+        lo, hi = float(column.min()), float(column.max())
+        mid = np.float32((lo + hi) / 2)
+        if hi - lo <= 2 * error and np.all(np.abs(column.astype(np.float64) - float(mid)) <= error):
+            return mid
+    return None
+
+
+def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
+                  level: int = DEFAULT_LEVEL) -> EncodedCurves:
+    """Code ``values`` ``(frames, curves)`` float32 (any bits when ``error`` is 0; with
+    ``error > 0`` every decoded value is within ``error`` of the original, and non-finite values
+    are kept exactly). ``level`` is zstd's compression level."""
+    values = np.ascontiguousarray(values, np.float32)
+    if values.ndim != 2 or values.shape[0] == 0:
+        raise ClipError(f"expected a (frames, curves) array with at least one frame, got shape {values.shape}")
+    if not (error == 0 or (np.isfinite(error) and error > 0)):
+        raise ClipError(f"the error bound must be 0 (lossless) or a positive number, got {error}")
+    if chunk_frames < 1:
+        raise ClipError(f"chunk_frames must be at least 1, got {chunk_frames}")
+    F, C = values.shape
+    modes = np.full(C, LOSSLESS, np.uint8)
+    constants = np.zeros(C, np.float32)
+    steps = np.zeros(C, np.float64)
+    ints = np.empty((C, F), np.uint32)
+    step = 2 * error * _STEP_FRACTION
+    for c in range(C):
+        column = np.ascontiguousarray(values[:, c])
+        const = _constant(column, error)
+        if const is not None:
+            modes[c], constants[c] = CONSTANT, const
+        elif error > 0 and kernels.lattice_indices(column, step, error, ints[c]):
+            modes[c], steps[c] = LATTICE, step
+        else:
+            ints[c] = kernels.ordered_bits(column)
+    coded = np.flatnonzero(modes != CONSTANT)
+    ints = ints[coded]
+    compressor = zstandard.ZstdCompressor(level=level)
+    chunks = []
+    for start in range(0, F, chunk_frames):
+        block = np.ascontiguousarray(ints[:, start:start + chunk_frames])
+        planes = np.empty(4 * block.size, np.uint8)
+        orders = np.empty(len(coded), np.uint8)
+        kernels.encode_chunk(block, planes, orders)
+        chunks.append(orders.tobytes() + compressor.compress(planes.tobytes()))
+    return EncodedCurves(F, chunk_frames, float(error), modes, constants, steps, tuple(chunks))
+
+
+def _decode_chunk(enc: EncodedCurves, index: int, out: np.ndarray) -> None:
+    """Chunk ``index`` into ``out`` ``(its frames, curves)`` float32; a bad payload raises
+    :class:`ClipFormatError` at its byte offset (in the file, when ``chunk_offsets`` says)."""
+    start, stop = enc.chunk_range(index)
+    n = stop - start
+    coded = enc.coded
+    blob = enc.chunks[index]
+    base = 0 if enc.chunk_offsets is None else int(enc.chunk_offsets[index])
+    expected = 4 * len(coded) * n
+    if len(blob) < len(coded):
+        raise ClipFormatError(f"chunk {index}: {len(blob)} bytes cannot hold {len(coded)} prediction orders",
+                              offset=base)
+    orders = np.frombuffer(blob, np.uint8, count=len(coded))
+    if np.any(orders > 2):
+        bad = int(np.argmax(orders > 2))
+        raise ClipFormatError(f"chunk {index}: prediction order {orders[bad]} is not 0, 1 or 2", offset=base + bad)
+    try:
+        planes = zstandard.ZstdDecompressor().decompress(blob[len(coded):], max_output_size=expected)
+    except zstandard.ZstdError as exc:
+        planes = str(exc)
+    if isinstance(planes, str) or len(planes) != expected:
+        found = planes if isinstance(planes, str) else f"{len(planes)} bytes"
+        raise ClipFormatError(f"chunk {index}: the residuals do not decompress to {expected} bytes ({found})",
+                              offset=base + len(coded))
+    ints = np.empty((len(coded), n), np.uint32)
+    kernels.decode_chunk(np.frombuffer(planes, np.uint8), orders, n, ints)
+    out[:] = enc.constants
+    kernels.curve_values(ints, enc.steps[coded], coded, out)
+
+
+def decode_curves(enc: EncodedCurves, start: int = 0, stop: "int | None" = None) -> np.ndarray:
+    """Frames ``start:stop`` (default all) as ``(stop - start, curves)`` float32, decoding only
+    the chunks they fall in."""
+    stop = enc.frame_count if stop is None else stop
+    if not 0 <= start < stop <= enc.frame_count:
+        raise ClipError(f"frames {start}:{stop} outside the clip's {enc.frame_count} frames")
+    first, last = start // enc.chunk_frames, (stop - 1) // enc.chunk_frames
+    lo = first * enc.chunk_frames
+    out = np.empty((min(last * enc.chunk_frames + enc.chunk_frames, enc.frame_count) - lo, enc.curve_count),
+                   np.float32)
+    for index in range(first, last + 1):
+        a, b = enc.chunk_range(index)
+        _decode_chunk(enc, index, out[a - lo:b - lo])
+    return out[start - lo:stop - lo]
