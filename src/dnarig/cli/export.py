@@ -50,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", nargs="?", help="DNA file with geometry; default: the bundled demo head")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output .glb or .obj")
     p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
-    p.add_argument("--anim", metavar="CLIP", help="control clip (.csv or .json) to bake as animation")
+    p.add_argument("--anim", metavar="CLIP", help="control clip (.csv, .json, .npz or .dnaclip) to bake as animation")
     p.add_argument("--fps", type=float, help="frame rate of a CSV clip without one")
     p.add_argument("--frame", type=int, default=-1, help="for .obj with --anim: the frame to pose (default last)")
     p.add_argument("--no-blend-shapes", action="store_true", help="glTF without morph targets")

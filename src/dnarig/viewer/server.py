@@ -46,7 +46,7 @@ from dnarig.viewer.protocol import ProtocolError, check_controls, check_lod, enc
 __all__ = ["create_app", "serve", "STATIC_DIR"]
 
 STATIC_DIR = Path(__file__).with_name("static")
-CLIP_SUFFIXES = (".csv", ".json")
+CLIP_SUFFIXES = (".csv", ".json", ".npz", ".dnaclip")
 
 
 def _error(message: str, status: int = 400) -> JSONResponse:
