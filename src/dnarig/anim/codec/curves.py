@@ -6,8 +6,8 @@ How a clip is coded
 * Each curve gets a **mode**: ``CONSTANT`` (one float32 for every frame: exactly equal values
   when lossless, or a range within ``2 * error``), ``LOSSLESS`` (the float32 bits as ordered
   integers) or ``LATTICE`` (integers ``k`` with value ``float32(k * step)``, ``step`` just under
-  ``2 * error``; bounded error only, the nearest lattice point, so that ``|decoded - original| <= error``; a curve the lattice cannot hold,
-  such as one with a NaN, falls back to ``LOSSLESS``).
+  ``2 * error``, the nearest lattice point, so that ``|decoded - original| <= error``; bounded
+  error only; a curve the lattice cannot hold, such as one with a NaN, falls back to ``LOSSLESS``).
 * The frames are cut into **chunks** of ``chunk_frames`` (the last may be shorter). In a chunk,
   every non-constant curve picks the prediction order (0: none, 1: previous value, 2: linear
   extrapolation) that suits it, and stores the exact integer residuals (mod 2**32, zigzagged)
@@ -31,8 +31,6 @@ MODES = (CONSTANT, LOSSLESS, LATTICE)
 #: frames per chunk: the unit of random access
 DEFAULT_CHUNK_FRAMES = 256
 DEFAULT_LEVEL = 3
-#: the lattice step as a fraction of ``2 * error`` (a hair under 1, so rounding never crosses the bound)
-_STEP_FRACTION = 1.0 - 2.0 ** -20
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +80,16 @@ def _constant(column: np.ndarray, error: float) -> "np.float32 | None":
     return None
 
 
+def _lattice_step(column: np.ndarray, error: float) -> float:
+    """The lattice step of a curve: ``2 * error`` less room for float32's rounding of
+    ``k * step`` (an ulp of the curve's largest magnitude); 0 when there is no room."""
+    with np.errstate(invalid="ignore"):
+        top = float(np.max(np.abs(column)))
+    if not np.isfinite(top):
+        return 0.0
+    return max(0.0, 2 * (error - float(np.spacing(np.float32(top)))))
+
+
 def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
                   level: int = DEFAULT_LEVEL) -> EncodedCurves:
     """Code ``values`` ``(frames, curves)`` float32 (any bits when ``error`` is 0; with
@@ -99,13 +107,13 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
     constants = np.zeros(C, np.float32)
     steps = np.zeros(C, np.float64)
     ints = np.empty((C, F), np.uint32)
-    step = 2 * error * _STEP_FRACTION
     for c in range(C):
         column = np.ascontiguousarray(values[:, c])
         const = _constant(column, error)
         if const is not None:
             modes[c], constants[c] = CONSTANT, const
-        elif error > 0 and kernels.lattice_indices(column, step, error, ints[c]):
+        elif error > 0 and (step := _lattice_step(column, error)) > 0 and \
+                kernels.lattice_indices(column, step, error, ints[c]):
             modes[c], steps[c] = LATTICE, step
         else:
             ints[c] = kernels.ordered_bits(column)

@@ -1,0 +1,92 @@
+"""The curve codec: bit-exact lossless round trips (takes and adversarial float32 bits), the
+error bound on every value, constant tracks and random access."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from dnarig.anim.codec import decode_curves, encode_curves
+from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS
+from support.takes import llf_take
+
+SPECIAL_BITS = np.array([0x00000000, 0x80000000, 0x7F800000, 0xFF800000, 0x7FC00000, 0x7FC00001, 0xFFFFFFFF,
+                         0x7F800001, 0x00000001, 0x807FFFFF, 0x7F7FFFFF, 0xFF7FFFFF, 0x3F800000], np.uint32)
+
+
+def coded_size(enc) -> int:
+    return sum(map(len, enc.chunks))
+
+
+def test_lossless_take_bit_exact_and_smaller() -> None:
+    _, take = llf_take()
+    enc = encode_curves(take, 0.0, chunk_frames=64)
+    assert np.array_equal(decode_curves(enc).view(np.uint32), take.view(np.uint32))
+    assert take.nbytes / coded_size(enc) > 1.5     # 180 frames x 61 curves; zstd alone gets ~1.3x
+
+
+def test_special_values_bit_exact() -> None:
+    """-0.0, +-inf, NaNs with payloads (quiet, signalling, all ones), subnormals, extremes."""
+    rng = np.random.default_rng(7)
+    bits = rng.choice(SPECIAL_BITS, size=(300, 6)).astype(np.uint32)
+    bits[:, 5] = 0x80000000                        # a constant -0.0 track is not +0.0
+    values = bits.view(np.float32)
+    for error in (0.0, 1e-3):
+        out = decode_curves(encode_curves(values, error, chunk_frames=32))
+        assert np.array_equal(out.view(np.uint32), bits)   # non-finite curves are kept exactly
+
+
+@settings(max_examples=60, deadline=None)
+@given(bits=hnp.arrays(np.uint32, hnp.array_shapes(min_dims=2, max_dims=2, min_side=1, max_side=40),
+                       elements=st.one_of(st.integers(0, 2**32 - 1), st.sampled_from(SPECIAL_BITS.tolist()))),
+       chunk=st.integers(1, 17))
+def test_lossless_any_bits(bits: np.ndarray, chunk: int) -> None:
+    out = decode_curves(encode_curves(bits.view(np.float32), 0.0, chunk_frames=chunk))
+    assert np.array_equal(out.view(np.uint32), bits)
+
+
+@settings(max_examples=60, deadline=None)
+@given(values=hnp.arrays(np.float32, st.tuples(st.integers(1, 50), st.integers(1, 4)),
+                         elements=st.floats(-1e4, 1e4, width=32)),
+       error=st.sampled_from([1e-6, 1e-3, 0.05, 1.0]))
+def test_error_bound_holds_on_every_value(values: np.ndarray, error: float) -> None:
+    out = decode_curves(encode_curves(values, error, chunk_frames=16))
+    assert np.all(np.abs(out.astype(np.float64) - values.astype(np.float64)) <= error)
+
+
+@pytest.mark.parametrize("error", [1e-4, 1e-3, 1e-2])
+def test_error_bound_on_take_and_ratio_grows(error: float) -> None:
+    _, take = llf_take()
+    enc = encode_curves(take, error)
+    err = np.abs(decode_curves(enc).astype(np.float64) - take.astype(np.float64))
+    assert err.max() <= error
+    assert err.max() > error / 4                   # the bound is used, not wasted
+    assert take.nbytes / coded_size(enc) > {1e-4: 4, 1e-3: 7, 1e-2: 15}[error]
+    assert set(np.unique(enc.modes)) <= {CONSTANT, LATTICE}
+
+
+def test_constant_tracks_cost_nothing() -> None:
+    frames = 500
+    values = np.zeros((frames, 3), np.float32)
+    values[:, 0] = 0.25
+    values[:, 1] = np.linspace(0, 1, frames, dtype=np.float32)
+    values[:, 2] = 0.5 + 4e-4 * np.sin(np.arange(frames))    # within 2E: constant at E = 1e-3
+    lossless, lossy = encode_curves(values, 0.0), encode_curves(values, 1e-3)
+    assert list(lossless.modes) == [CONSTANT, LOSSLESS, LOSSLESS]
+    assert list(lossy.modes) == [CONSTANT, LATTICE, CONSTANT]
+    assert lossy.constants[0] == np.float32(0.25)
+    assert coded_size(lossy) < 150                # one linear ramp: order-2 residuals are ~0
+
+
+def test_random_access_matches_full_decode_forwards_and_backwards() -> None:
+    _, take = llf_take()
+    enc = encode_curves(take, 0.0, chunk_frames=32)
+    full = decode_curves(enc)
+    for k in list(range(0, 180, 13)) + [31, 32, 33, 179] + list(range(179, 0, -29)):
+        assert np.array_equal(decode_curves(enc, k, k + 1).view(np.uint32), full[k:k + 1].view(np.uint32))
+    assert np.array_equal(decode_curves(enc, 30, 100), full[30:100])
+    with pytest.raises(Exception, match="outside"):
+        decode_curves(enc, 170, 181)
