@@ -29,8 +29,8 @@ from dnarig.errors import ClipError, ClipFormatError
 CONSTANT, LOSSLESS, LATTICE = 0, 1, 2
 MODES = (CONSTANT, LOSSLESS, LATTICE)
 #: frames per chunk: the unit of random access
-DEFAULT_CHUNK_FRAMES = 256
-DEFAULT_LEVEL = 3
+DEFAULT_CHUNK_FRAMES = 1024
+DEFAULT_LEVEL = 6
 
 
 @dataclass(frozen=True, eq=False)
