@@ -68,9 +68,9 @@ def _predict(order: int, p1: np.uint32, p2: np.uint32) -> np.uint32:
 def encode_chunk(ints: np.ndarray, planes: np.ndarray, orders: np.ndarray) -> None:
     """Residuals of one chunk. ``ints`` ``(C, n)`` uint32 (curve-major integers), ``planes``
     ``(4 * C * n,)`` uint8 output, ``orders`` ``(C,)`` uint8 output: per curve the prediction
-    order (of :data:`ORDERS`) whose zigzag residuals have the fewest bits in all (a cheap stand-in
-    for their coded size). History before the chunk's
-    first frame is 0, so a chunk decodes alone."""
+    order (of :data:`ORDERS`) whose zigzag residuals have the fewest bits in all (a cheap
+    stand-in for their coded size). History before the chunk's first frame is 0, so a chunk
+    decodes alone."""
     C, n = ints.shape
     total = C * n
     for c in range(C):
