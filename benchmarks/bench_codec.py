@@ -12,7 +12,7 @@ and single-thread encode and decode speed in million values per second (medians 
 floats; delta (integer, along time) + byte shuffle + zstd; quantise to within 1e-3 + zstd;
 blosc2 (delta + shuffle + zstd); numcodecs (Delta + Blosc shuffle + zstd).
 
-``--rig`` also measures the rig as the compressor: the longest take's 61 channels put on 61
+``--rig`` also measures the rig as the compressor: take S07's 2,028 frames of 61 channels put on 61
 GUI controls of the synthetic MetaHuman-scale head (spread evenly over its GUI controls: a
 stand-in for a real ARKit mapping), baked at LOD 0 (joints, blend shapes, animated maps) and
 both packed with the same codec at the same error: baked bytes over control bytes, and the
@@ -185,7 +185,7 @@ def main() -> None:
           f"E=1e-3: dnaclip / quantise+zstd = {lossy['ratio'] / rows['quantise E=1e-3 + zstd-19']['ratio']:.2f}x; "
           f"decode speed dnaclip / zstd-3 = {lossless['decode'] / rows['zstd-3']['decode']:.2f}")
     if args.rig:
-        take = max(takes, key=len)
+        take = takes[[p.name for p in paths].index("llf_alexdjulin_S07-001.csv")]
         for error in (0.0, 1e-3):
             r = rig_as_compressor(take, error)
             print(f"rig as compressor (E={error:g}): {r['frames']} frames; {r['control_curves']} control curves -> "
