@@ -12,9 +12,9 @@ and single-thread encode and decode speed in million values per second (medians 
 floats; delta (integer, along time) + byte shuffle + zstd; quantise to within 1e-3 + zstd;
 blosc2 (delta + shuffle + zstd); numcodecs (Delta + Blosc shuffle + zstd).
 
-``--rig`` also measures the rig as the compressor: take S07's 2,028 frames of 61 channels put on 61
-GUI controls of the synthetic MetaHuman-scale head (spread evenly over its GUI controls: a
-stand-in for a real ARKit mapping), baked at LOD 0 (joints, blend shapes, animated maps) and
+``--rig`` also measures the rig as the compressor: take S07's 2,028 frames of 61 channels put
+on 61 GUI controls of the synthetic MetaHuman-scale head (spread evenly over its GUI controls:
+a stand-in for a real ARKit mapping), baked at LOD 0 (joints, blend shapes, animated maps) and
 both packed with the same codec at the same error: baked bytes over control bytes, and the
 replay of the decoded controls checked bit for bit against the bake.
 """
