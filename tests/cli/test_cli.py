@@ -291,3 +291,9 @@ def test_every_command_on_a_synthetic_rig(capsys, tmp_path: Path) -> None:
         code, out, _ = run(capsys, "export", str(rig_path), "-o", str(tmp_path / name), "--lod", "1")
         assert code == 0 and (tmp_path / name).stat().st_size > 0
     assert len(trimesh.load(tmp_path / "small.glb").geometry) == len(dnarig.mesh.meshes.lod_meshes(dna, 1))
+
+
+def test_a_lod_the_rig_lacks_is_one_line(capsys, tmp_path: Path) -> None:
+    code, _, err = run(capsys, "export", "-o", str(tmp_path / "x.glb"), "--lod", "9")
+    assert code == 1 and err.count("\n") == 1 and "LOD 9" in err and "Traceback" not in err
+    assert not (tmp_path / "x.glb").exists()

@@ -42,7 +42,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for w in caught:
             print(f"dnarig: warning: {w.message}", file=sys.stderr)
         return code
-    except DNAError as e:
+    except (DNAError, ValueError) as e:  # bad input the library rejects (e.g. a LOD the rig lacks)
         print(f"dnarig: error: {e}", file=sys.stderr)
         return 1
     except OSError as e:
