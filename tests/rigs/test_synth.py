@@ -259,7 +259,8 @@ def test_evaluates_without_nan_at_every_lod(preset: str) -> None:
 
 
 def test_rbf_targets_activate_their_poses() -> None:
-    """At a target quaternion the head's interpolative solver gives that pose weight ~1."""
+    """At a target quaternion the head's interpolative solver gives that pose weight ~1 (the
+    first target, the rest pose, writes no control: the rig is neutral there)."""
     dna = rig("metahuman-head")
     solver = dna.rbf.solvers[0]
     r = dnarig.Rig(dna)
@@ -269,6 +270,9 @@ def test_rbf_targets_activate_their_poses() -> None:
     base = dna.raw_control_count + dna.psd_count + dna.ml_control_count
     for k, p in enumerate(solver.pose_indices):
         pc = dna.rbf.pose_controls[p]
+        if k == 0:
+            assert len(pc.output_control_indices) == 0
+            continue
         primary = int(pc.output_control_indices[0]) - base
         assert out[k, primary] >= 0.99 * dna.rbf.poses[p].scale * pc.output_control_weights[0] - 1e-3
 
@@ -429,5 +433,6 @@ def test_rest_controls_give_the_neutral_mesh(preset):
         if not len(neutral):
             continue
         posed, _ = rig.deform(out, mesh, normals=False)
-        diagonal = float(np.linalg.norm(neutral.max(axis=0) - neutral.min(axis=0)))
-        assert np.abs(posed - neutral).max() <= 1e-6 * diagonal + 1e-5, dna.definition.mesh_names[i]
+        # skinning by identity-valued matrices rounds each coordinate by a few float32 ulps
+        ulps = np.abs(posed - neutral) / np.spacing(np.maximum(np.abs(neutral), 1).astype(np.float32))
+        assert ulps.max() <= 4, dna.definition.mesh_names[i]
