@@ -80,5 +80,25 @@ class ClipError(DNAError):
         super().__init__(f"{', '.join(where)}: {message}" if where else message)
 
 
+class AudioError(DNAError):
+    """Audio that cannot be used (not a WAV, truncated, empty, unreadable); ``path`` names the file."""
+
+    def __init__(self, message: str, *, path: Optional[os.PathLike | str] = None) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.reason = message
+        super().__init__(f"{self.path}: {message}" if self.path else message)
+
+
+class TimingError(DNAError):
+    """Phone or viseme timings that cannot be used; ``path`` and ``item`` (0-based entry) say where."""
+
+    def __init__(self, message: str, *, path: Optional[os.PathLike | str] = None, item: Optional[int] = None,
+                 field: Optional[str] = None) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.item, self.field, self.reason = item, field, message
+        where = [p for p in (self.path, None if item is None else f"item {item}",
+                             None if field is None else f"field {field!r}") if p]
+        super().__init__(f"{', '.join(where)}: {message}" if where else message)
+
 class DNAWarning(UserWarning):
     """Something was dropped or adjusted while converting (e.g. writing an older version)."""
