@@ -7,7 +7,10 @@ It writes, into one folder:
   (open it in Blender, three.js's editor or any glTF viewer);
 - ``demo_sheet.png`` — a contact sheet of the face at each expression;
 - ``demo_clip.json`` — the control curves of the sequence, a clip ``dnarig eval`` and
-  ``dnarig export --anim`` accept.
+  ``dnarig export --anim`` accept;
+- ``speech/`` — the head saying a LibriVox line (:func:`speech_demo`): the WAV, its lip-sync
+  clip and visemes, an animated ``.glb`` and a GIF preview (and an MP4 with the sound where
+  ffmpeg is installed).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import numpy as np
 
 from dnarig.cli.common import dump_json
 
-__all__ = ["expression_clip", "run_demo"]
+__all__ = ["expression_clip", "run_demo", "speech_demo"]
 
 
 def expression_clip(expressions: Mapping[str, Mapping[str, float]], fps: float = 30.0, hold: float = 0.5,
@@ -62,6 +65,57 @@ def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict
     write_clip(clip, paths["clip"])
     export_glb(dna, paths["glb"], lod=lod, clip=clip, rig=rig)
     contact_sheet(dna, DEMO_EXPRESSIONS, paths["png"], lod=lod)
+    paths.update(speech_demo(out / "speech", dna=dna, rig=rig, lod=lod))
+    return paths
+
+
+#: frames per second of the GIF preview (the clip itself is 60 fps)
+PREVIEW_FPS = 10.0
+
+
+def speech_demo(out_dir: Union[str, Path], *, dna=None, rig=None, lod: int = 0) -> dict[str, Path]:
+    """Make the demo head say the bundled LibriVox line: lip sync its WAV with the transcript
+    and write, into ``out_dir``, ``speech.wav``, ``speech_clip.json`` (60 fps GUI clip),
+    ``speech_visemes.json``, ``speech.glb`` (the clip baked), ``speech.gif`` (the mouth at
+    :data:`PREVIEW_FPS`) and, with ffmpeg, ``speech.mp4`` with the sound. Returns
+    ``{"speech_wav", "speech_clip", "speech_visemes", "speech_glb", "speech_gif"[, "speech_mp4"]}``."""
+    import shutil
+    from importlib import resources
+
+    from dnarig.anim.lipsync import lipsync
+    from dnarig.exchange.audio import read_audio
+    from dnarig.exchange.clip_files import write_clip
+    from dnarig.exchange.gltf import export_glb
+    from dnarig.exchange.preview import have_ffmpeg, write_gif, write_mp4
+    from dnarig.exchange.timing_files import write_visemes
+    from dnarig.mesh.render import render_poses
+    from dnarig.rig.rig import Rig
+    from dnarig.rigs.demo_head import demo_head
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dna = demo_head() if dna is None else dna
+    rig = Rig(dna) if rig is None else rig
+    data = resources.files("dnarig.cli") / "data"
+    paths = {"speech_wav": out / "speech.wav", "speech_clip": out / "speech_clip.json",
+             "speech_visemes": out / "speech_visemes.json", "speech_glb": out / "speech.glb",
+             "speech_gif": out / "speech.gif"}
+    with resources.as_file(data / "demo_speech.wav") as wav:
+        shutil.copyfile(wav, paths["speech_wav"])
+    text = (data / "demo_speech.txt").read_text(encoding="utf-8")
+    audio = read_audio(paths["speech_wav"])
+    result = lipsync(audio.samples, audio.rate, text, controls=rig.gui_names)
+    write_clip(result.clip, paths["speech_clip"])
+    write_visemes(result.visemes, paths["speech_visemes"])
+    export_glb(dna, paths["speech_glb"], lod=lod, clip=result.clip, rig=rig)
+    step = max(int(round(result.clip.fps / PREVIEW_FPS)), 1)
+    poses = {str(k): dict(zip(result.clip.names, map(float, result.clip.values[k])))
+             for k in range(0, result.clip.frame_count, step)}
+    frames = render_poses(dna, poses, lod=lod, size=(160, 160), crop=(0.22, 0.78, 0.28, 0.62))
+    fps = result.clip.fps / step
+    write_gif(frames, paths["speech_gif"], fps)
+    if have_ffmpeg():
+        paths["speech_mp4"] = write_mp4(frames, out / "speech.mp4", fps, audio=paths["speech_wav"])
     return paths
 
 
@@ -78,6 +132,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"  animated glTF  {paths['glb']}  (open in Blender or any glTF viewer)")
         print(f"  contact sheet  {paths['png']}")
         print(f"  control clip   {paths['clip']}")
+        print(f"  speech         {paths['speech_gif']}  (the head saying a LibriVox line; clip "
+              f"{paths['speech_clip'].name}, {paths['speech_glb'].name}"
+              f"{', ' + paths['speech_mp4'].name + ' with sound' if 'speech_mp4' in paths else ''})")
         print("next: dnarig view (live face board), dnarig eval --clip " + str(paths["clip"]))
     return 0
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from dnarig.dna.io import atomic_write
 
-__all__ = ["render_mesh", "contact_sheet", "VIEWS"]
+__all__ = ["render_mesh", "render_poses", "contact_sheet", "VIEWS"]
 
 #: named camera azimuths (degrees about +y; 0 looks at the face from the front)
 VIEWS = {"front": 0.0, "left": 90.0, "right": -90.0, "three-quarter": 35.0}
@@ -164,6 +164,27 @@ def _posed_meshes(dna, expressions: Mapping[str, Mapping[str, float]], lod: int)
     if not positions:
         raise ValueError(f"the DNA has no meshes at LOD {lod}")
     return np.concatenate(positions, axis=1), np.concatenate(triangles), np.concatenate(colors)
+
+
+def render_poses(dna, poses: Mapping[str, Mapping[str, float]], *, lod: int = 0, size: tuple = (240, 300),
+                 view: Union[str, float] = "front", crop: Optional[tuple] = None) -> list:
+    """Pictures ``(H, W, 3) uint8`` of ``dna`` at each pose of GUI values, all framed like the
+    first; ``crop`` ``(x0, x1, y0, y1)`` in fractions of that framing picks a part of it (e.g.
+    ``(0.15, 0.85, 0.0, 0.55)`` for the mouth)."""
+    positions, triangles, colors = _posed_meshes(dna, poses, lod)
+    screen = positions[0] @ _camera(view)[:2].T
+    lo, hi = screen.min(axis=0), screen.max(axis=0)
+    x0, x1, y0, y1 = crop or (0.0, 1.0, 0.0, 1.0)
+    span = hi - lo
+    bounds = (lo[0] + x0 * span[0], lo[0] + x1 * span[0], lo[1] + y0 * span[1], lo[1] + y1 * span[1])
+    if crop is not None:  # draw only the triangles near the cropped part (10 % margin)
+        margin = 0.1 * span
+        corner = screen[triangles]  # (T, 3, 2)
+        near = ((corner[..., 0].max(1) >= bounds[0] - margin[0]) & (corner[..., 0].min(1) <= bounds[1] + margin[0])
+                & (corner[..., 1].max(1) >= bounds[2] - margin[1]) & (corner[..., 1].min(1) <= bounds[3] + margin[1]))
+        triangles = triangles[near]
+        colors = colors if len(colors) == len(positions[0]) else colors[near]
+    return [render_mesh(p, triangles, size=size, view=view, colors=colors, bounds=bounds) for p in positions]
 
 
 def contact_sheet(dna, expressions: Mapping[str, Mapping[str, float]], path: Union[str, os.PathLike], *,

@@ -66,10 +66,11 @@ def lipsync(samples: np.ndarray, rate: int, text: Optional[str] = None, *, contr
 
 
 def lipsync_from_timings(timings: Spans, duration: Optional[float] = None, *, controls: Optional[Sequence[str]] = None,
-                         fps: float = 60.0, visemes: bool = False) -> LipSync:
+                         fps: float = 60.0, visemes: bool = False, samples: Optional[np.ndarray] = None,
+                         rate: int = 16000) -> LipSync:
     """Lip sync from timings a TTS engine gave: ARPAbet phone spans, or viseme spans when
-    ``visemes`` is true. ``duration`` defaults to the last span's end. No audio, so the jaw
-    follows the visemes alone."""
+    ``visemes`` is true. ``duration`` defaults to the last span's end. With the audio
+    (``samples (N,)`` at ``rate`` Hz) the jaw follows its loudness; without, the visemes alone."""
     end = float(np.max(timings.end)) if len(timings) else 0.0
     duration = end if duration is None else float(duration)
     if visemes:
@@ -78,7 +79,8 @@ def lipsync_from_timings(timings: Spans, duration: Optional[float] = None, *, co
     else:
         phones = timings
         vis = visemes_from_phones(timings, duration)
-    clip = viseme_clip(vis, duration, pose_controls(controls), fps=fps, lead=ANTICIPATION)
+    gain = None if samples is None else jaw_gain(samples, rate, frame_times(duration, fps))
+    clip = viseme_clip(vis, duration, pose_controls(controls), fps=fps, jaw_gain=gain, lead=ANTICIPATION)
     return LipSync(clip, vis, phones)
 
 
