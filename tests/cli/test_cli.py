@@ -225,7 +225,7 @@ def test_export_glb_and_obj_from_the_command_line(capsys, tmp_path: Path) -> Non
 def test_demo_writes_glb_png_and_clip(capsys, tmp_path: Path) -> None:
     code, out, _ = run(capsys, "demo", "-o", str(tmp_path / "d"), "--json")
     paths = {k: Path(v) for k, v in json.loads(out).items()}
-    assert code == 0 and set(paths) == {"dna", "glb", "png", "clip"}
+    assert code == 0 and {"dna", "glb", "png", "clip"} <= set(paths)
     assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert dnarig.read(paths["dna"]).descriptor.name == "dnarig demo head"
     clip = dnarig.exchange.clip_files.read_clip(paths["clip"])

@@ -73,11 +73,12 @@ def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict
 PREVIEW_FPS = 10.0
 
 
-def speech_demo(out_dir: Union[str, Path], *, dna=None, rig=None, lod: int = 0) -> dict[str, Path]:
+def speech_demo(out_dir: Union[str, Path], *, dna=None, rig=None, lod: int = 0,
+                preview_fps: float = PREVIEW_FPS) -> dict[str, Path]:
     """Make the demo head say the bundled LibriVox line: lip sync its WAV with the transcript
     and write, into ``out_dir``, ``speech.wav``, ``speech_clip.json`` (60 fps GUI clip),
     ``speech_visemes.json``, ``speech.glb`` (the clip baked), ``speech.gif`` (the mouth at
-    :data:`PREVIEW_FPS`) and, with ffmpeg, ``speech.mp4`` with the sound. Returns
+    ``preview_fps``) and, with ffmpeg, ``speech.mp4`` with the sound. Returns
     ``{"speech_wav", "speech_clip", "speech_visemes", "speech_glb", "speech_gif"[, "speech_mp4"]}``."""
     import shutil
     from importlib import resources
@@ -108,7 +109,7 @@ def speech_demo(out_dir: Union[str, Path], *, dna=None, rig=None, lod: int = 0) 
     write_clip(result.clip, paths["speech_clip"])
     write_visemes(result.visemes, paths["speech_visemes"])
     export_glb(dna, paths["speech_glb"], lod=lod, clip=result.clip, rig=rig)
-    step = max(int(round(result.clip.fps / PREVIEW_FPS)), 1)
+    step = max(int(round(result.clip.fps / preview_fps)), 1)
     poses = {str(k): dict(zip(result.clip.names, map(float, result.clip.values[k])))
              for k in range(0, result.clip.frame_count, step)}
     frames = render_poses(dna, poses, lod=lod, size=(160, 160), crop=(0.22, 0.78, 0.28, 0.62))

@@ -19,8 +19,9 @@ import numpy as np
 
 __all__ = ["dominance", "blend"]
 
-#: dominance below exp(-12) of its peak is ignored (keeps the work linear in the frames)
-_CUTOFF = 12.0
+#: dominance below exp(-30) of its peak is ignored (keeps the work linear in the frames; the
+#: result moves by less than 1e-11 of the targets' range)
+_CUTOFF = 30.0
 
 
 def dominance(times: np.ndarray, start: np.ndarray, end: np.ndarray, alpha: np.ndarray,

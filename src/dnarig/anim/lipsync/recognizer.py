@@ -227,7 +227,7 @@ def _silence(n_samples: int) -> Spans:
 
 def _pause_cuts(pcm: np.ndarray) -> list:
     """``[(first, end), ...]`` sample ranges of about :data:`CHUNK_SECONDS` each, cut at the
-    quietest 10 ms within 5 s before each multiple of it (one piece for short audio)."""
+    quietest 10 ms within 5 s (or half a piece) before each multiple of it (one piece for short audio)."""
     n = len(pcm)
     size = int(CHUNK_SECONDS * SAMPLE_RATE)
     if n <= size:
@@ -235,8 +235,9 @@ def _pause_cuts(pcm: np.ndarray) -> list:
     hop = SAMPLE_RATE // FRAME_RATE
     energy = np.square(pcm[: n // hop * hop].astype(np.float64)).reshape(-1, hop).sum(axis=1)
     cuts, first = [], 0
+    search = min(5 * SAMPLE_RATE, size // 2)
     while n - first > size:
-        lo, hi = (first + size - 5 * SAMPLE_RATE) // hop, (first + size) // hop
+        lo, hi = (first + size - search) // hop, (first + size) // hop
         cut = (lo + int(np.argmin(energy[lo:hi]))) * hop + hop // 2
         cuts.append((first, cut))
         first = cut
