@@ -1,5 +1,6 @@
-"""Animated previews: rendered frames to an animated GIF (Pillow) or, where Debian's ``ffmpeg``
-is installed, an MP4 with the audio."""
+"""Animated previews: rendered frames to an animated GIF (Pillow) or, where an ``ffmpeg`` is
+available (Debian's on the PATH, or the one the ``imageio-ffmpeg`` wheel ships: the ``video``
+extra), an MP4 with the audio."""
 
 from __future__ import annotations
 
@@ -33,34 +34,42 @@ def write_gif(frames: Sequence[np.ndarray], path: PathLike, fps: float) -> Path:
     return Path(path)
 
 
+def _ffmpeg() -> Optional[str]:
+    """The ``ffmpeg`` program on the PATH, else imageio-ffmpeg's, else None."""
+    exe = shutil.which("ffmpeg")
+    if exe is None:
+        try:
+            import imageio_ffmpeg
+            exe = imageio_ffmpeg.get_ffmpeg_exe()
+        except (ImportError, RuntimeError):
+            return None
+    return exe
+
+
 def have_ffmpeg() -> bool:
-    """Whether an ``ffmpeg`` program is on the PATH."""
-    return shutil.which("ffmpeg") is not None
+    """Whether an ``ffmpeg`` program is available."""
+    return _ffmpeg() is not None
 
 
 def write_mp4(frames: Sequence[np.ndarray], path: PathLike, fps: float, audio: Optional[PathLike] = None) -> Path:
     """Write ``frames`` (each ``(H, W, 3) uint8``, even sizes) as an H.264 MP4 at ``fps`` with
     ``audio`` (a WAV) as its sound track, by piping raw frames to ``ffmpeg``; atomically.
     Raises FileNotFoundError without ffmpeg, RuntimeError if it fails."""
-    exe = shutil.which("ffmpeg")
+    exe = _ffmpeg()
     if exe is None:
-        raise FileNotFoundError("ffmpeg is not installed")
+        raise FileNotFoundError("no ffmpeg: install Debian's ffmpeg or pip install 'dnarig[video]'")
     stack = np.ascontiguousarray(np.stack([np.asarray(f, np.uint8) for f in frames]))
     h, w = stack.shape[1:3]
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=".dnarig-", suffix=".mp4", dir=path.parent)
-    os.close(fd)
-    cmd = [exe, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
-           "-r", f"{fps:g}", "-i", "-"]
-    if audio is not None:
-        cmd += ["-i", os.fspath(audio), "-c:a", "aac", "-shortest"]
-    cmd += ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-movflags", "+faststart", tmp]
-    try:
+    with tempfile.TemporaryDirectory(prefix="dnarig-") as work:
+        tmp = os.path.join(work, "preview.mp4")
+        cmd = [exe, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
+               "-r", f"{fps:g}", "-i", "-"]
+        if audio is not None:
+            cmd += ["-i", os.fspath(audio), "-c:a", "aac", "-shortest"]
+        cmd += ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-movflags", "+faststart", tmp]
         done = subprocess.run(cmd, input=stack.tobytes(), capture_output=True)
         if done.returncode != 0:
             raise RuntimeError(f"ffmpeg failed: {done.stderr.decode(errors='replace').strip()[-300:]}")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        atomic_write(path, Path(tmp).read_bytes())
     return path
