@@ -182,3 +182,17 @@ def test_timings_drive_the_synthetic_metahuman_head_and_the_demo_head(speech) ->
     assert "CTRL_C_jaw.ty" in small.clip.names and set(small.clip.names) <= set(demo.gui_names)
     jaw = evaluate_clip(demo, small.clip).raw[:, list(demo.raw_names).index("CTRL_expressions.jawOpen")]
     assert jaw.max() > 0.3 and jaw[0] < 0.05  # nearly shut in the leading 0.21 s pause
+
+
+def test_ipa_tokens_map_to_arpabet() -> None:
+    from dnarig.anim.lipsync.ipa import ipa_to_arpabet, word_to_arpabet
+    assert [ipa_to_arpabet(t) for t in ("kʰ", "t͡ʃ", "oʊ", "ɝ", "d̪", "ː", "ja")] == [
+        ["K"], ["CH"], ["OW"], ["ER"], ["D"], [], ["Y", "AA"]]
+    assert word_to_arpabet("d æ ʃ w ʊ d".split()) == ["D", "AE", "SH", "W", "UH", "D"]
+
+
+def test_words_outside_the_dictionary_get_a_pronunciation(speech) -> None:
+    _, _, rec, _ = speech
+    assert rec._dictionary_word("disposed") == "disposed"
+    word = rec._dictionary_word("blorptastic")
+    assert word.startswith("ps_") and word.split("_")[1:3] == ["b", "l"]
