@@ -22,7 +22,7 @@ import numpy as np
 from dnarig.anim.clip import Clip
 from dnarig.anim.lipsync.animate import frame_times, pose_controls, viseme_clip
 from dnarig.anim.lipsync.loudness import jaw_gain
-from dnarig.anim.lipsync.visemes import VISEMES, PHONE_TO_VISEME, Spans, labels_at, visemes_from_phones
+from dnarig.anim.lipsync.visemes import VISEMES, PHONE_TO_VISEME, Spans, cover, labels_at, visemes_from_phones
 
 __all__ = ["LipSync", "lipsync", "lipsync_from_timings", "Spans", "VISEMES", "PHONE_TO_VISEME",
            "visemes_from_phones", "labels_at", "pose_controls", "viseme_clip", "ANTICIPATION"]
@@ -75,7 +75,7 @@ def lipsync_from_timings(timings: Spans, duration: Optional[float] = None, *, co
     duration = end if duration is None else float(duration)
     if visemes:
         phones = None
-        vis = _viseme_spans(timings, duration)
+        vis = cover(timings, duration)
     else:
         phones = timings
         vis = visemes_from_phones(timings, duration)
@@ -83,9 +83,3 @@ def lipsync_from_timings(timings: Spans, duration: Optional[float] = None, *, co
     clip = viseme_clip(vis, duration, pose_controls(controls), fps=fps, jaw_gain=gain, lead=ANTICIPATION)
     return LipSync(clip, vis, phones)
 
-
-def _viseme_spans(spans: Spans, duration: float) -> Spans:
-    """Viseme spans made gap-free over ``[0, duration]`` (gaps are ``sil``)."""
-    inverse = {v: next(p for p, vv in PHONE_TO_VISEME.items() if vv == v) for v in VISEMES if v != "sil"}
-    as_phones = Spans(tuple(inverse.get(v, "SIL") for v in spans.labels), spans.start, spans.end)
-    return visemes_from_phones(as_phones, duration)

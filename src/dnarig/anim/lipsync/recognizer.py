@@ -39,6 +39,7 @@ FRAME_RATE = 100
 CHUNK_SECONDS = 30.0
 #: beam ladder for alignment: pocketsphinx's defaults first, then ever wider (beam, wbeam, pbeam)
 BEAMS: tuple[Optional[tuple[float, float, float]], ...] = (None, (1e-100, 1e-80, 1e-100), (1e-200, 1e-180, 1e-200))
+_HOP = SAMPLE_RATE // FRAME_RATE  # samples per frame
 _WORD = re.compile(r"[a-z0-9']+")
 
 
@@ -84,15 +85,19 @@ class Recognizer:
     # ------------------------------------------------------------------ public API
 
     def align(self, pcm: np.ndarray, text: str, *, progress: bool = False) -> Spans:
-        """Phones of ``pcm (N,)`` int16 at 16 kHz saying ``text`` (forced alignment).
-        Text is lower-cased and stripped of punctuation; an empty text gives silence."""
+        """Phones of ``pcm (N,)`` int16 at 16 kHz saying ``text`` (forced alignment; the phone
+        loop if no beam aligns it). Text is lower-cased and stripped of punctuation; an empty
+        text gives silence."""
         words = _WORD.findall(text.lower())
         if not words:
             return _silence(len(pcm))
         words = [self._dictionary_word(w) for w in words]
-        if len(pcm) <= CHUNK_SECONDS * SAMPLE_RATE:
-            return self._align_words(pcm, words)
-        return self._in_chunks(pcm, self._word_chunks(pcm, words), progress)
+        try:
+            if len(pcm) <= CHUNK_SECONDS * SAMPLE_RATE:
+                return self._align_words(pcm, words)
+            return self._in_chunks(pcm, self._word_chunks(pcm, words), progress)
+        except RuntimeError:  # not even the widest beams align it: what the phone loop hears
+            return self._phone_loop_phones(pcm)
 
     def recognize(self, pcm: np.ndarray, *, progress: bool = False) -> Spans:
         """Phones of ``pcm (N,)`` int16 at 16 kHz without a transcript (see the module notes)."""
@@ -204,12 +209,12 @@ class Recognizer:
             is_pause = word in ("<sil>", "(NULL)") or word.startswith("+") or word.startswith("[")
             if is_pause and e - first >= limit * 0.8 and current:
                 cut = (s + e) // 2
-                pieces.append((first * 160, cut * 160, current))
+                pieces.append((first * _HOP, cut * _HOP, current))
                 first, current = cut, []
             elif not is_pause:
                 current.append(word.split("(")[0])
         if current:
-            pieces.append((first * 160, len(pcm), current))
+            pieces.append((first * _HOP, len(pcm), current))
         elif pieces:
             pieces[-1] = (pieces[-1][0], len(pcm), pieces[-1][2])
         return pieces
@@ -232,7 +237,7 @@ def _pause_cuts(pcm: np.ndarray) -> list:
     size = int(CHUNK_SECONDS * SAMPLE_RATE)
     if n <= size:
         return [(0, n)]
-    hop = SAMPLE_RATE // FRAME_RATE
+    hop = _HOP
     energy = np.square(pcm[: n // hop * hop].astype(np.float64)).reshape(-1, hop).sum(axis=1)
     cuts, first = [], 0
     search = min(5 * SAMPLE_RATE, size // 2)

@@ -12,7 +12,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["VISEMES", "PHONE_TO_VISEME", "Spans", "phone_viseme", "visemes_from_phones", "labels_at"]
+__all__ = ["VISEMES", "PHONE_TO_VISEME", "Spans", "phone_viseme", "cover", "visemes_from_phones", "labels_at"]
 
 #: viseme -> the ARPAbet phones it shows
 _TABLE = {
@@ -82,25 +82,23 @@ def _resolve(phones: Sequence[str]) -> list[str]:
     return out
 
 
-def visemes_from_phones(phones: Spans, duration: float) -> Spans:
-    """Viseme spans covering ``[0, duration]`` without gaps or overlaps: phones mapped through
-    the table, gaps (and time outside the phones) filled with ``sil``, overlaps cut at the later
-    phone's start, and neighbours with the same viseme merged."""
-    order = np.argsort(phones.start, kind="stable")
-    labels = _resolve([phones.labels[i] for i in order])
-    start, end = phones.start[order], phones.end[order]
+def cover(spans: Spans, duration: float, fill: str = "sil") -> Spans:
+    """Labelled spans made to cover ``[0, duration]`` without gaps or overlaps: gaps (and time
+    outside the spans) filled with ``fill``, overlaps cut at the later span's start, spans
+    past ``duration`` cut there, and neighbours with the same label merged."""
+    order = np.argsort(spans.start, kind="stable")
     out: list[list] = []
     t = 0.0
-    for lab, s, e in zip(labels, start, end):
-        s, e = max(float(s), t), min(float(e), duration)
+    for i in order:
+        lab, s, e = spans.labels[i], max(float(spans.start[i]), t), min(float(spans.end[i]), duration)
         if e <= s:
             continue
         if s > t:
-            out.append(["sil", t, s])
+            out.append([fill, t, s])
         out.append([lab, s, e])
         t = e
     if t < duration or not out:
-        out.append(["sil", t, max(duration, t)])
+        out.append([fill, t, max(duration, t)])
     merged = [out[0]]
     for lab, s, e in out[1:]:
         if lab == merged[-1][0]:
@@ -108,6 +106,14 @@ def visemes_from_phones(phones: Spans, duration: float) -> Spans:
         else:
             merged.append([lab, s, e])
     return Spans.of(merged)
+
+
+def visemes_from_phones(phones: Spans, duration: float) -> Spans:
+    """Viseme spans covering ``[0, duration]`` without gaps (see :func:`cover`): phones mapped
+    through the table in time order, ``HH`` taking the next phone's viseme."""
+    order = np.argsort(phones.start, kind="stable")
+    labels = _resolve([phones.labels[i] for i in order])
+    return cover(Spans(tuple(labels), phones.start[order], phones.end[order]), duration)
 
 
 def labels_at(spans: Spans, times: np.ndarray, default: str = "sil") -> np.ndarray:
