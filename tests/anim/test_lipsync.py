@@ -196,3 +196,15 @@ def test_words_outside_the_dictionary_get_a_pronunciation(speech) -> None:
     assert rec._dictionary_word("disposed") == "disposed"
     word = rec._dictionary_word("blorptastic")
     assert word.startswith("ps_") and word.split("_")[1:3] == ["b", "l"]
+
+
+def test_long_audio_without_transcript_is_cut_in_pauses(monkeypatch) -> None:
+    from dnarig.anim.lipsync.recognizer import _pause_cuts
+    monkeypatch.setattr(recognizer_module, "CHUNK_SECONDS", 2.0)
+    rng = np.random.default_rng(1)
+    pcm = (rng.standard_normal(16000 * 5) * 3000).astype(np.int16)
+    pcm[int(1.50 * 16000):int(1.62 * 16000)] = 0  # pauses at 1.50-1.62 s and 3.30-3.40 s
+    pcm[int(3.30 * 16000):int(3.40 * 16000)] = 0
+    cuts = _pause_cuts(pcm)
+    assert cuts[0][0] == 0 and cuts[-1][1] == len(pcm) and all(a[1] == b[0] for a, b in zip(cuts, cuts[1:]))
+    assert 1.50 * 16000 < cuts[0][1] < 1.62 * 16000 and 3.30 * 16000 < cuts[1][1] < 3.40 * 16000
