@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from dnarig.rig import kernels
+from dnarig.rig import joint_kernels
 from dnarig.rig.rig import Rig
 from dnarig.rig.stages.base import Frame
 from dnarig.rig.stages.joint_groups import lod_column_order
@@ -58,7 +58,7 @@ def test_matches_the_specification(rows: int, cols: int, lods: int, density: flo
 # left), single frames and the frames left over through the frame-by-frame path; both sum every
 # value in the same order, so the numbers must agree to the bit.
 
-TILE, MIN_TILE = kernels.TILE_FRAMES, kernels.MIN_TILE_FRAMES
+TILE, MIN_TILE = joint_kernels.TILE_FRAMES, joint_kernels.MIN_TILE_FRAMES
 #: batch sizes around every path boundary: frame path only, a padded tile, whole tiles and
 #: leftovers of either kind
 BATCH_SIZES = sorted({1, 3, 5, MIN_TILE - 1, MIN_TILE, 17, 64, TILE - 1, TILE, TILE + 1,

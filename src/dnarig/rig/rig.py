@@ -30,6 +30,9 @@ from dnarig.rig.stages.rbf import RBFSolvers
 if TYPE_CHECKING:
     from dnarig.mesh.deform import DeformableMesh
 
+#: joint-matrix storages (``Rig(dna, storage=...)``)
+STORAGES = ("float32", "float16", "bfloat16")
+
 ArrayLike = Union[np.ndarray, Sequence[float], Mapping[str, float]]
 
 
@@ -48,10 +51,16 @@ class Configuration:
     rotation_pruning_threshold: float = 0.0
     scale_pruning_threshold: float = 0.0
     parallel: bool = True  # spread big joint matrices over the cores (same numbers either way)
+    #: how the joint matrix is kept: "float32", or "float16" / "bfloat16" (half the bytes; sums
+    #: stay float32). Max abs joint error against float32 on the conformance corpus, all LODs:
+    #: see STORAGE_ERRORS in dnarig.rig.rig and the README
+    storage: str = "float32"
 
     def __post_init__(self) -> None:
         if self.rotation not in ("euler", "quaternion"):
             raise ValueError(f"rotation must be 'euler' or 'quaternion', got {self.rotation!r}")
+        if self.storage not in STORAGES:
+            raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {self.storage!r}")
 
 
 @dataclass(frozen=True)
@@ -105,7 +114,7 @@ class Rig:
         thresholds = (cfg.translation_pruning_threshold, cfg.rotation_pruning_threshold, cfg.scale_pruning_threshold)
         live = layout.lod_count > 0
         self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds, self.max_lod,
-                                                                         cfg.parallel)
+                                                                         cfg.parallel, cfg.storage)
         self.load_joints = cfg.load_joints and live and layout.joints > 0
         self.blend_shapes = BlendShapes(bhv, layout) if cfg.load_blend_shapes and live and len(bhv.blend_shape_lods) else None
         self.animated_maps = AnimatedMaps(bhv, layout) if cfg.load_animated_maps and live and len(bhv.animated_map_lods) else None

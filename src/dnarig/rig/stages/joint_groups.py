@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from dnarig.rig import kernels
+from dnarig.rig import joint_kernels, kernels
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
 from dnarig.rig.stages.base import F32, Frame, Layout
@@ -101,11 +101,14 @@ class LinearGroups:
     joints in quaternion output mode (7.3, 7.4).
 
     All parts are packed into flat arrays (row-major values, inputs, output slots, per-LOD row
-    and column counts) evaluated by one compiled kernel (:mod:`dnarig.rig.kernels`).
+    and column counts) evaluated by one compiled kernel (:mod:`dnarig.rig.joint_kernels`).
+    ``storage`` ("float32", "float16", "bfloat16") is how the values are kept; sums are float32.
     """
 
-    def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True) -> None:
+    def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True,
+                 storage: str = "float32") -> None:
         self.layout = layout
+        self.storage = storage
         self.parts = [p for p in parts if len(p.outputs)]
         lods = max(layout.lod_count, 1)
 
@@ -114,7 +117,8 @@ class LinearGroups:
 
         ps = self.parts
         # row-major parts, then the zeros that the kernel's vector loads may read past the last row
-        self.values = np.concatenate([p.matrix.reshape(-1) for p in ps] + [np.zeros(kernels.JOINT_VALUE_PADDING, F32)])
+        self.values = joint_kernels.encode_values(np.concatenate(
+            [p.matrix.reshape(-1) for p in ps] + [np.zeros(joint_kernels.JOINT_VALUE_PADDING, F32)]), storage)
         self.value_offsets = offsets([p.matrix.size for p in ps])
         self.n_cols = np.array([p.matrix.shape[1] for p in ps], np.int64)
         self.inputs = np.concatenate([p.inputs for p in ps]).astype(np.int64) if ps else np.zeros(0, np.int64)
@@ -124,6 +128,7 @@ class LinearGroups:
         self.target_offsets = offsets([len(p.outputs) for p in ps])
         self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
         self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
+        self.lods = lods
         # spread the parts over threads where a LOD has enough work, if outputs are disjoint
         # (else "the later group wins" needs the serial order) and the machine allows it
         disjoint = len(np.unique(self.targets)) == len(self.targets)
@@ -146,10 +151,15 @@ class LinearGroups:
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
         return [p.registered_inputs(lod) for p in self.parts]
 
+    def kernel_arguments(self) -> tuple:
+        """The packed arrays the kernel takes after ``(controls, out, out_offset, lod, lods, begin, end)``."""
+        return (self.values, self.value_offsets, self.n_cols, self.inputs, self.input_offsets, self.targets,
+                self.target_offsets, self.rows.reshape(-1), self.cols.reshape(-1))
+
     def _kernel(self, frame: Frame, lod: int, begin: int, end: int) -> None:
-        kernel = kernels.linear_joint_groups_parallel if self.parallel_lods[lod] else kernels.linear_joint_groups
-        kernel(frame.controls, frame.joints, lod, begin, end, self.values, self.value_offsets, self.n_cols,
-               self.inputs, self.input_offsets, self.targets, self.target_offsets, self.rows, self.cols)
+        kernel = (joint_kernels.linear_joint_groups_parallel if self.parallel_lods[lod]
+                  else joint_kernels.linear_joint_groups)
+        kernel(frame.controls, frame.joints, 0, lod, self.lods, begin, end, *self.kernel_arguments())
 
     def run(self, frame: Frame, lod: int) -> None:
         if not self.parts:
@@ -231,7 +241,7 @@ class QuaternionGroups:
 
 
 def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], first_lod: int = 0,
-                       parallel: bool = True) -> tuple[LinearGroups, QuaternionGroups]:
+                       parallel: bool = True, storage: str = "float32") -> tuple[LinearGroups, QuaternionGroups]:
     """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
     jbmd = dna.joint_behavior_metadata
     quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
@@ -240,4 +250,4 @@ def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], fi
         lin, qua = split_group(g, quat, layout.lod_count, thresholds, first_lod)
         linear.append(lin)
         quaternion.append(qua)
-    return LinearGroups(linear, layout, parallel), QuaternionGroups(quaternion, layout)
+    return LinearGroups(linear, layout, parallel, storage), QuaternionGroups(quaternion, layout)
