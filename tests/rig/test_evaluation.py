@@ -36,7 +36,7 @@ def run_protocol(rig: Rig, z, mode: str, lod: int) -> dict:
             inst.controls[quat_idx] = z["gui/quat_values"][f]
         else:
             inst.set_raw(z["raw/inputs"][f])
-        out = inst.calculate()
+        out = inst.calculate().copy()  # views of the instance's state
         for k in ("raw", "psd", "ml", "rbf", "blend_shapes", "animated_maps"):
             rows[k].append(getattr(out, k))
         rows["joints"].append(out.joints.reshape(-1))
@@ -136,7 +136,7 @@ def _sequence(rig: Rig, frames: np.ndarray, lod: int) -> dict:
     rows: dict = {k: [] for k in ("raw", "psd", "ml", "rbf", "joints", "blend_shapes", "animated_maps")}
     for x in frames:
         inst.set_raw(x)
-        out = inst.calculate()
+        out = inst.calculate().copy()
         for k in rows:
             rows[k].append(getattr(out, k).reshape(-1))
     return {k: np.array(v).reshape(len(frames), -1) for k, v in rows.items()}
@@ -180,7 +180,7 @@ def test_lod_switch_resets_state(rig_name: str) -> None:
     steps = []
 
     def record() -> None:
-        out = inst.outputs
+        out = inst.outputs.copy()
         steps.append({"raw": out.raw, "psd": out.psd, "ml": out.ml, "rbf": out.rbf, "joints_euler": out.joints.reshape(-1),
                       "blend_shapes": out.blend_shapes, "animated_maps": out.animated_maps, "lod": [inst.lod]})
 

@@ -118,7 +118,7 @@ def test_ml_reads_psd_values_of_the_previous_calculate() -> None:
     raw = golden("tiny")[0]["raw/inputs"][3]
     inst = rig.instance()
     inst.set_raw(raw)
-    first = inst.calculate()
+    first = inst.calculate().copy()
     second = inst.calculate()
     assert first.psd[psd - rig.layout.psd_offset] != 0
 

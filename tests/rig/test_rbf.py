@@ -157,7 +157,7 @@ def test_load_rbf_behavior_off(rig: str) -> None:
                             "gui_from_raw")}
     for f in z["flags/raw_frame_indices"]:
         inst.set_raw(z["raw/inputs"][f])
-        out = inst.calculate()
+        out = inst.calculate().copy()
         for k in ("raw", "psd", "ml", "rbf", "blend_shapes", "animated_maps"):
             rows[k].append(getattr(out, k))
         rows["joints_euler"].append(out.joints.reshape(-1))

@@ -17,6 +17,7 @@ import numpy as np
 from dnarig.dna.derived import joint_variable_attribute_indices
 from dnarig.dna.model import DNA
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
+from dnarig.rig.pipeline import Program
 from dnarig.rig.skeleton import Skeleton
 from dnarig.rig.stages.base import F32, Frame, Layout
 from dnarig.rig.stages.conditional import CompiledTable
@@ -78,6 +79,10 @@ class Outputs:
     def frame(self, index: int) -> "Outputs":
         """One frame of batched outputs (``index`` along the first axis)."""
         return Outputs(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    def copy(self) -> "Outputs":
+        """The same results in arrays of their own (an instance's outputs are views of its state)."""
+        return Outputs(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
 
 
 def _is_w(name: str) -> bool:
@@ -145,6 +150,8 @@ class Rig:
         #: raw controls at rest: 0, and 1 for quaternion ``w`` inputs (a fresh instance's values)
         self.rest_raw = self.initial_controls[:layout.raw].copy()
         self.rest_raw.flags.writeable = False
+        #: the whole pipeline as one compiled call (None: stages without a compiled form, staged)
+        self.program = Program.of(self)
 
     # ------------------------------------------------------------------ set-up
 
@@ -344,6 +351,10 @@ class Rig:
             values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
         batch_shape = values.shape[:-1]
         flat = values.reshape(-1, self.layout.raw)
+        if self.program is not None:
+            state = np.empty((flat.shape[0], self.program.width), F32)
+            self.program.run(state, self._lod(lod), np.ascontiguousarray(flat, F32))
+            return self.outputs(self.program.frame(state), batch_shape, copy=False)
         frame = self.new_frame(flat.shape[0])
         frame.controls[:, :self.layout.raw] = flat
         self.calculate(frame, lod)
@@ -366,7 +377,15 @@ class RigInstance:
     def __init__(self, rig: Rig, lod: int = 0) -> None:
         self.rig = rig
         self.gui = np.zeros(len(rig.gui_names), F32)
-        self.frame = rig.new_frame(1)
+        self._program = rig.program
+        if self._program is not None:
+            self._state = np.zeros((1, self._program.width), F32)
+            self._state[0, :rig.layout.controls] = rig.initial_controls
+            self.frame = self._program.frame(self._state)
+        else:
+            self.frame = rig.new_frame(1)
+        self._raw = self.frame.controls[0, :rig.layout.raw]
+        self._outputs = rig.outputs(self.frame, (), copy=False)
         self._lod = rig._lod(lod)
 
     @property
@@ -401,24 +420,31 @@ class RigInstance:
 
     def set_raw(self, values: ArrayLike) -> None:
         """Raw control values: an array of all of them or a dict of name -> value."""
-        raw = self.controls[:self.rig.layout.raw]
-        if isinstance(values, Mapping):
+        if type(values) is np.ndarray and values.shape == self._raw.shape:  # the hot path: one copy
+            self._raw[:] = values
+        elif isinstance(values, Mapping):
             for k, v in values.items():
-                raw[self.rig.raw_index(k)] = v
+                self._raw[self.rig.raw_index(k)] = v
         else:
-            raw[:] = self.rig._vector(values, self.rig._raw_index, len(raw), "raw")
+            self._raw[:] = self.rig._vector(values, self.rig._raw_index, len(self._raw), "raw")
 
     def map_gui_to_raw(self) -> None:
-        self.controls[:self.rig.layout.raw] = self.rig.gui_to_raw(self.gui)
+        self._raw[:] = self.rig.gui_to_raw(self.gui)
 
     def map_raw_to_gui(self) -> None:
-        self.gui[:] = self.rig.raw_to_gui(self.controls[:self.rig.layout.raw])
+        self.gui[:] = self.rig.raw_to_gui(self._raw)
 
     def calculate(self) -> Outputs:
-        """Evaluate the current state and return its outputs."""
-        self.rig.calculate(self.frame, self._lod)
-        return self.outputs
+        """Evaluate the current state (one compiled call where the rig has a
+        :class:`~dnarig.rig.pipeline.Program`) and return its outputs: views of the instance's
+        state, overwritten by the next call (``.copy()`` what you keep)."""
+        if self._program is not None:
+            self._program.run(self._state, self._lod)
+        else:
+            self.rig.calculate(self.frame, self._lod)
+        return self._outputs
 
     @property
     def outputs(self) -> Outputs:
-        return self.rig.outputs(self.frame)
+        """The current outputs (views of the instance's state, as :meth:`calculate` returns)."""
+        return self._outputs

@@ -1,0 +1,208 @@
+"""The whole per-frame pipeline as one compiled call: RBF, PSDs, joint groups, blend shapes and
+animated maps (``riglogic-eval.md`` 4, in that order) over one state buffer.
+
+A :class:`Program` packs a :class:`~dnarig.rig.rig.Rig`'s compiled stages into three flat
+arrays (``ints`` int64, ``floats`` float32 and the joint matrix ``values``) so that one numba
+call, :func:`run_program`, takes five arrays and a few integers: the per-call Python cost is
+one dispatch, whatever the rig. A frame's state is one float32 row
+``[controls (C) | joints (J * 9) | blend shapes (B) | animated maps (A)]``; a batch is
+``(N, S)`` of them, and every output is a view of it.
+
+The kernels are the stages' own (:mod:`dnarig.rig.kernels`, :mod:`dnarig.rig.joint_kernels`),
+so the numbers are those of the staged path, bit for bit, for one frame or a batch. Rigs with
+stages that are not compiled (ML networks, ML joints, twist/swing, quaternion joint groups,
+quaternion output) have no program and are evaluated stage by stage.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Optional
+
+import numba
+import numpy as np
+
+from dnarig.rig import joint_kernels, kernels
+from dnarig.rig.stages.base import F32, Frame
+
+if TYPE_CHECKING:
+    from dnarig.rig.rig import Rig
+
+# header scalars of ``ints``
+H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS = range(10)
+HEAD = 10
+FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM = 1, 2, 4, 8, 16
+# int arrays, in this order (a span [start, end) each after the header)
+(I_VOFF, I_NCOL, I_IN, I_INOFF, I_TG, I_TGOFF, I_ROWS, I_COLS, I_PSD_COMP, I_PSD_COMP_AT, I_PSD_COLS, I_PSD_ARITY,
+ I_RBF_SOLVERS, I_RBF_SOLVERS_AT, I_RBF_INTS, I_BS_IN, I_BS_OUT, I_BS_ROWS, I_AM_IN, I_AM_OUT, I_AM_SKIP,
+ I_AM_ROWS, I_PARALLEL) = range(23)
+N_INTS = 23
+# float arrays
+F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT = range(7)
+N_FLOATS = 7
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _span(ints, k):  # pragma: no cover - compiled
+    at = HEAD + 2 * k
+    return ints[at], ints[at + 1]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def run_program(state, raw, fresh, lod, ints, floats, fspans, values):  # pragma: no cover - compiled
+    """Evaluate every frame of ``state`` (N, S) in place at ``lod``. ``fresh``: start each frame
+    from a fresh instance's controls with ``raw`` (N, R) as its raw controls (else ``state``
+    holds the controls, as an instance's do). ``fspans``: (start, end) of each float array."""
+    n = state.shape[0]
+    c = ints[H_C]
+    ja = ints[H_JA]
+    nb = ints[H_B]
+    na = ints[H_A]
+    r = ints[H_R]
+    n_lods = ints[H_L]
+    flags = ints[H_FLAGS]
+    if fresh:
+        init = floats[fspans[2 * F_INIT]:fspans[2 * F_INIT + 1]]
+        for f in range(n):
+            for i in range(r, c):
+                state[f, i] = init[i]
+            for i in range(r):
+                state[f, i] = raw[f, i]
+    controls = state[:, :c]
+    if flags & FLAG_RBF:
+        a, b = _span(ints, I_RBF_SOLVERS_AT)
+        at = ints[a + lod]
+        end = ints[a + lod + 1]
+        s0, _ = _span(ints, I_RBF_SOLVERS)
+        ri0, ri1 = _span(ints, I_RBF_INTS)
+        kernels.rbf_solvers(controls, ints[s0 + at:s0 + end], ints[ri0:ri1],
+                            floats[fspans[2 * F_RBF]:fspans[2 * F_RBF + 1]])
+    if flags & FLAG_PSD:
+        a, _ = _span(ints, I_PSD_COMP_AT)
+        s0, _ = _span(ints, I_PSD_COMP)
+        p0, p1 = _span(ints, I_PSD_COLS)
+        q0, q1 = _span(ints, I_PSD_ARITY)
+        kernels.psd_products(controls, ints[s0 + ints[a + lod]:s0 + ints[a + lod + 1]], r,
+                             ints[p0:p1].reshape((ints[H_PSD_N], ints[H_PSD_W])), ints[q0:q1],
+                             floats[fspans[2 * F_PSD_W]:fspans[2 * F_PSD_W + 1]])
+    for f in range(n):  # the joint stage starts from zero deltas
+        for i in range(c, c + ja):
+            state[f, i] = 0
+    if flags & FLAG_JOINTS:
+        sp = [_span(ints, k) for k in range(I_VOFF, I_COLS + 1)]
+        pa, _ = _span(ints, I_PARALLEL)
+        args = (values, ints[sp[0][0]:sp[0][1]], ints[sp[1][0]:sp[1][1]], ints[sp[2][0]:sp[2][1]],
+                ints[sp[3][0]:sp[3][1]], ints[sp[4][0]:sp[4][1]], ints[sp[5][0]:sp[5][1]], ints[sp[6][0]:sp[6][1]],
+                ints[sp[7][0]:sp[7][1]])
+        if ints[pa + lod]:
+            joint_kernels.linear_joint_groups_parallel(controls, state, c, lod, n_lods, 0, ints[H_PARTS], *args)
+        else:
+            joint_kernels.linear_joint_groups(controls, state, c, lod, n_lods, 0, ints[H_PARTS], *args)
+    if flags & FLAG_BS:
+        i0, i1 = _span(ints, I_BS_IN)
+        o0, o1 = _span(ints, I_BS_OUT)
+        rw, _ = _span(ints, I_BS_ROWS)
+        kernels.copy_columns(controls, ints[i0:i1], state[:, c + ja:c + ja + nb], ints[o0:o1], ints[rw + lod])
+    if flags & FLAG_AM:
+        i0, i1 = _span(ints, I_AM_IN)
+        o0, o1 = _span(ints, I_AM_OUT)
+        k0, k1 = _span(ints, I_AM_SKIP)
+        rw, _ = _span(ints, I_AM_ROWS)
+        at = c + ja + nb
+        kernels.conditional_table(controls, state[:, at:at + na], ints[rw + lod], ints[i0:i1], ints[o0:o1],
+                                  floats[fspans[2 * F_AM_LO]:fspans[2 * F_AM_LO + 1]],
+                                  floats[fspans[2 * F_AM_HI]:fspans[2 * F_AM_HI + 1]],
+                                  floats[fspans[2 * F_AM_SLOPE]:fspans[2 * F_AM_SLOPE + 1]],
+                                  floats[fspans[2 * F_AM_CUT]:fspans[2 * F_AM_CUT + 1]],
+                                  ints[k0:k1])
+
+
+def _pack(arrays: list, dtype, head: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(flat array with ``head`` leading slots, spans (2 per array, absolute))``."""
+    sizes = [len(a) for a in arrays]
+    starts = head + np.concatenate(([0], np.cumsum(sizes, dtype=np.int64)))
+    spans = np.stack([starts[:-1], starts[1:]], axis=1).reshape(-1).astype(np.int64)
+    flat = np.concatenate([np.zeros(head, dtype)] + [np.asarray(a, dtype).reshape(-1) for a in arrays])
+    return flat, spans
+
+
+class Program:
+    """A rig's compiled stages packed for :func:`run_program` (build with :meth:`of`)."""
+
+    def __init__(self, rig: "Rig") -> None:
+        lay = rig.layout
+        lods = max(lay.lod_count, 1)
+        empty = np.zeros(0, np.int64)
+        per_lod = np.zeros(lods, np.int64)
+        flags = 0
+        lg = rig.linear_groups
+        joints = rig.load_joints and len(lg.parts) > 0
+        self.joint_width = lay.joints * lay.attributes if rig.load_joints else 0
+        ints: list = [empty] * N_INTS
+        floats: list = [np.zeros(0, F32)] * N_FLOATS
+        if joints:
+            flags |= FLAG_JOINTS
+            ints[I_VOFF:I_COLS + 1] = [lg.value_offsets, lg.n_cols, lg.inputs, lg.input_offsets, lg.targets,
+                                       lg.target_offsets, lg.rows.reshape(-1), lg.cols.reshape(-1)]
+        ints[I_PARALLEL] = lg.parallel_lods.astype(np.int64) if joints else per_lod
+        self.values = lg.values
+        psd_n = psd_w = 0
+        if rig.psds is not None:
+            flags |= FLAG_PSD
+            ps = rig.psds
+            psd_n, psd_w = ps.columns.shape
+            ints[I_PSD_COMP] = np.concatenate([ps.computed_at(lod) for lod in range(lods)] + [empty])
+            ints[I_PSD_COMP_AT] = np.concatenate(([0], np.cumsum([len(ps.computed_at(lod)) for lod in range(lods)])))
+            ints[I_PSD_COLS], ints[I_PSD_ARITY] = ps.columns.reshape(-1), ps.arity
+            floats[F_PSD_W] = ps.weights
+        else:
+            ints[I_PSD_COMP_AT] = np.zeros(lods + 1, np.int64)
+        if rig.rbf is not None:
+            flags |= FLAG_RBF
+            idx = [np.asarray(rig.rbf.solver_indices(lod), np.int64) for lod in range(lods)]
+            ints[I_RBF_SOLVERS] = np.concatenate(idx + [empty])
+            ints[I_RBF_SOLVERS_AT] = np.concatenate(([0], np.cumsum([len(i) for i in idx])))
+            ints[I_RBF_INTS], floats[F_RBF] = rig.rbf.packed
+        else:
+            ints[I_RBF_SOLVERS_AT] = np.zeros(lods + 1, np.int64)
+        self.blend_shape_width = lay.blend_shapes if rig.blend_shapes is not None else 0
+        if rig.blend_shapes is not None:
+            flags |= FLAG_BS
+            bs = rig.blend_shapes
+            ints[I_BS_IN], ints[I_BS_OUT], ints[I_BS_ROWS] = bs.inputs, bs.outputs, bs.rows
+        self.animated_map_width = lay.animated_maps if rig.animated_maps is not None else 0
+        if rig.animated_maps is not None:
+            flags |= FLAG_AM
+            t = rig.animated_maps.table
+            ints[I_AM_IN], ints[I_AM_OUT], ints[I_AM_SKIP] = t.inputs, t.outputs, t.skip
+            ints[I_AM_ROWS] = rig.animated_maps.rows
+            floats[F_AM_LO:F_AM_CUT + 1] = [t.lo, t.hi, t.slope, t.cut]
+        floats[F_INIT] = rig.initial_controls
+        self.ints, spans = _pack(ints, np.int64, HEAD + 2 * N_INTS)
+        self.ints[HEAD:HEAD + 2 * N_INTS] = spans
+        self.ints[:HEAD] = (lay.controls, self.joint_width, self.blend_shape_width, self.animated_map_width, lay.raw,
+                            lods, psd_n, psd_w, len(lg.parts), flags)
+        self.floats, self.float_spans = _pack(floats, F32, 0)
+        self.controls, self.raw = lay.controls, lay.raw
+        self.width = lay.controls + self.joint_width + self.blend_shape_width + self.animated_map_width
+        for a in (self.ints, self.floats, self.float_spans):
+            a.flags.writeable = False
+        self._no_raw = np.zeros((0, lay.raw), F32)
+
+    @classmethod
+    def of(cls, rig: "Rig") -> Optional["Program"]:
+        """The rig's program, or None when a stage it loads has no compiled form here."""
+        staged = (rig.layout.quaternion or rig.ml_networks is not None or rig.ml_joints is not None
+                  or rig.twist_swing is not None or len(rig.quaternion_groups.parts) > 0)
+        return None if staged else cls(rig)
+
+    def run(self, state: np.ndarray, lod: int, raw: Optional[np.ndarray] = None) -> None:
+        """Evaluate ``state`` (N, width) in place; with ``raw`` (N, R) each frame starts fresh."""
+        fresh = raw is not None
+        run_program(state, raw if fresh else self._no_raw, fresh, lod, self.ints, self.floats, self.float_spans,
+                    self.values)
+
+    def frame(self, state: np.ndarray) -> Frame:
+        """A :class:`Frame` of views into ``state`` (for the staged calls that share it)."""
+        c, j, b = self.controls, self.joint_width, self.blend_shape_width
+        return Frame(controls=state[:, :c], joints=state[:, c:c + j], blend_shapes=state[:, c + j:c + j + b],
+                     animated_maps=state[:, c + j + b:])
