@@ -25,7 +25,8 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-__all__ = ["REFERENCE", "BATCH_TARGET_FPS", "Row", "row", "median_seconds", "run_suite", "print_table", "write_json"]
+__all__ = ["REFERENCE", "BATCH_TARGET_FPS", "Row", "row", "median_seconds", "run_suite", "print_table", "write_json",
+           "sgemm_gflops"]
 
 #: OpenRigLogic (RigLogic 13.2.5, AVX build, float storage) on the project's machine, quoted
 #: from the evaluation issue (#3). LOD 0 is its best build (SSE); its AVX build takes 336 us
@@ -131,6 +132,14 @@ def _head_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row
         seconds = median_seconds(lambda: r.evaluate(raw=frames), max(repeat // 3, 2))
         rows.append(_row(name, label, batch / seconds, "frames/s",
                          f"{batch} frames at LOD 0" + (f"; target {BATCH_TARGET_FPS:,.0f}" if r is one_core else "")))
+        if r is one_core:
+            values = int((r.linear_groups.rows * r.linear_groups.cols)[:, 0].sum())
+            peak = sgemm_gflops()
+            ours = 2.0 * values * batch / seconds / 1e9
+            rows.append(row(name, "batch, one core, joint matrix", ours, "GFLOP/s", None,
+                            f"2 FLOP per joint-group value per frame: {ours / peak:.0%} of the sgemm peak"))
+            rows.append(row(name, "sgemm peak, one core", peak, "GFLOP/s", None,
+                            "numpy (4096, 512) @ (512, 1024) float32, one BLAS thread"))
     step("deform")
     mesh, skeleton = DeformableMesh.from_dna(dna, 0), Skeleton.from_dna(dna)
     outputs = rig.evaluate(raw=x)
@@ -142,6 +151,22 @@ def _head_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row
         rows.append(_row(name, "export glTF LOD 0", median_seconds(lambda: export_glb(dna, target), 2), "ms",
                          "skinned mesh, skeleton, morph targets"))
     return rows
+
+
+def sgemm_gflops(repeat: int = 5) -> float:
+    """The float32 matrix-multiply rate of one core: numpy ``(4096, 512) @ (512, 1024)`` with one
+    BLAS thread (threadpoolctl, the ``bench`` extra; without it BLAS uses its default threads)."""
+    rng = np.random.default_rng(0)
+    a = rng.random((4096, 512), dtype=np.float32)
+    b = rng.random((512, 1024), dtype=np.float32)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # the figure then says what BLAS does by default
+        seconds = median_seconds(lambda: a @ b, repeat)
+    else:
+        with threadpool_limits(1, user_api="blas"):
+            seconds = median_seconds(lambda: a @ b, repeat)
+    return 2.0 * 4096 * 512 * 1024 / seconds / 1e9
 
 
 def _body_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row]:

@@ -355,6 +355,9 @@ def encode_values(values: np.ndarray, storage: str) -> np.ndarray:
     """float32 joint-matrix values in ``storage`` (``float32``, ``float16`` or ``bfloat16``)."""
     if storage not in STORAGE:
         raise ValueError(f"storage must be one of {', '.join(STORAGE)}, got {storage!r}")
+    big = float(np.abs(values).max(initial=0))
+    if storage == "float16" and big > 65504:
+        raise ValueError(f"a joint-matrix value of {big:g} does not fit float16 storage (max 65504); use bfloat16")
     return STORAGE[storage](values)
 
 

@@ -52,9 +52,11 @@ class Configuration:
     rotation_pruning_threshold: float = 0.0
     scale_pruning_threshold: float = 0.0
     parallel: bool = True  # spread big joint matrices over the cores (same numbers either way)
-    #: how the joint matrix is kept: "float32", or "float16" / "bfloat16" (half the bytes; sums
-    #: stay float32). Max abs joint error against float32 on the conformance corpus, all LODs:
-    #: see STORAGE_ERRORS in dnarig.rig.rig and the README
+    #: how the joint matrix is kept: "float32" (the default), or "float16" / "bfloat16": half
+    #: the bytes, values widened exactly and summed in float32. Measured against float32 on the
+    #: conformance corpus (golden raw frames of tiny, small, medium, ml_ext and
+    #: metahuman_scale_behavior, every LOD), the max joint error is 0.028 with float16 (2.4e-4
+    #: of the largest joint value) and 0.21 with bfloat16 (1.8e-3), in the rig's units (cm, degrees)
     storage: str = "float32"
 
     def __post_init__(self) -> None:
@@ -94,6 +96,10 @@ class Rig:
 
     ``rig = Rig(dna, rotation="euler")``; ``rig.evaluate(raw=x)`` or ``rig.evaluate(gui=g)``
     with ``x`` of shape ``(R,)`` or ``(N, R)``; ``rig.instance()`` for stateful use.
+    ``Rig(dna, storage="float16" | "bfloat16")`` keeps the joint matrix in half the bytes
+    (accumulation stays float32; errors measured on the corpus: :attr:`Configuration.storage`).
+    Where every loaded stage is compiled, one frame or a batch is one compiled call
+    (:attr:`program`, :mod:`dnarig.rig.pipeline`).
     """
 
     def __init__(self, dna: DNA, rotation: str = "euler", max_lod: Optional[int] = None,
