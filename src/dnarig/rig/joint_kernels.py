@@ -100,7 +100,7 @@ def fma_lanes(typingctx, acc, k, a, at, b, bt, n):
 
     def codegen(context, builder, signature, args):
         ptr, chain, a_array, a_at, b_array, b_at, count = args
-        f32, i32, vec = ir.FloatType(), ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
+        i32, vec = ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
         acc_at = builder.bitcast(builder.gep(ptr, [builder.mul(chain, ir.Constant(chain.type, LANES))]),
                                  vec.as_pointer())
         old = builder.load(acc_at, align=4)
@@ -129,7 +129,7 @@ def tile_step(typingctx, acc, xt, xat, m0, m1, m2, m3):
 
     def codegen(context, builder, signature, args):
         ptr, xt_arr, at, *ms = args
-        f32, i32, vec = ir.FloatType(), ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
+        i32, vec = ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
         data = context.make_array(signature.args[1])(context, builder, xt_arr).data
         fma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vec, [vec] * 3), f"llvm.fma.v{LANES}f32")
         vptr = builder.bitcast(ptr, vec.as_pointer())
@@ -166,7 +166,7 @@ def tile_fold(typingctx, acc, sums, q, sub, first):
     """``sums[q] = acc`` (``first``) or ``sums[q] + acc``: sums is flat (LANES / 2, TILE_ROWS, TILE_FRAMES)."""
     def codegen(context, builder, signature, args):
         ptr, sums_arr, qi, sub, is_first = args
-        f32, i32, vec = ir.FloatType(), ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
+        i32, vec = ir.IntType(32), ir.VectorType(ir.FloatType(), LANES)
         vptr = builder.bitcast(ptr, vec.as_pointer())
         data = context.make_array(signature.args[1])(context, builder, sums_arr).data
         base = builder.add(builder.mul(qi, ir.Constant(qi.type, TILE_ROWS * TILE_FRAMES)),

@@ -64,7 +64,13 @@ def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
     parts = []
     for mask in (~is_quat, is_quat):
         idx = np.nonzero(mask)[0]
-        nz = np.abs(matrix[idx]) > thr[idx, None]
+        if not len(idx):  # nothing of this kind: an empty part, without touching the matrix
+            empty = np.zeros(0, np.intp)
+            zeros = np.zeros(len(lods), np.intp)
+            parts.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
+            continue
+        rows_of = matrix if len(idx) == len(matrix) else matrix[idx]  # all rows: no copy
+        nz = np.abs(rows_of) > thr[idx, None]
         keep = nz.any(axis=1)
         rows = np.array([np.count_nonzero(keep[idx < n]) for n in lods], np.intp)
         idx, nz = idx[keep], nz[keep]
