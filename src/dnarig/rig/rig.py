@@ -17,6 +17,7 @@ import numpy as np
 from dnarig.dna.derived import joint_variable_attribute_indices
 from dnarig.dna.model import DNA
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
+from dnarig.rig.pipeline import Program
 from dnarig.rig.skeleton import Skeleton
 from dnarig.rig.stages.base import F32, Frame, Layout
 from dnarig.rig.stages.conditional import CompiledTable
@@ -29,6 +30,9 @@ from dnarig.rig.stages.rbf import RBFSolvers
 
 if TYPE_CHECKING:
     from dnarig.mesh.deform import DeformableMesh
+
+#: joint-matrix storages (``Rig(dna, storage=...)``)
+STORAGES = ("float32", "float16", "bfloat16")
 
 ArrayLike = Union[np.ndarray, Sequence[float], Mapping[str, float]]
 
@@ -48,10 +52,18 @@ class Configuration:
     rotation_pruning_threshold: float = 0.0
     scale_pruning_threshold: float = 0.0
     parallel: bool = True  # spread big joint matrices over the cores (same numbers either way)
+    #: how the joint matrix is kept: "float32" (the default), or "float16" / "bfloat16": half
+    #: the bytes, values widened exactly and summed in float32. Measured against float32 on the
+    #: conformance corpus (golden raw frames of tiny, small, medium, ml_ext and
+    #: metahuman_scale_behavior, every LOD), the max joint error is 0.028 with float16 (2.4e-4
+    #: of the largest joint value) and 0.21 with bfloat16 (1.8e-3), in the rig's units (cm, degrees)
+    storage: str = "float32"
 
     def __post_init__(self) -> None:
         if self.rotation not in ("euler", "quaternion"):
             raise ValueError(f"rotation must be 'euler' or 'quaternion', got {self.rotation!r}")
+        if self.storage not in STORAGES:
+            raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {self.storage!r}")
 
 
 @dataclass(frozen=True)
@@ -70,6 +82,10 @@ class Outputs:
         """One frame of batched outputs (``index`` along the first axis)."""
         return Outputs(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
+    def copy(self) -> "Outputs":
+        """The same results in arrays of their own (an instance's outputs are views of its state)."""
+        return Outputs(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
 
 def _is_w(name: str) -> bool:
     return name.endswith(".w") or name.endswith(".qw")
@@ -80,6 +96,10 @@ class Rig:
 
     ``rig = Rig(dna, rotation="euler")``; ``rig.evaluate(raw=x)`` or ``rig.evaluate(gui=g)``
     with ``x`` of shape ``(R,)`` or ``(N, R)``; ``rig.instance()`` for stateful use.
+    ``Rig(dna, storage="float16" | "bfloat16")`` keeps the joint matrix in half the bytes
+    (accumulation stays float32; errors measured on the corpus: :attr:`Configuration.storage`).
+    Where every loaded stage is compiled, one frame or a batch is one compiled call
+    (:attr:`program`, :mod:`dnarig.rig.pipeline`).
     """
 
     def __init__(self, dna: DNA, rotation: str = "euler", max_lod: Optional[int] = None,
@@ -105,7 +125,7 @@ class Rig:
         thresholds = (cfg.translation_pruning_threshold, cfg.rotation_pruning_threshold, cfg.scale_pruning_threshold)
         live = layout.lod_count > 0
         self.linear_groups, self.quaternion_groups = build_joint_groups(dna, layout, thresholds, self.max_lod,
-                                                                         cfg.parallel)
+                                                                         cfg.parallel, cfg.storage)
         self.load_joints = cfg.load_joints and live and layout.joints > 0
         self.blend_shapes = BlendShapes(bhv, layout) if cfg.load_blend_shapes and live and len(bhv.blend_shape_lods) else None
         self.animated_maps = AnimatedMaps(bhv, layout) if cfg.load_animated_maps and live and len(bhv.animated_map_lods) else None
@@ -136,6 +156,8 @@ class Rig:
         #: raw controls at rest: 0, and 1 for quaternion ``w`` inputs (a fresh instance's values)
         self.rest_raw = self.initial_controls[:layout.raw].copy()
         self.rest_raw.flags.writeable = False
+        #: the whole pipeline as one compiled call (None: stages without a compiled form, staged)
+        self.program = Program.of(self)
 
     # ------------------------------------------------------------------ set-up
 
@@ -335,6 +357,10 @@ class Rig:
             values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
         batch_shape = values.shape[:-1]
         flat = values.reshape(-1, self.layout.raw)
+        if self.program is not None:
+            state = np.empty((flat.shape[0], self.program.width), F32)
+            self.program.run(state, self._lod(lod), np.ascontiguousarray(flat, F32))
+            return self.outputs(self.program.frame(state), batch_shape, copy=False)
         frame = self.new_frame(flat.shape[0])
         frame.controls[:, :self.layout.raw] = flat
         self.calculate(frame, lod)
@@ -357,7 +383,15 @@ class RigInstance:
     def __init__(self, rig: Rig, lod: int = 0) -> None:
         self.rig = rig
         self.gui = np.zeros(len(rig.gui_names), F32)
-        self.frame = rig.new_frame(1)
+        self._program = rig.program
+        if self._program is not None:
+            self._state = np.zeros((1, self._program.width), F32)
+            self._state[0, :rig.layout.controls] = rig.initial_controls
+            self.frame = self._program.frame(self._state)
+        else:
+            self.frame = rig.new_frame(1)
+        self._raw = self.frame.controls[0, :rig.layout.raw]
+        self._outputs = rig.outputs(self.frame, (), copy=False)
         self._lod = rig._lod(lod)
 
     @property
@@ -392,24 +426,31 @@ class RigInstance:
 
     def set_raw(self, values: ArrayLike) -> None:
         """Raw control values: an array of all of them or a dict of name -> value."""
-        raw = self.controls[:self.rig.layout.raw]
-        if isinstance(values, Mapping):
+        if type(values) is np.ndarray and values.shape == self._raw.shape:  # the hot path: one copy
+            self._raw[:] = values
+        elif isinstance(values, Mapping):
             for k, v in values.items():
-                raw[self.rig.raw_index(k)] = v
+                self._raw[self.rig.raw_index(k)] = v
         else:
-            raw[:] = self.rig._vector(values, self.rig._raw_index, len(raw), "raw")
+            self._raw[:] = self.rig._vector(values, self.rig._raw_index, len(self._raw), "raw")
 
     def map_gui_to_raw(self) -> None:
-        self.controls[:self.rig.layout.raw] = self.rig.gui_to_raw(self.gui)
+        self._raw[:] = self.rig.gui_to_raw(self.gui)
 
     def map_raw_to_gui(self) -> None:
-        self.gui[:] = self.rig.raw_to_gui(self.controls[:self.rig.layout.raw])
+        self.gui[:] = self.rig.raw_to_gui(self._raw)
 
     def calculate(self) -> Outputs:
-        """Evaluate the current state and return its outputs."""
-        self.rig.calculate(self.frame, self._lod)
-        return self.outputs
+        """Evaluate the current state (one compiled call where the rig has a
+        :class:`~dnarig.rig.pipeline.Program`) and return its outputs: views of the instance's
+        state, overwritten by the next call (``.copy()`` what you keep)."""
+        if self._program is not None:
+            self._program.run(self._state, self._lod)
+        else:
+            self.rig.calculate(self.frame, self._lod)
+        return self._outputs
 
     @property
     def outputs(self) -> Outputs:
-        return self.rig.outputs(self.frame)
+        """The current outputs (views of the instance's state, as :meth:`calculate` returns)."""
+        return self._outputs
