@@ -82,3 +82,13 @@ class ClipError(DNAError):
 
 class DNAWarning(UserWarning):
     """Something was dropped or adjusted while converting (e.g. writing an older version)."""
+
+
+class TimelineError(ClipError):
+    """A timeline file (:mod:`dnarig.anim.mix`) is unusable: ``path`` names the file and
+    ``where`` the JSON path of the bad value (``$.layers[2].mask.regions[0]``)."""
+
+    def __init__(self, message: str, *, path: Optional[os.PathLike | str] = None, where: Optional[str] = None) -> None:
+        super().__init__(message, path=path)
+        self.where = where
+        self.args = (": ".join(p for p in (self.path, where, message) if p),)

@@ -13,7 +13,7 @@ import re
 __all__ = ["REGIONS", "control_region"]
 
 #: regions in board order
-REGIONS = ("brows", "eyes", "nose", "cheeks", "mouth", "jaw", "tongue", "neck", "other")
+REGIONS = ("brows", "eyes", "nose", "cheeks", "mouth", "jaw", "tongue", "neck", "head", "other")
 
 # name-part prefixes (lower case) per region, checked in this order
 _PREFIXES = (
@@ -21,6 +21,7 @@ _PREFIXES = (
     ("nose", "nose"), ("nasolabial", "nose"), ("cheek", "cheeks"),
     ("mouth", "mouth"), ("lip", "mouth"), ("teeth", "mouth"), ("tooth", "mouth"),
     ("jaw", "jaw"), ("chin", "jaw"), ("tongue", "tongue"), ("neck", "neck"), ("throat", "neck"),
+    ("head", "head"), ("ear", "head"), ("temple", "head"), ("scalp", "head"),
 )
 
 _NAME = re.compile(r"^CTRL_(?:[LRC]_)?(?P<part>[A-Za-z0-9]+)(?:_(?P<detail>[A-Za-z0-9_]+))?(?:\.\w+)?$")
