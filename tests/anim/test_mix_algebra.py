@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dnarig.anim.clip import Clip
-from support.mixing import ramp_clip
+from support.mixing import demo_rig, make_timeline, ramp_clip  # noqa: F401 (fixtures)
 
 MOUTH = ("CTRL_L_mouth_cornerPull.ty", "CTRL_R_mouth_cornerPull.ty", "CTRL_C_jaw.ty")
 BROWS = ("CTRL_L_brow_raiseIn.ty", "CTRL_R_brow_raiseIn.ty")

@@ -9,6 +9,7 @@ import pytest
 
 from dnarig.anim.mix import look_at
 from dnarig.anim.mix.procedural import Blinks, Breathing, Idle, Saccades
+from support.mixing import demo_rig, make_timeline  # noqa: F401 (fixtures)
 
 
 def _runs(mask: np.ndarray) -> list:
