@@ -7,7 +7,10 @@ It writes, into one folder:
   (open it in Blender, three.js's editor or any glTF viewer);
 - ``demo_sheet.png`` — a contact sheet of the face at each expression;
 - ``demo_clip.json`` — the control curves of the sequence, a clip ``dnarig eval`` and
-  ``dnarig export --anim`` accept.
+  ``dnarig export --anim`` accept;
+- ``mix/`` — a real take mixed with an emotion layer, procedural blinks and saccades and a
+  light reaction (:func:`mix_demo`): the timeline and take to rerun with ``dnarig mix``, the
+  baked clip ``demo_mix.json``, ``demo_mix.glb`` and the contact sheet ``demo_mix_sheet.png``.
 """
 
 from __future__ import annotations
@@ -20,7 +23,10 @@ import numpy as np
 
 from dnarig.cli.common import dump_json
 
-__all__ = ["expression_clip", "run_demo"]
+__all__ = ["expression_clip", "run_demo", "mix_demo"]
+
+#: times (seconds) of the mixed take shown in its contact sheet
+MIX_SHEET_TIMES = (0.3, 1.0, 1.6, 2.4, 3.2, 4.0, 4.6, 5.6)
 
 
 def expression_clip(expressions: Mapping[str, Mapping[str, float]], fps: float = 30.0, hold: float = 0.5,
@@ -62,6 +68,43 @@ def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict
     write_clip(clip, paths["clip"])
     export_glb(dna, paths["glb"], lod=lod, clip=clip, rig=rig)
     contact_sheet(dna, DEMO_EXPRESSIONS, paths["png"], lod=lod)
+    paths.update(mix_demo(out, dna, rig, lod=lod))
+    return paths
+
+
+def mix_demo(out_dir: Union[str, Path], dna, rig, *, lod: int = 0) -> dict[str, Path]:
+    """Mix the package's ``demo_timeline.json`` (the bundled real take, eyes masked out, under
+    an emotion layer, procedural blinks and saccades and a light reaction) on ``rig`` and
+    write into ``out_dir/mix``: the timeline and take, the baked clip, a ``.glb`` with it as
+    animation and a contact sheet at :data:`MIX_SHEET_TIMES`, each labelled with the events
+    that weigh in then (the take, blinks and saccades run throughout). Returns ``{"mix_timeline", "mix_clip", "mix_glb", "mix_png"}``."""
+    import shutil
+    from importlib.resources import as_file, files
+
+    from dnarig.anim.mix import Timeline
+    from dnarig.exchange.clip_files import write_clip
+    from dnarig.exchange.gltf import export_glb
+    from dnarig.exchange.timeline_files import read_timeline
+    from dnarig.mesh.render import contact_sheet
+
+    out = Path(out_dir) / "mix"
+    out.mkdir(parents=True, exist_ok=True)
+    with as_file(files("dnarig.anim") / "data") as data:
+        for name in ("demo_timeline.json", "demo_take.json", "LICENSE-demo_take.txt"):
+            shutil.copyfile(data / name, out / name)
+    spec = read_timeline(out / "demo_timeline.json")
+    timeline = Timeline(rig, spec, lod=lod)
+    clip = timeline.bake()
+    paths = {"mix_timeline": out / "demo_timeline.json", "mix_clip": out / "demo_mix.json",
+             "mix_glb": out / "demo_mix.glb", "mix_png": out / "demo_mix_sheet.png"}
+    write_clip(clip, paths["mix_clip"])
+    export_glb(dna, paths["mix_glb"], lod=lod, clip=clip, rig=rig)
+    sheet = {}
+    for t in MIX_SHEET_TIMES:
+        k = min(int(round(t * clip.fps)), clip.frame_count - 1)
+        events = [l.name for l in timeline.layers if l.start > 0 and l.weights(np.array([k / clip.fps]))[0] > 0.05]
+        sheet[f"{k / clip.fps:.1f} s {' + '.join(events)}"] = dict(zip(clip.names, clip.values[k].tolist()))
+    contact_sheet(dna, sheet, paths["mix_png"], lod=lod)
     return paths
 
 
@@ -78,6 +121,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"  animated glTF  {paths['glb']}  (open in Blender or any glTF viewer)")
         print(f"  contact sheet  {paths['png']}")
         print(f"  control clip   {paths['clip']}")
+        print(f"  mixed take     {paths['mix_glb']}, {paths['mix_png']} (dnarig mix {paths['mix_timeline']})")
         print("next: dnarig view (live face board), dnarig eval --clip " + str(paths["clip"]))
     return 0
 
