@@ -41,6 +41,7 @@ from dnarig.exchange.clip_files import read_clip
 from dnarig.exchange.gltf import export_glb
 from dnarig.dna.model import DNA
 from dnarig.viewer.board import Board
+from dnarig.viewer.layers import layer_routes
 from dnarig.viewer.protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
 
 __all__ = ["create_app", "serve", "STATIC_DIR"]
@@ -270,6 +271,7 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         WebSocketRoute("/ws", websocket),
         Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
     ]
+    routes += layer_routes(board)  # the layers panel (viewer/layers.py)
     app = Starlette(routes=routes)
     app.state.board = board
     return app

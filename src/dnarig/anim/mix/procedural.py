@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 import re
 import threading
-from dataclasses import dataclass, field
-from typing import Any, Callable, Optional, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import numpy as np
 

@@ -17,20 +17,18 @@ by frame, bit for bit the frames ``evaluate`` gives in one batch, given the same
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
 from dnarig.errors import TimelineError
 from dnarig.anim.clip import Clip
-from dnarig.anim.mix.curves import Curve
 from dnarig.anim.mix.layers import ClipSource, Layer, PoseSource, ProceduralSource, apply
-from dnarig.anim.mix.procedural import Saccades, look_at, make_procedural
+from dnarig.anim.mix.procedural import look_at, make_procedural
 from dnarig.anim.mix.reactions import EMOTIONS, REACTIONS, reaction_pose
 from dnarig.anim.mix.spec import LayerSpec, TimelineSpec
 
-__all__ = ["Timeline", "gui_ranges", "LOOKAHEAD"]
+__all__ = ["Timeline", "gui_ranges", "reaction_spec", "LOOKAHEAD"]
 
 #: frames the live playhead mixes ahead in one batch (dropped when an event is triggered)
 LOOKAHEAD = 64
@@ -63,7 +61,7 @@ class Timeline:
         self._undriven = np.setdiff1d(np.arange(len(rig.raw_names)), rig.gui_to_raw_table.outputs)
         self._specs = list(spec.layers)
         self.lod = lod
-        self.layers: list[Layer] = self._compile(self._specs)
+        self.layers: list[Layer] = self.compile_layers(self._specs)
         self.reset()
 
     # ------------------------------------------------------------------ compiling
@@ -130,9 +128,9 @@ class Timeline:
             base["end"], base["fade_out"] = emotion_end
         return Layer(columns=columns, source=PoseSource(values), reference=np.zeros(len(columns)), **base)
 
-    def _compile(self, specs: Sequence[LayerSpec]) -> list:
-        """Layers of ``specs``; each emotion event ends where the next one (by time) starts,
-        fading out over that one's crossfade."""
+    def compile_layers(self, specs: Sequence[LayerSpec]) -> list:
+        """Layers of ``specs`` for this rig; each emotion event ends where the next one (by
+        time) starts, fading out over that one's crossfade."""
         emotions = sorted((s.start, k) for k, s in enumerate(specs) if s.kind == "event" and s.event == "emotion")
         ends: dict = {}
         for (at, k), nxt in zip(emotions, emotions[1:] + [None]):
@@ -227,25 +225,34 @@ class Timeline:
             self.time += 1.0 / self.fps if dt is None else float(dt)
         return out
 
-    def trigger(self, event: str, *, at: Optional[float] = None, intensity: float = 1.0,
-                emotion: Optional[str] = None, attack: Optional[float] = None, hold: Optional[float] = None,
-                release: Optional[float] = None, crossfade: Optional[float] = None) -> LayerSpec:
-        """Start a reaction (``light``, ``startle`` or ``emotion``) at the playhead (or ``at``):
-        the same as an event layer with these fields at the end of the timeline's layers."""
-        if event not in REACTIONS:
-            raise ValueError(f"unknown reaction {event!r}; choose from {', '.join(REACTIONS)}")
-        if event == "emotion" and emotion not in EMOTIONS:
-            raise ValueError(f"unknown emotion {emotion!r}; choose from {', '.join(EMOTIONS)}")
-        at = self.time if at is None else float(at)
-        _, a, h, r = REACTIONS[event]
-        if event == "emotion":
-            a = r = a if crossfade is None else float(crossfade)
-        else:
-            a, h, r = (a if attack is None else attack), (h if hold is None else hold), (r if release is None else release)
-        spec = LayerSpec(where=f"$.layers[{len(self._specs)}]", kind="event", name=event if not emotion else emotion,
-                         mode="additive", event=event, emotion=emotion or "", intensity=float(intensity),
-                         start=at, fade_in=a, fade_out=r, end=at + a + h + r)
+    def trigger(self, event: str, **fields: Any) -> LayerSpec:
+        """Start a reaction (``light``, ``startle`` or ``emotion``) at the playhead (or ``at=``),
+        with the fields of :func:`reaction_spec`: the same as an event layer with these fields
+        at the end of the timeline's layers."""
+        fields.setdefault("at", self.time)
+        spec = reaction_spec(event, index=len(self._specs), **fields)
         self._specs.append(spec)
-        self.layers = self._compile(self._specs)
+        self.layers = self.compile_layers(self._specs)
         self._ahead = None
         return spec
+
+
+def reaction_spec(event: str, at: float, *, index: int = 0, intensity: float = 1.0, emotion: Optional[str] = None,
+                  attack: Optional[float] = None, hold: Optional[float] = None, release: Optional[float] = None,
+                  crossfade: Optional[float] = None) -> LayerSpec:
+    """The event layer of a reaction at ``at`` seconds (what a timeline file's
+    ``{"event": ..., "at": ...}`` gives), named as layer ``index``; fields left out take the
+    reaction's defaults (:data:`dnarig.anim.mix.reactions.REACTIONS`)."""
+    if event not in REACTIONS:
+        raise ValueError(f"unknown reaction {event!r}; choose from {', '.join(REACTIONS)}")
+    if event == "emotion" and emotion not in EMOTIONS:
+        raise ValueError(f"unknown emotion {emotion!r}; choose from {', '.join(EMOTIONS)}")
+    _, a, h, r = REACTIONS[event]
+    if event == "emotion":
+        a = r = a if crossfade is None else float(crossfade)
+    else:
+        a, h, r = (a if attack is None else attack), (h if hold is None else hold), (r if release is None else release)
+    at = float(at)
+    return LayerSpec(where=f"$.layers[{index}]", kind="event", name=emotion or event, mode="additive", event=event,
+                     emotion=emotion or "", intensity=float(intensity), start=at, fade_in=a, fade_out=r,
+                     end=at + a + h + r)

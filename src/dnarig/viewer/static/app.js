@@ -474,4 +474,10 @@ viewer.projectBox = (indices) => {
   return box;
 };
 
+/** Set every GUI control (those left out to their default) and send the pose (for layers.js). */
+viewer.setControls = (values) => {
+  viewer.rig.controls.forEach((c) => setValue(c.name, values[c.name] ?? defaultOf(c)));
+  changed();
+};
+
 main().catch((e) => { viewer.errors.push(String(e)); setStatus(String(e)); console.error(e); });
