@@ -182,3 +182,18 @@ def test_mixing_controls_is_not_mixing_outputs_psd(make_timeline, demo_rig):
     channel = demo_rig.blend_shape_names.index("jawOpen_mouthCornerPullL")
     assert mixed.blend_shapes[0, channel] == pytest.approx(0.25)
     assert 0.5 * jaw.blend_shapes[channel] + 0.5 * pull.blend_shapes[channel] == 0.0
+
+
+def test_raw_space_layers_apply_after_the_gui_mapping(make_timeline, demo_rig):
+    clips = {"jaw.json": Clip(30.0, ("CTRL_C_jaw.ty",), np.float32([[0.5]])),
+             "raw.json": Clip(30.0, ("CTRL_expressions.jawOpen",), np.float32([[0.3]]), kind="raw")}
+    tl = make_timeline({"fps": 30, "duration": 0.0, "layers": [
+        {"clip": "jaw.json"}, {"clip": "raw.json", "space": "raw", "mode": "additive"}]}, clips)
+    assert tl.kind == "raw"
+    raw = tl.controls()[0]
+    jaw_open = demo_rig.raw_names.index("CTRL_expressions.jawOpen")
+    assert raw[jaw_open] == np.float32(0.8)  # jaw.ty 0.5 maps to jawOpen 0.5 on the demo head, + 0.3
+    assert tl.bake().names == tuple(demo_rig.raw_names[i] for i in [jaw_open])
+    assert tl.evaluate().raw[0, jaw_open] == np.float32(0.8)
+    only_raw = make_timeline({"fps": 30, "duration": 0.0, "space": "raw", "layers": [{"clip": "raw.json"}]}, clips)
+    assert only_raw.controls()[0, jaw_open] == np.float32(0.3)

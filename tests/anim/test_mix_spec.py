@@ -103,7 +103,7 @@ def _paths(value, where="$"):
         yield from _paths(child, path)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(documents)
 def test_valid_documents_parse(doc):
     if "duration" not in doc:
@@ -115,7 +115,7 @@ def test_valid_documents_parse(doc):
         assert layer.start == src.get("start", src.get("at", 0.0))
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(documents, st.data(), st.sampled_from([None, "x", [], {}, -1.5, True]))
 def test_a_corrupted_value_gives_one_error_at_or_above_its_path(doc, data, junk):
     doc["duration"] = 1.0

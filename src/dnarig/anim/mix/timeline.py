@@ -182,10 +182,13 @@ class Timeline:
         return self._evaluate(self.controls(times), self.lod if lod is None else lod)
 
     def bake(self) -> Clip:
-        """The mix at every frame as a clip of the controls some layer writes (rig order)."""
+        """The mix at every frame as a clip of the controls some layer writes, in rig order (for
+        a raw mix, also every raw control the GUI layers moved off its rest value)."""
         values = self.controls()
-        used = np.unique(np.concatenate([l.columns for l in self.layers if l.space == self.kind] or
-                                        [np.zeros(0, np.intp)]))
+        used = [l.columns for l in self.layers if l.space == self.kind]
+        if self.kind == "raw":
+            used.append(np.flatnonzero((values != np.asarray(self.rig.rest_raw, np.float32)).any(axis=0)))
+        used = np.unique(np.concatenate(used + [np.zeros(0, np.intp)]).astype(np.intp))
         names = self._names(self.kind)
         if not len(used):
             used = np.arange(len(names))
