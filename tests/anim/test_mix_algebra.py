@@ -197,3 +197,16 @@ def test_raw_space_layers_apply_after_the_gui_mapping(make_timeline, demo_rig):
     assert tl.evaluate().raw[0, jaw_open] == np.float32(0.8)
     only_raw = make_timeline({"fps": 30, "duration": 0.0, "space": "raw", "layers": [{"clip": "raw.json"}]}, clips)
     assert only_raw.controls()[0, jaw_open] == np.float32(0.3)
+
+
+def test_masks_by_region_side_and_name():
+    from dnarig.anim.mix import Mask
+    names = ["CTRL_L_brow_down.ty", "CTRL_R_brow_down.ty", "CTRL_L_eye_cheekRaise.ty", "CTRL_C_jaw.ty",
+             "CTRL_neck_throatUpDown.ty", "CTRL_C_headTurn.ty", "CTRL_L_ear_up.ty"]
+    pick = lambda mask: [n for n, keep in zip(names, mask.select(names)) if keep]  # noqa: E731
+    assert pick(Mask(("brow",), ("L",))) == ["CTRL_L_brow_down.ty"]
+    assert pick(Mask(("cheek", "neck", "head"))) == ["CTRL_L_eye_cheekRaise.ty", "CTRL_neck_throatUpDown.ty",
+                                                     "CTRL_C_headTurn.ty"]
+    assert pick(Mask(None, ("C",))) == ["CTRL_C_jaw.ty", "CTRL_neck_throatUpDown.ty", "CTRL_C_headTurn.ty"]
+    assert pick(Mask(controls=("CTRL_L_ear_up.ty",))) == ["CTRL_L_ear_up.ty"]
+    assert pick(Mask(("jaw",), controls=("CTRL_L_ear_up.ty",))) == ["CTRL_C_jaw.ty", "CTRL_L_ear_up.ty"]

@@ -21,7 +21,7 @@ _PREFIXES = (
     ("nose", "nose"), ("nasolabial", "nose"), ("cheek", "cheeks"),
     ("mouth", "mouth"), ("lip", "mouth"), ("teeth", "mouth"), ("tooth", "mouth"),
     ("jaw", "jaw"), ("chin", "jaw"), ("tongue", "tongue"), ("neck", "neck"), ("throat", "neck"),
-    ("head", "head"), ("ear", "head"), ("temple", "head"), ("scalp", "head"),
+    ("head", "head"), ("scalp", "head"),
 )
 
 _NAME = re.compile(r"^CTRL_(?:[LRC]_)?(?P<part>[A-Za-z0-9]+)(?:_(?P<detail>[A-Za-z0-9_]+))?(?:\.\w+)?$")
