@@ -1,7 +1,8 @@
 """Compiled layers: a source of control values over time, where they go, and a weight.
 
 A layer writes ``columns (K,)`` of the mix (GUI or raw control indices). At times ``t (N,)``
-float64 its :meth:`Layer.weights` are ``(N,)`` and its :meth:`Layer.values` ``(N, K)``;
+float64 its :meth:`Layer.weights` are ``(N,)`` float64 and its :meth:`Layer.values` ``(N, K)``
+(mixed in float32);
 :func:`apply` folds it into the mix below it:
 
 - ``override`` at weight ``w``: ``(1 − w)·below + w·layer``;
@@ -27,7 +28,7 @@ __all__ = ["Layer", "ClipSource", "ProceduralSource", "PoseSource", "apply"]
 
 @dataclass(frozen=True, eq=False)
 class ClipSource:
-    """A clip's frames ``values (F, S)`` float64 at ``fps``, read at local time ``u``:
+    """A clip's frames ``values (F, S)`` float32 at ``fps``, read at local time ``u``:
     clip time ``trim_in + warp(u)·speed`` (``u·speed`` without a warp), looping over
     ``[trim_in, trim_out)`` or holding ``trim_out`` (the last frame by default)."""
 
@@ -43,7 +44,7 @@ class ClipSource:
     def of(cls, clip: Clip, columns: np.ndarray, trim: tuple = (0.0, None), **kw: Any) -> "ClipSource":
         last = (clip.frame_count - 1) / clip.fps
         out = last if trim[1] is None else min(float(trim[1]), last)
-        return cls(clip.values[:, columns].astype(np.float64), clip.fps, float(trim[0]), out, **kw)
+        return cls(np.ascontiguousarray(clip.values[:, columns], np.float32), clip.fps, float(trim[0]), out, **kw)
 
     def __call__(self, u: np.ndarray) -> np.ndarray:
         local = self.warp(u) if self.warp is not None else u
@@ -57,8 +58,9 @@ class ClipSource:
         last = len(self.values) - 1
         i0 = np.clip(np.floor(p), 0, last).astype(np.intp)
         i1 = np.minimum(i0 + 1, last)
-        frac = (p - i0)[:, None]
-        return self.values[i0] + frac * (self.values[i1] - self.values[i0])
+        frac = (p - i0).astype(np.float32)[:, None]
+        v0 = self.values[i0]
+        return v0 + frac * (self.values[i1] - v0)
 
     def at_start(self) -> np.ndarray:
         """The values at the trim start, ``(S,)``: the ``first_frame`` reference."""
@@ -125,16 +127,23 @@ class Layer:
 
 
 def apply(mix: np.ndarray, layer: Layer, t: np.ndarray) -> None:
-    """Fold ``layer`` into ``mix (N, C)`` float64 in place at times ``t (N,)``."""
+    """Fold ``layer`` into ``mix (N, C)`` float32 in place at times ``t (N,)`` float64 (only the
+    frames where its weight is not 0 are touched)."""
     if not layer.enabled or not len(layer.columns):
         return
     w = layer.weights(t)
-    if not w.any():
+    rows = np.flatnonzero(w)
+    if not len(rows):
         return
-    v = layer.values(t)
-    below = mix[:, layer.columns]
-    w = w[:, None]
-    if layer.mode == "override":
-        mix[:, layer.columns] = (1.0 - w) * below + w * v
+    if len(rows) < len(t):
+        t, w = t[rows], w[rows]
+        index = np.ix_(rows, layer.columns)
     else:
-        mix[:, layer.columns] = below + w * (v - layer.reference)
+        index = (slice(None), layer.columns)
+    v = np.asarray(layer.values(t), np.float32)
+    below = mix[index]
+    w = w.astype(np.float32)[:, None]
+    if layer.mode == "override":
+        mix[index] = (1.0 - w) * below + w * v
+    else:
+        mix[index] = below + w * (v - layer.reference)

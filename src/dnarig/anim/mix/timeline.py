@@ -55,7 +55,7 @@ class Timeline:
     def __init__(self, rig: Any, spec: TimelineSpec, lod: int = 0) -> None:
         self.rig, self.spec = rig, spec
         self.fps, self.duration, self.space = spec.fps, spec.duration, spec.space
-        self.lo, self.hi = gui_ranges(rig)
+        self.lo, self.hi = (r.astype(np.float32) for r in gui_ranges(rig))
         self._gui_index = {n: i for i, n in enumerate(rig.gui_names)}
         self._raw_index = {n: i for i, n in enumerate(rig.raw_names)}
         self._undriven = np.setdiff1d(np.arange(len(rig.raw_names)), rig.gui_to_raw_table.outputs)
@@ -100,7 +100,7 @@ class Timeline:
                 reference = source.at_start()
             else:
                 rest = np.zeros(len(self.rig.gui_names)) if spec.space == "gui" else self.rig.rest_raw
-                reference = np.asarray(rest, np.float64)[columns]
+                reference = np.asarray(rest, np.float32)[columns]
             return Layer(columns=columns, source=source, reference=reference, **base)
         if spec.kind == "procedural":
             params = dict(spec.params)
@@ -113,7 +113,7 @@ class Timeline:
             generator = make_procedural(spec.procedural, spec.seed, **params)
             columns, picks = self._columns(spec, generator.controls, spec.where)
             return Layer(columns=columns, source=ProceduralSource(generator, picks),
-                         reference=np.zeros(len(columns)), **base)
+                         reference=np.zeros(len(columns), np.float32), **base)
         if spec.pose:
             pose = dict(spec.pose)
             for name in pose:
@@ -123,10 +123,10 @@ class Timeline:
             pose = reaction_pose(spec.event, spec.emotion or "neutral")
         names = list(pose)
         columns, picks = self._columns(spec, names, spec.where)
-        values = np.array([pose[names[k]] for k in picks], np.float64) * spec.intensity
+        values = (np.array([pose[names[k]] for k in picks], np.float64) * spec.intensity).astype(np.float32)
         if spec.event == "emotion":
             base["end"], base["fade_out"] = emotion_end
-        return Layer(columns=columns, source=PoseSource(values), reference=np.zeros(len(columns)), **base)
+        return Layer(columns=columns, source=PoseSource(values), reference=np.zeros(len(columns), np.float32), **base)
 
     def compile_layers(self, specs: Sequence[LayerSpec]) -> list:
         """Layers of ``specs`` for this rig; each emotion event ends where the next one (by
@@ -155,22 +155,21 @@ class Timeline:
         t = self.frame_times() if times is None else np.asarray(times, np.float64).reshape(-1)
         layers = self.layers if layers is None else layers
         if self.space == "gui":
-            mix = np.zeros((len(t), len(self.rig.gui_names)))
+            mix = np.zeros((len(t), len(self.rig.gui_names)), np.float32)
             for layer in layers:
                 if layer.space == "gui":
                     apply(mix, layer, t)
-            gui = np.clip(mix, self.lo, self.hi).astype(np.float32)
+            gui = np.clip(mix, self.lo, self.hi, out=mix)
             if not any(l.space == "raw" for l in layers):
                 return gui
-            raw = self.rig.gui_to_raw(gui).astype(np.float64)
-            undriven = self._undriven
-            raw[:, undriven] = np.asarray(self.rig.rest_raw, np.float64)[undriven]
+            raw = self.rig.gui_to_raw(gui)
+            raw[:, self._undriven] = self.rig.rest_raw[self._undriven]
         else:
-            raw = np.tile(np.asarray(self.rig.rest_raw, np.float64), (len(t), 1))
+            raw = np.tile(self.rig.rest_raw, (len(t), 1))
         for layer in layers:
             if layer.space == "raw":
                 apply(raw, layer, t)
-        return raw.astype(np.float32)
+        return raw
 
     def _evaluate(self, controls: np.ndarray, lod: int) -> Any:
         if self.kind == "gui":
