@@ -12,6 +12,7 @@ import pytest
 import dnarig
 from dnarig.cli import main
 from dnarig.rigs.synth import synthesize
+from support.mixing import demo_rig  # noqa: F401 (fixture)
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "anim"
 
@@ -60,3 +61,24 @@ def test_bad_timeline_is_one_line_naming_file_and_path(capsys, tmp_path):
     assert code == 1
     assert err.count("\n") == 1 and f"{bad}: $.layers[1].mask.regions[0]:" in err
     assert not (tmp_path / "o.json").exists()
+
+
+def test_the_shipped_demo_timeline_mixes_the_take_on_the_demo_head(demo_rig):
+    from importlib.resources import as_file, files
+
+    from dnarig.anim.mix import Timeline
+    from dnarig.exchange.clip_files import read_clip
+    from dnarig.exchange.timeline_files import read_timeline
+
+    with as_file(files("dnarig.anim") / "data") as data:
+        take = read_clip(data / "demo_take.json")
+        clip = Timeline(demo_rig, read_timeline(data / "demo_timeline.json")).bake()
+        assert (data / "LICENSE-demo_take.txt").read_text().startswith("MIT License")
+    assert take.frame_count == 181 and clip.frame_count == 181 and clip.fps == 30.0
+    values = dict(zip(clip.names, clip.values.T))
+    # the take drives the jaw (happy adds none to it) ...
+    np.testing.assert_array_equal(values["CTRL_C_jaw.ty"], take.values[:, take.names.index("CTRL_C_jaw.ty")])
+    # ... but not the eyes: the lids are the procedural blinks, and the flashlight's at 4.5 s
+    lids = values["CTRL_L_eye_blink.ty"]
+    assert lids[:15].max() == 0.0 and lids.max() == 1.0
+    assert lids[int(4.5 * 30)] >= 0.45 * 0.9 - 1e-6

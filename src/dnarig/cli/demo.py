@@ -49,7 +49,7 @@ def expression_clip(expressions: Mapping[str, Mapping[str, float]], fps: float =
 
 def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict[str, Path]:
     """Build the demo head, evaluate its expression sequence, and write the files above.
-    Returns ``{"dna", "glb", "png", "clip"}`` paths."""
+    Returns ``{"dna", "glb", "png", "clip"}`` paths (and writes ``mix/``, see :func:`mix_demo`)."""
     from dnarig.exchange.clip_files import write_clip
     from dnarig.rigs.demo_head import DEMO_EXPRESSIONS, demo_head
     from dnarig.exchange.gltf import export_glb
@@ -68,7 +68,7 @@ def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict
     write_clip(clip, paths["clip"])
     export_glb(dna, paths["glb"], lod=lod, clip=clip, rig=rig)
     contact_sheet(dna, DEMO_EXPRESSIONS, paths["png"], lod=lod)
-    paths.update(mix_demo(out, dna, rig, lod=lod))
+    mix_demo(out, dna, rig, lod=lod)  # the layered take, into out/mix/
     return paths
 
 
@@ -77,7 +77,8 @@ def mix_demo(out_dir: Union[str, Path], dna, rig, *, lod: int = 0) -> dict[str, 
     an emotion layer, procedural blinks and saccades and a light reaction) on ``rig`` and
     write into ``out_dir/mix``: the timeline and take, the baked clip, a ``.glb`` with it as
     animation and a contact sheet at :data:`MIX_SHEET_TIMES`, each labelled with the events
-    that weigh in then (the take, blinks and saccades run throughout). Returns ``{"mix_timeline", "mix_clip", "mix_glb", "mix_png"}``."""
+    that weigh in then (the take, blinks and saccades run throughout). Returns
+    ``{"mix_timeline", "mix_clip", "mix_glb", "mix_png"}``."""
     import shutil
     from importlib.resources import as_file, files
 
@@ -121,7 +122,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"  animated glTF  {paths['glb']}  (open in Blender or any glTF viewer)")
         print(f"  contact sheet  {paths['png']}")
         print(f"  control clip   {paths['clip']}")
-        print(f"  mixed take     {paths['mix_glb']}, {paths['mix_png']} (dnarig mix {paths['mix_timeline']})")
+        mix = paths["dna"].parent / "mix"
+        print(f"  mixed take     {mix}/  (.glb, contact sheet, clip; dnarig mix {mix / 'demo_timeline.json'})")
         print("next: dnarig view (live face board), dnarig eval --clip " + str(paths["clip"]))
     return 0
 
