@@ -12,9 +12,10 @@ Defaults and where they come from:
   conversation); a blink closes in about 0.1 s, stays closed up to a few tens of ms and opens
   more slowly (Stern, Walrath & Goldstein 1984: ~100 ms closing, ≤ 300 ms occluded, reopening);
   a fifth of the blinks are partial (the lids stop at 50–85 %).
-- **Saccades**: fixations of 0.2–0.9 s (gamma, mean ~0.45 s), saccade amplitudes exponential
-  with a 4° mean (capped at 15°), duration from the main sequence ``21 ms + 2.2 ms/°``
-  (Carpenter 1988), and micro-saccades (~0.3°, 20 ms) about twice a second in a fixation.
+- **Saccades**: fixations of 0.2 s plus a gamma-distributed rest (mean 0.45 s in all), each at a
+  point drawn around the gaze centre (normal, 4° yaw and 2.5° pitch standard deviations, within
+  15°), reached in the main-sequence duration ``21 ms + 2.2 ms/°`` (Carpenter 1988); and
+  micro-saccades (0.2° standard deviation, 20 ms) about twice a second.
 - **Breathing**: 15 breaths a minute (a resting adult breathes 12–20), inhale 40 % of a cycle.
 - **Idle**: smooth value noise, a key every 0.8 s, a few hundredths of a control's range.
 """

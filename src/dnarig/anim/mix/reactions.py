@@ -9,10 +9,9 @@ ones it has. Every reaction is additive over the layers below it, scaled by ``in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Mapping
 
-__all__ = ["REACTIONS", "EMOTIONS", "Reaction", "reaction_pose"]
+__all__ = ["REACTIONS", "EMOTIONS", "reaction_pose"]
 
 
 def _both(pose: Mapping[str, float]) -> dict:
@@ -56,21 +55,6 @@ EMOTIONS = {
                         "CTRL_{S}_brow_down.ty": 0.5, "CTRL_{S}_eye_squintInner.ty": 0.3,
                         "CTRL_{S}_mouth_cornerDepress.ty": 0.3}),
 }
-
-
-@dataclass(frozen=True)
-class Reaction:
-    """One event: ``kind`` (a :data:`REACTIONS` key) at time ``at`` with ``intensity``,
-    ``attack``/``hold``/``release`` seconds (``hold`` may be ``inf``) and for ``emotion`` the
-    pose ``{control: value}`` it crossfades to."""
-
-    kind: str
-    at: float
-    intensity: float = 1.0
-    attack: float = 0.0
-    hold: float = 0.0
-    release: float = 0.0
-    pose: tuple = ()  # ((control, value), ...)
 
 
 def reaction_pose(kind: str, emotion: str = "neutral") -> dict:
