@@ -210,3 +210,13 @@ def test_masks_by_region_side_and_name():
     assert pick(Mask(None, ("C",))) == ["CTRL_C_jaw.ty", "CTRL_neck_throatUpDown.ty", "CTRL_C_headTurn.ty"]
     assert pick(Mask(controls=("CTRL_L_ear_up.ty",))) == ["CTRL_L_ear_up.ty"]
     assert pick(Mask(("jaw",), controls=("CTRL_L_ear_up.ty",))) == ["CTRL_C_jaw.ty", "CTRL_L_ear_up.ty"]
+
+
+def test_time_warp_maps_layer_time_to_clip_time(make_timeline, demo_rig):
+    frames = np.arange(10, dtype=np.float32)[:, None] / 10  # frame k holds k / 10
+    clips = {"c.json": Clip(10.0, ("CTRL_C_jaw.ty",), frames)}
+    tl = make_timeline({"fps": 10, "duration": 3.0, "layers": [
+        {"clip": "c.json", "start": 1.0, "warp": {"times": [0.0, 1.0, 2.0], "values": [0.0, 0.2, 0.8]}}]}, clips)
+    got = tl.controls(np.array([1.0, 1.5, 2.0, 2.5, 3.0]))[:, demo_rig.gui_names.index("CTRL_C_jaw.ty")]
+    # layer time 0, 0.5, 1, 1.5, 2 → clip time 0, 0.1, 0.2, 0.5, 0.8 → frames 0, 1, 2, 5, 8
+    np.testing.assert_allclose(got, [0.0, 0.1, 0.2, 0.5, 0.8], atol=1e-7)
