@@ -10,7 +10,10 @@ It writes, into one folder:
   ``dnarig export --anim`` accept;
 - ``speech/`` — the head saying a LibriVox line (:func:`speech_demo`): the WAV, its lip-sync
   clip and visemes, an animated ``.glb`` and a GIF preview (and an MP4 with the sound where
-  ffmpeg is installed).
+  ffmpeg is installed);
+- ``mix/`` — a real take mixed with an emotion layer, procedural blinks and saccades and a
+  light reaction (:func:`mix_demo`): the timeline and take to rerun with ``dnarig mix``, the
+  baked clip ``demo_mix.json``, ``demo_mix.glb`` and the contact sheet ``demo_mix_sheet.png``.
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ import numpy as np
 
 from dnarig.cli.common import dump_json
 
-__all__ = ["expression_clip", "run_demo", "speech_demo"]
+__all__ = ["expression_clip", "run_demo", "speech_demo", "mix_demo"]
+
+#: times (seconds) of the mixed take shown in its contact sheet
+MIX_SHEET_TIMES = (0.3, 1.0, 1.6, 2.4, 3.2, 4.0, 4.6, 5.6)
 
 
 def expression_clip(expressions: Mapping[str, Mapping[str, float]], fps: float = 30.0, hold: float = 0.5,
@@ -46,7 +52,7 @@ def expression_clip(expressions: Mapping[str, Mapping[str, float]], fps: float =
 
 def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict[str, Path]:
     """Build the demo head, evaluate its expression sequence, and write the files above.
-    Returns ``{"dna", "glb", "png", "clip"}`` paths."""
+    Returns ``{"dna", "glb", "png", "clip"}`` paths (and writes ``mix/``, see :func:`mix_demo`)."""
     from dnarig.exchange.clip_files import write_clip
     from dnarig.rigs.demo_head import DEMO_EXPRESSIONS, demo_head
     from dnarig.exchange.gltf import export_glb
@@ -66,6 +72,7 @@ def run_demo(out_dir: Union[str, Path] = "dnarig-demo", *, lod: int = 0) -> dict
     export_glb(dna, paths["glb"], lod=lod, clip=clip, rig=rig)
     contact_sheet(dna, DEMO_EXPRESSIONS, paths["png"], lod=lod)
     paths.update(speech_demo(out / "speech", dna=dna, rig=rig, lod=lod))
+    mix_demo(out, dna, rig, lod=lod)  # the layered take, into out/mix/
     return paths
 
 
@@ -120,6 +127,43 @@ def speech_demo(out_dir: Union[str, Path], *, dna=None, rig=None, lod: int = 0,
     return paths
 
 
+def mix_demo(out_dir: Union[str, Path], dna, rig, *, lod: int = 0) -> dict[str, Path]:
+    """Mix the package's ``demo_timeline.json`` (the bundled real take, eyes masked out, under
+    an emotion layer, procedural blinks and saccades and a light reaction) on ``rig`` and
+    write into ``out_dir/mix``: the timeline and take, the baked clip, a ``.glb`` with it as
+    animation and a contact sheet at :data:`MIX_SHEET_TIMES`, each labelled with the events
+    that weigh in then (the take, blinks and saccades run throughout). Returns
+    ``{"mix_timeline", "mix_clip", "mix_glb", "mix_png"}``."""
+    import shutil
+    from importlib.resources import as_file, files
+
+    from dnarig.anim.mix import Timeline
+    from dnarig.exchange.clip_files import write_clip
+    from dnarig.exchange.gltf import export_glb
+    from dnarig.exchange.timeline_files import read_timeline
+    from dnarig.mesh.render import contact_sheet
+
+    out = Path(out_dir) / "mix"
+    out.mkdir(parents=True, exist_ok=True)
+    with as_file(files("dnarig.anim") / "data") as data:
+        for name in ("demo_timeline.json", "demo_take.json", "LICENSE-demo_take.txt"):
+            shutil.copyfile(data / name, out / name)
+    spec = read_timeline(out / "demo_timeline.json")
+    timeline = Timeline(rig, spec, lod=lod)
+    clip = timeline.bake()
+    paths = {"mix_timeline": out / "demo_timeline.json", "mix_clip": out / "demo_mix.json",
+             "mix_glb": out / "demo_mix.glb", "mix_png": out / "demo_mix_sheet.png"}
+    write_clip(clip, paths["mix_clip"])
+    export_glb(dna, paths["mix_glb"], lod=lod, clip=clip, rig=rig)
+    sheet = {}
+    for t in MIX_SHEET_TIMES:
+        k = min(int(round(t * clip.fps)), clip.frame_count - 1)
+        events = [l.name for l in timeline.layers if l.start > 0 and l.weights(np.array([k / clip.fps]))[0] > 0.05]
+        sheet[f"{k / clip.fps:.1f} s {' + '.join(events)}"] = dict(zip(clip.names, clip.values[k].tolist()))
+    contact_sheet(dna, sheet, paths["mix_png"], lod=lod)
+    return paths
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from dnarig.cli.demo import run_demo
     paths = run_demo(args.output, lod=args.lod)
@@ -136,6 +180,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"  speech         {paths['speech_gif']}  (the head saying a LibriVox line; clip "
               f"{paths['speech_clip'].name}, {paths['speech_glb'].name}"
               f"{', ' + paths['speech_mp4'].name + ' with sound' if 'speech_mp4' in paths else ''})")
+
+        mix = paths["dna"].parent / "mix"
+        print(f"  mixed take     {mix}/  (.glb, contact sheet, clip; dnarig mix {mix / 'demo_timeline.json'})")
         print("next: dnarig view (live face board), dnarig eval --clip " + str(paths["clip"]))
     return 0
 

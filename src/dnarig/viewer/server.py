@@ -41,6 +41,7 @@ from dnarig.exchange.clip_files import read_clip
 from dnarig.exchange.gltf import export_glb
 from dnarig.dna.model import DNA
 from dnarig.viewer.board import Board
+from dnarig.viewer.layers import layer_routes
 from dnarig.viewer.livelink import LiveLink
 from dnarig.viewer.protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
 
@@ -272,6 +273,7 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         WebSocketRoute("/ws", websocket),
         Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
     ]
+    routes += layer_routes(board)  # the layers panel (viewer/layers.py)
     live = LiveLink(board.rig, livelink_port) if livelink_port is not None else None  # Live Link Face packets
     routes = (live.routes() if live else LiveLink.disabled_routes()) + routes
     app = Starlette(routes=routes, lifespan=live.lifespan if live else None)
