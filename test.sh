@@ -15,5 +15,7 @@ if [ ! -x /usr/bin/chromium ]; then
     $SUDO apt-get install -y -qq chromium >/dev/null \
         || { $SUDO apt-get update -qq && $SUDO apt-get install -y -qq chromium >/dev/null; }
 fi
+# dnarig.torch (tests/torch): the CPU-only torch wheel that the [torch] extra pins (no CUDA packages)
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -e '.[torch]'
 .venv/bin/lint-imports --no-cache
 exec .venv/bin/python -m pytest -q "$@"
