@@ -39,7 +39,7 @@ class TorchMesh(nn.Module):
         cols = np.repeat(chans, 3)
         blend = torch.sparse_coo_tensor(torch.from_numpy(np.stack([rows, cols])),
                                         torch.from_numpy(np.asarray(mesh.delta_values, np.float32).reshape(-1)),
-                                        (3 * v, c)).coalesce()
+                                        (3 * v, c), check_invariants=True).coalesce()
         self.register_buffer("blend", blend)
         sj, sw = np.asarray(mesh.skin_joints, np.int64), np.asarray(mesh.skin_weights, np.float32)
         self.register_buffer("skin_joints", index_buffer(sj))

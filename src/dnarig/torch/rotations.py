@@ -17,6 +17,7 @@ import math
 
 import torch
 
+from dnarig.dna import libm32
 from dnarig.dna.rotations import _E2Q_SIGNS, _Q2E, _SEQUENCE_NAMES, DEG2RAD, EPS32, RAD2DEG
 
 from .base import safe_sqrt
@@ -38,14 +39,40 @@ def rad2deg(x: torch.Tensor) -> torch.Tensor:
     return x * (float(RAD2DEG) if x.dtype == torch.float32 else 180.0 / math.pi)
 
 
+def _sin_poly(x: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:
+    return ((x2 * libm32._SC_S3 + libm32._SC_S2) * (x * x2 * x2)) + (x * x2 * libm32._SC_S1 + x)
+
+
+def _cos_poly(x2: torch.Tensor) -> torch.Tensor:
+    x4 = x2 * x2
+    head = (x2 * libm32._SC_C1 + libm32._SC_C0) + x4 * libm32._SC_C2
+    return (x2 * libm32._SC_C4 + libm32._SC_C3) * (x4 * x2) + head
+
+
 def sincos(x: torch.Tensor) -> tuple:
-    """``(sin(x), cos(x))``; float32 through float64 and one rounding, which gives the
-    correctly rounded values glibc's ``sinf``/``cosf`` return (torch's float32 kernels can
-    be an ulp off)."""
-    if x.dtype == torch.float32:
-        wide = x.to(torch.float64)
-        return torch.sin(wide).to(x.dtype), torch.cos(wide).to(x.dtype)
-    return torch.sin(x), torch.cos(x)
+    """``(sin(x), cos(x))``. In float32 the values are those of the C library's ``sinf`` /
+    ``cosf`` that the numpy backend reproduces (:mod:`dnarig.dna.libm32`: reduction by pi/2 and
+    double polynomials, one rounding), for ``|x| < 120`` (beyond: float64 rounded once); the
+    gradients are the exact ``cos(x)`` and ``-sin(x)``."""
+    s, c = torch.sin(x), torch.cos(x)
+    if x.dtype != torch.float32:
+        return s, c
+    with torch.no_grad():
+        d = x.to(torch.float64)
+        n = (torch.trunc(d * libm32._SC_HPI_INV_2P24).to(torch.int64) + 0x800000) >> 24
+        r = d - n.to(torch.float64) * libm32._SC_HPI
+        r2 = r * r
+        sp, cp = _sin_poly(r, r2).to(torch.float32), _cos_poly(r2).to(torch.float32)
+        q = n & 3
+        odd = (q & 1).bool()
+        sin = torch.where(odd, cp, sp) * torch.where(q >= 2, -1.0, 1.0)
+        cos = torch.where(odd, sp, cp) * torch.where((q == 1) | (q == 2), -1.0, 1.0)
+        tiny = torch.abs(x) < 2.0 ** -12
+        sin, cos = torch.where(tiny, x, sin), torch.where(tiny, 1.0, cos)
+        far = ~(torch.abs(x) < 120.0)
+        sin = torch.where(far, torch.sin(d).to(torch.float32), sin)
+        cos = torch.where(far, torch.cos(d).to(torch.float32), cos)
+    return s + (sin - s).detach(), c + (cos - c).detach()
 
 
 def euler_to_quaternion(euler: torch.Tensor, sequence: int = 0, signs=(1, 1, 1)) -> torch.Tensor:

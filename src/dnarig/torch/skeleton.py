@@ -30,12 +30,21 @@ class TorchSkeleton(nn.Module):
         self.joint_count = skeleton.joint_count
         self.register_buffer("neutral_translations", torch.from_numpy(np.array(skeleton.neutral_translations)))
         self.register_buffer("neutral_rotations", torch.from_numpy(np.array(skeleton.neutral_rotations)))
-        self.register_buffer("neutral_matrices", torch.from_numpy(np.array(skeleton._neutral_rotation_matrices)))
-        self.register_buffer("inverse_bind", torch.from_numpy(skeleton.inverse_bind_matrices()))
+        # float64 data kept out of the buffers (``.to(dtype)`` would round them), per device
+        self._float64 = {"neutral_matrices": np.array(skeleton._neutral_rotation_matrices, np.float64),
+                         "inverse_bind": skeleton.inverse_bind_matrices()}
+        self._cache: dict = {}
         self.levels = len(skeleton.levels)
         for k, idx in enumerate(skeleton.levels):
             self.register_buffer(f"level{k}", index_buffer(idx))
             self.register_buffer(f"parent{k}", index_buffer(skeleton.parents[idx]))
+
+    def float64(self, name: str, device: torch.device) -> torch.Tensor:
+        """The float64 array ``name`` (neutral rotation matrices, inverse bind matrices) on ``device``."""
+        key = (name, device)
+        if key not in self._cache:
+            self._cache[key] = torch.from_numpy(self._float64[name]).to(device)
+        return self._cache[key]
 
     def rotation_matrices(self, euler: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
         """Euler angles in the DNA unit ``(..., 3)`` -> column-vector rotations ``(..., 3, 3)``,
@@ -50,7 +59,7 @@ class TorchSkeleton(nn.Module):
         if d.shape[-1] == 9:
             rot = self.rotation_matrices(self.neutral_rotations.to(torch.float64) + d[..., 3:6], deltas.dtype)
         else:
-            rot = self.neutral_matrices.to(torch.float64) @ quaternion_matrices(d[..., 3:7])
+            rot = self.float64("neutral_matrices", d.device) @ quaternion_matrices(d[..., 3:7])
         s = 1.0 + d[..., -3:]
         top = torch.cat([rot * s[..., None, :], t[..., None]], -1)
         bottom = torch.zeros(top.shape[:-2] + (1, 4), dtype=top.dtype, device=top.device)
@@ -71,4 +80,4 @@ class TorchSkeleton(nn.Module):
         The local matrices and the chain of products are float64 whatever the input dtype (as
         in the numpy skeleton): in float32 the rounding would grow with the hierarchy's depth."""
         world = self.world_matrices(self.local_matrices(deltas))
-        return (world @ self.inverse_bind.to(torch.float64)).to(deltas.dtype)
+        return (world @ self.float64("inverse_bind", world.device)).to(deltas.dtype)
