@@ -224,7 +224,7 @@ def _lbfgs(objective, model, start, lo, hi, iterations):
         c = torch.tensor(x.reshape(shape), dtype=model.dtype, device=model.device, requires_grad=True)
         loss = objective(c)
         loss.backward()
-        return float(loss), to_numpy(c.grad).astype(np.float64).reshape(-1)
+        return float(loss.detach()), to_numpy(c.grad).astype(np.float64).reshape(-1)
 
     bounds = list(zip(np.tile(lo, shape[0]), np.tile(hi, shape[0])))
     res = minimize(value_and_grad, start.reshape(-1), jac=True, method="L-BFGS-B", bounds=bounds,

@@ -1,0 +1,89 @@
+"""The inverse rig recovers known controls from synthetic targets (numpy's outputs for random
+controls inside their ranges): max control error <= 1e-3 on the demo head and the synthetic
+MetaHuman head, from rig outputs, vertices and landmarks; Adam, smoothness and warm starts."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from dnarig.mesh.deform import DeformableMesh
+from dnarig.rig.results import result_table
+from dnarig.rig.rig import Rig
+from dnarig.rigs.demo_head import demo_head
+from dnarig.rigs.synth import synthesize
+from dnarig.torch.fit import FitError, Targets, control_bounds, fit
+
+
+@lru_cache(maxsize=None)
+def _rig(name: str):
+    dna = demo_head() if name == "demo" else synthesize("metahuman-head", seed=0, geometry=True)
+    return dna, Rig(dna)
+
+
+def _truth(rig, frames: int, seed: int = 0) -> np.ndarray:
+    lo, hi = control_bounds(rig, "gui")
+    rng = np.random.default_rng(seed)
+    return (lo + (hi - lo) * rng.uniform(0.15, 0.85, (frames, len(lo)))).astype(np.float32)
+
+
+def _output_targets(rig, gui: np.ndarray, sections=("joints", "blend_shapes", "animated_maps")) -> Targets:
+    out = rig.evaluate(gui=gui, raw=rig.rest_raw)
+    return Targets(sections=dict(result_table(rig, out, sections)))
+
+
+@pytest.mark.parametrize("name", ["demo", "metahuman"])
+def test_recovers_gui_controls_from_outputs(name: str) -> None:
+    _, rig = _rig(name)
+    truth = _truth(rig, 2)
+    result = fit(rig, _output_targets(rig, truth))
+    assert result.names == rig.gui_names and result.controls.shape == truth.shape
+    assert np.abs(result.controls - truth).max() <= 1e-3
+
+
+def test_recovers_raw_controls_from_blend_shapes() -> None:
+    _, rig = _rig("demo")
+    raw = rig.gui_to_raw(_truth(rig, 2, seed=1))
+    out = rig.evaluate(raw=raw)
+    targets = Targets(sections=dict(result_table(rig, out, ["joints", "blend_shapes"])))
+    result = fit(rig, targets, space="raw")
+    driven = np.setdiff1d(np.arange(rig.layout.raw), rig._undriven)
+    assert np.abs(result.controls[:, driven] - raw[:, driven]).max() <= 1e-3
+
+
+def test_recovers_controls_from_vertices_and_landmarks() -> None:
+    dna, rig = _rig("demo")
+    truth = _truth(rig, 1, seed=2)
+    mesh_name = dna.definition.mesh_names[0]
+    positions, _ = rig.deform(rig.evaluate(gui=truth, raw=rig.rest_raw), DeformableMesh.from_dna(dna, 0))
+    from_vertices = fit(rig, Targets(vertices={mesh_name: positions}), dna=dna)
+    assert np.abs(from_vertices.controls - truth).max() <= 1e-3
+    picks = np.arange(0, positions.shape[1], 7)
+    landmarks = Targets(landmarks=positions[:, picks], landmark_vertices=picks, landmark_mesh=mesh_name)
+    assert np.abs(fit(rig, landmarks, dna=dna).controls - truth).max() <= 1e-3
+
+
+def test_adam_smoothness_and_warm_start() -> None:
+    _, rig = _rig("demo")
+    t = np.linspace(0, 1, 6, dtype=np.float32)[:, None]
+    truth = _truth(rig, 1, seed=3) * (0.5 + 0.5 * t)  # a smooth clip of 6 frames
+    targets = _output_targets(rig, truth)
+    lbfgs = fit(rig, targets, smooth=1e-3)
+    assert np.abs(lbfgs.controls - truth).max() <= 1e-2  # the smoothness term biases a little
+    rough = fit(rig, targets, method="adam", iterations=60)
+    warm = fit(rig, targets, method="adam", iterations=60, init=lbfgs.controls)
+    assert warm.loss < rough.loss
+    lo, hi = control_bounds(rig, "gui")
+    assert (rough.controls >= lo - 1e-6).all() and (rough.controls <= hi + 1e-6).all()
+
+
+def test_bad_targets() -> None:
+    dna, rig = _rig("demo")
+    with pytest.raises(FitError, match="no targets"):
+        fit(rig, Targets())
+    with pytest.raises(FitError, match="no mesh named"):
+        fit(rig, Targets(vertices={"nope": np.zeros((1, 3, 3), np.float32)}), dna=dna)
+    with pytest.raises(FitError, match="none of the 1 joints names"):
+        fit(rig, Targets(sections={"joints": (["x.tx"], np.zeros((1, 1), np.float32))}))
