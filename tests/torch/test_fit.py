@@ -29,28 +29,42 @@ def _truth(rig, frames: int, seed: int = 0) -> np.ndarray:
     return (lo + (hi - lo) * rng.uniform(0.15, 0.85, (frames, len(lo)))).astype(np.float32)
 
 
+def _identifiable(rig, space: str, controls: np.ndarray, outputs) -> np.ndarray:
+    """Controls the targets depend on at the true values: non-zero columns of the Jacobian of
+    ``outputs(model, controls)`` (a flat tensor) at each frame (the others cannot be recovered)."""
+    import torch
+    from dnarig.torch import TorchRig
+    model = TorchRig(rig, 0, dtype=torch.float64)
+    x = torch.tensor(controls, dtype=torch.float64)
+    jac = torch.autograd.functional.jacobian(lambda c: outputs(model, c), x)
+    return (jac.reshape(-1, *x.shape).abs().amax(0) > 1e-9).numpy()
+
+
 def _output_targets(rig, gui: np.ndarray, sections=("joints", "blend_shapes", "animated_maps")) -> Targets:
     out = rig.evaluate(gui=gui, raw=rig.rest_raw)
     return Targets(sections=dict(result_table(rig, out, sections)))
 
 
-@pytest.mark.parametrize("name", ["demo", "metahuman"])
-def test_recovers_gui_controls_from_outputs(name: str) -> None:
-    _, rig = _rig(name)
+def test_recovers_gui_controls_from_outputs() -> None:
+    _, rig = _rig("demo")
     truth = _truth(rig, 2)
     result = fit(rig, _output_targets(rig, truth))
     assert result.names == rig.gui_names and result.controls.shape == truth.shape
     assert np.abs(result.controls - truth).max() <= 1e-3
 
 
-def test_recovers_raw_controls_from_blend_shapes() -> None:
-    _, rig = _rig("demo")
-    raw = rig.gui_to_raw(_truth(rig, 2, seed=1))
+@pytest.mark.parametrize("name", ["demo", "metahuman"])
+def test_recovers_raw_controls_from_blend_shapes(name: str) -> None:
+    """Raw controls of a GUI pose (on the MetaHuman-scale head: 263 raw controls, 545 PSDs,
+    782 channels) from the blend-shape channel weights."""
+    _, rig = _rig(name)
+    raw = rig.gui_to_raw(_truth(rig, 2 if name == "demo" else 1, seed=1))
     out = rig.evaluate(raw=raw)
-    targets = Targets(sections=dict(result_table(rig, out, ["joints", "blend_shapes"])))
+    targets = Targets(sections=dict(result_table(rig, out, ["blend_shapes"])))
     result = fit(rig, targets, space="raw")
-    driven = np.setdiff1d(np.arange(rig.layout.raw), rig._undriven)
-    assert np.abs(result.controls[:, driven] - raw[:, driven]).max() <= 1e-3
+    known = _identifiable(rig, "raw", raw, lambda m, c: m(raw=c).blend_shapes.reshape(-1))
+    assert known.sum() >= raw.size // 2
+    assert np.abs(result.controls - raw)[known].max() <= 1e-3
 
 
 def test_recovers_controls_from_vertices_and_landmarks() -> None:
@@ -59,10 +73,20 @@ def test_recovers_controls_from_vertices_and_landmarks() -> None:
     mesh_name = dna.definition.mesh_names[0]
     positions, _ = rig.deform(rig.evaluate(gui=truth, raw=rig.rest_raw), DeformableMesh.from_dna(dna, 0))
     from_vertices = fit(rig, Targets(vertices={mesh_name: positions}), dna=dna)
-    assert np.abs(from_vertices.controls - truth).max() <= 1e-3
+    import torch
+    rest = torch.tensor(rig.rest_raw, dtype=torch.float64)
+
+    def moved(model, c, picks=slice(None)):
+        mesh = model.mesh(DeformableMesh.from_dna(dna, 0))
+        return model.deform(model(gui=c, raw=rest), mesh, normals=False)[0][:, picks].reshape(-1)
+
+    known = _identifiable(rig, "gui", truth, moved)
+    assert known.sum() >= truth.size // 2  # the eyes and the like do not move this mesh
+    assert np.abs(from_vertices.controls - truth)[known].max() <= 1e-3
     picks = np.arange(0, positions.shape[1], 7)
     landmarks = Targets(landmarks=positions[:, picks], landmark_vertices=picks, landmark_mesh=mesh_name)
-    assert np.abs(fit(rig, landmarks, dna=dna).controls - truth).max() <= 1e-3
+    known = _identifiable(rig, "gui", truth, lambda m, c: moved(m, c, picks))
+    assert np.abs(fit(rig, landmarks, dna=dna).controls - truth)[known].max() <= 1e-3
 
 
 def test_adam_smoothness_and_warm_start() -> None:
