@@ -29,15 +29,17 @@ def _truth(rig, frames: int, seed: int = 0) -> np.ndarray:
     return (lo + (hi - lo) * rng.uniform(0.15, 0.85, (frames, len(lo)))).astype(np.float32)
 
 
-def _identifiable(rig, space: str, controls: np.ndarray, outputs) -> np.ndarray:
-    """Controls the targets depend on at the true values: non-zero columns of the Jacobian of
-    ``outputs(model, controls)`` (a flat tensor) at each frame (the others cannot be recovered)."""
-    import torch
-    from dnarig.torch import TorchRig
-    model = TorchRig(rig, 0, dtype=torch.float64)
-    x = torch.tensor(controls, dtype=torch.float64)
-    jac = torch.autograd.functional.jacobian(lambda c: outputs(model, c), x)
-    return (jac.reshape(-1, *x.shape).abs().amax(0) > 1e-9).numpy()
+def _identifiable(controls: np.ndarray, outputs, step: float = 1e-3) -> np.ndarray:
+    """Controls ``(F, n)`` the targets depend on at the true values, by central differences of
+    ``outputs(controls) -> (F, ...)`` (numpy backend); the others cannot be recovered."""
+    known = np.zeros(controls.shape, bool)
+    for j in range(controls.shape[1]):
+        up, down = controls.copy(), controls.copy()
+        up[:, j] += step
+        down[:, j] -= step
+        change = np.abs(outputs(up) - outputs(down)).reshape(len(controls), -1).max(axis=1)
+        known[:, j] = change > 1e-6
+    return known
 
 
 def _output_targets(rig, gui: np.ndarray, sections=("joints", "blend_shapes", "animated_maps")) -> Targets:
@@ -62,7 +64,7 @@ def test_recovers_raw_controls_from_blend_shapes(name: str) -> None:
     out = rig.evaluate(raw=raw)
     targets = Targets(sections=dict(result_table(rig, out, ["blend_shapes"])))
     result = fit(rig, targets, space="raw")
-    known = _identifiable(rig, "raw", raw, lambda m, c: m(raw=c).blend_shapes.reshape(-1))
+    known = _identifiable(raw, lambda c: rig.evaluate(raw=c).blend_shapes)
     assert known.sum() >= raw.size // 2
     assert np.abs(result.controls - raw)[known].max() <= 1e-3
 
@@ -73,19 +75,17 @@ def test_recovers_controls_from_vertices_and_landmarks() -> None:
     mesh_name = dna.definition.mesh_names[0]
     positions, _ = rig.deform(rig.evaluate(gui=truth, raw=rig.rest_raw), DeformableMesh.from_dna(dna, 0))
     from_vertices = fit(rig, Targets(vertices={mesh_name: positions}), dna=dna)
-    import torch
-    rest = torch.tensor(rig.rest_raw, dtype=torch.float64)
+    mesh = DeformableMesh.from_dna(dna, 0)
+    picks = np.arange(0, positions.shape[1], 7)
 
-    def moved(model, c, picks=slice(None)):
-        mesh = model.mesh(DeformableMesh.from_dna(dna, 0))
-        return model.deform(model(gui=c, raw=rest), mesh, normals=False)[0][:, picks].reshape(-1)
+    def moved(c, where=slice(None)):
+        return rig.deform(rig.evaluate(gui=c, raw=rig.rest_raw), mesh, normals=False)[0][:, where]
 
-    known = _identifiable(rig, "gui", truth, moved)
+    known = _identifiable(truth, moved)
     assert known.sum() >= truth.size // 2  # the eyes and the like do not move this mesh
     assert np.abs(from_vertices.controls - truth)[known].max() <= 1e-3
-    picks = np.arange(0, positions.shape[1], 7)
     landmarks = Targets(landmarks=positions[:, picks], landmark_vertices=picks, landmark_mesh=mesh_name)
-    known = _identifiable(rig, "gui", truth, lambda m, c: moved(m, c, picks))
+    known = _identifiable(truth, lambda c: moved(c, picks))
     assert np.abs(fit(rig, landmarks, dna=dna).controls - truth)[known].max() <= 1e-3
 
 
