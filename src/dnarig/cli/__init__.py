@@ -13,13 +13,12 @@ import warnings
 from typing import Optional, Sequence
 
 from dnarig import __version__
-from dnarig.cli import bench, convert, demo, evaluate, export, inspection, synth, view
-from dnarig.cli import bake, edit, lipsync, mix, pack, take
+from dnarig.cli import bake, bench, convert, demo, edit, evaluate, export, fit, inspection, lipsync, mix, pack, synth, take, view
 from dnarig.errors import DNAError, DNAWarning
 
 #: the command modules, in the order ``dnarig --help`` lists them; each has ``register(sub)``
 #: adding its subcommand(s) with ``func=`` set to the function that runs it
-COMMANDS = (inspection, convert, synth, evaluate, export, edit, take, lipsync, mix, pack, bake, demo, bench, view)
+COMMANDS = (inspection, convert, synth, evaluate, export, edit, take, lipsync, mix, pack, bake, fit, demo, bench, view)
 
 
 def build_parser() -> argparse.ArgumentParser:
