@@ -16,4 +16,14 @@ if [ ! -x /usr/bin/chromium ]; then
         || { $SUDO apt-get update -qq && $SUDO apt-get install -y -qq chromium >/dev/null; }
 fi
 .venv/bin/lint-imports --no-cache
+# Blender add-on tests (tests/blender/): bpy from PyPI needs Python 3.13, in a second venv that
+# holds only bpy and pytest (the add-on brings dnarig and its wheels itself).
+PY313=$(command -v python3.13 || true)
+[ -x /root/.pyenv/versions/3.13.0/bin/python3.13 ] && PY313=/root/.pyenv/versions/3.13.0/bin/python3.13
+if [ -z "$PY313" ]; then
+    echo "test.sh: the Blender tests need Python 3.13 (bpy from PyPI is built for it only): install it as python3.13" >&2
+    exit 1
+fi
+[ -x .venv-blender/bin/python ] || "$PY313" -m venv .venv-blender
+.venv-blender/bin/python -m pip install --quiet --disable-pip-version-check 'bpy==5.3.*' 'pytest>=7'
 exec .venv/bin/python -m pytest -q "$@"

@@ -14,11 +14,12 @@ from typing import Optional, Sequence
 
 from dnarig import __version__
 from dnarig.cli import bench, convert, demo, evaluate, export, inspection, synth, view
+from dnarig.cli import blender
 from dnarig.errors import DNAError, DNAWarning
 
 #: the command modules, in the order ``dnarig --help`` lists them; each has ``register(sub)``
 #: adding its subcommand(s) with ``func=`` set to the function that runs it
-COMMANDS = (inspection, convert, synth, evaluate, export, demo, bench, view)
+COMMANDS = (inspection, convert, synth, evaluate, export, demo, bench, view, blender)
 
 
 def build_parser() -> argparse.ArgumentParser:

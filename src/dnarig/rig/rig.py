@@ -177,6 +177,17 @@ class Rig:
     def raw_index(self, name: str) -> int:
         return self._raw_index[name]
 
+    def gui_ranges(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, each ``(G,)`` float32: the range of every GUI control over the GUI->raw
+        rows that read it (``0, 0`` for a control no row reads), the face board's slider limits."""
+        table, n = self.gui_to_raw_table, len(self.gui_names)
+        lo, hi = np.full(n, np.inf, F32), np.full(n, -np.inf, F32)
+        np.minimum.at(lo, table.inputs, table.lo)
+        np.maximum.at(hi, table.inputs, table.hi)
+        unread = ~np.isfinite(lo)
+        lo[unread], hi[unread] = 0, 0
+        return lo, hi
+
     def joint_indices(self, lod: int) -> np.ndarray:
         """Joints the DNA lists for ``lod``."""
         return self._lod_joints[lod]

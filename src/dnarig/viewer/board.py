@@ -89,13 +89,9 @@ class Board:
         self.dna = dna
         self.rig = Rig(dna)
         self.name = dna.descriptor.name if dna.descriptor is not None else ""
-        table = self.rig.gui_to_raw_table
-        self.controls: list[Control] = []
-        for i, name in enumerate(self.rig.gui_names):
-            rows = table.inputs == i
-            lo = float(table.lo[rows].min()) if rows.any() else 0.0
-            hi = float(table.hi[rows].max()) if rows.any() else 0.0
-            self.controls.append(Control(name, lo, hi, control_region(name)))
+        lo, hi = self.rig.gui_ranges()
+        self.controls: list[Control] = [Control(name, a, b, control_region(name))
+                                        for name, a, b in zip(self.rig.gui_names, lo.tolist(), hi.tolist())]
         self.control_index = {c.name: i for i, c in enumerate(self.controls)}
         self.lod_count = max(self.rig.layout.lod_count, 1)
         joints = self.rig.layout.joints
