@@ -171,7 +171,9 @@ def build_extension(output: PathLike, pythons: Sequence[str] = BLENDER_PYTHONS,
     """Write the extension zip to ``output`` (atomically) and return its path."""
     addon = importlib.resources.files("dnarig.blender").joinpath("data", "addon")
     with tempfile.TemporaryDirectory(prefix="dnarig-ext-") as tmp:
-        wheels = [dnarig_wheel(tmp)] + dependency_wheels(tmp, pythons, wheel_dir)
+        deps = Path(tmp) / "deps"
+        deps.mkdir()
+        wheels = [dnarig_wheel(tmp)] + dependency_wheels(deps, pythons, wheel_dir)
         names = sorted(w.name for w in wheels)
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as zf:
