@@ -150,7 +150,7 @@ def manifest(wheels: Sequence[str], platforms: Sequence[str]) -> str:
 id = "{EXTENSION_ID}"
 version = "{dnarig.__version__}"
 name = "dnarig: MetaHuman DNA"
-tagline = "Import MetaHuman DNA as a live rig with its face board, bake it, write it back"
+tagline = "MetaHuman DNA as a live rig with its face board"
 maintainer = "dnarig developers"
 type = "add-on"
 tags = ["Animation", "Import-Export", "Rigging"]

@@ -1,0 +1,74 @@
+"""The bone binding: Blender's pose formula, fed the channels :class:`BlenderRig` computes,
+gives the skin matrices ``rig.deform`` uses (checked in numpy, as Blender composes a pose)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dnarig
+from dnarig.blender.binding import BlenderRig, blender_world, bone_lengths
+from dnarig.rigs.demo_head import demo_head
+
+
+def _trs(loc, quat_wxyz, scale) -> np.ndarray:
+    """``T @ R @ S`` as Blender builds a pose bone's basis matrix."""
+    w, x, y, z = np.moveaxis(quat_wxyz, -1, 0)
+    r = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+                  2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                  2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1).reshape(quat_wxyz.shape[:-1] + (3, 3))
+    m = np.zeros(loc.shape[:-1] + (4, 4))
+    m[..., :3, :3] = r * scale[..., None, :]
+    m[..., :3, 3] = loc
+    m[..., 3, 3] = 1
+    return m
+
+
+@pytest.fixture(scope="module")
+def head():
+    dna = demo_head()
+    return dna, dnarig.Rig(dna)
+
+
+def test_blender_pose_reproduces_the_skin_matrices(head):
+    dna, rig = head
+    n = rig.skeleton.joint_count
+    order = np.random.default_rng(0).permutation(n)  # Blender lists bones in its own order
+    binding = BlenderRig(rig, 0, order)
+    lo, hi = rig.gui_ranges()
+    gui = (lo + (hi - lo) * np.random.default_rng(1).random(len(lo))).astype(np.float32)
+    out = binding.evaluate(gui)
+    loc, quat, scale = binding.pose(out.joints)
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=-1), 1, atol=1e-12)
+    basis = np.empty((n, 4, 4))
+    basis[order] = _trs(loc, quat, scale)
+    rest, parents = binding.rest, rig.skeleton.parents
+    pose = np.empty((n, 4, 4))
+    for level in rig.skeleton.levels:
+        for j in level:
+            p = parents[j]
+            rel = rest[j] if p < 0 else np.linalg.inv(rest[p]) @ rest[j]
+            pose[j] = (rel if p < 0 else pose[p] @ rel) @ basis[j]
+    skin = pose @ np.linalg.inv(rest)
+    np.testing.assert_allclose(skin, rig.skeleton.skin_matrices(out.joints), atol=1e-9)
+    assert np.abs(out.joints).max() > 0.1  # the pose is not the rest pose
+    # bones the rig does not drive at this LOD stay exactly at rest
+    still = ~binding.driven
+    np.testing.assert_allclose(loc[still], 0, atol=1e-12)
+    np.testing.assert_allclose(scale[still], 1, atol=1e-12)
+
+
+def test_rest_bones_point_along_the_joint_x_axis(head):
+    dna, rig = head
+    binding = BlenderRig(rig, 0)
+    world = rig.skeleton.neutral_world_matrices()
+    np.testing.assert_allclose(binding.rest[:, :3, 1], world[:, :3, 0], atol=1e-12)  # bone +Y = joint +X
+    np.testing.assert_allclose(binding.rest[:, :3, 3], world[:, :3, 3], atol=1e-12)
+    assert (bone_lengths(rig.skeleton) >= 0.5).all()
+
+
+def test_blender_world_is_metres_z_up(head):
+    dna, _ = head
+    m = blender_world(dna)  # the demo head: y up, cm
+    np.testing.assert_allclose(m[:3, :3] @ [0, 1, 0], [0, 0, 0.01], atol=1e-15)
+    assert np.isclose(np.linalg.det(m[:3, :3]), 1e-6)
