@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import dnarig
-from dnarig.blender.binding import BlenderRig, blender_world, bone_lengths
+from dnarig.blender.binding import BlenderRig, blender_world, bone_lengths, neutral_joints
 from dnarig.rigs.demo_head import demo_head
 
 
@@ -72,3 +72,23 @@ def test_blender_world_is_metres_z_up(head):
     m = blender_world(dna)  # the demo head: y up, cm
     np.testing.assert_allclose(m[:3, :3] @ [0, 1, 0], [0, 0, 0.01], atol=1e-15)
     assert np.isclose(np.linalg.det(m[:3, :3]), 1e-6)
+
+
+def test_rest_matrices_give_the_neutral_joints_back(head):
+    dna, rig = head
+    binding = BlenderRig(rig, 0)
+    t, r = neutral_joints(rig.skeleton, binding.rest)
+    d = dna.definition
+    np.testing.assert_allclose(t, d.neutral_joint_translations, atol=1e-4)
+    # compare rotations as matrices (Euler angles are not unique)
+    sk = rig.skeleton
+    np.testing.assert_allclose(sk.rotation_matrices(r), sk.rotation_matrices(np.asarray(d.neutral_joint_rotations)),
+                               atol=1e-5)
+    moved = binding.rest.copy()
+    moved[3, :3, 3] += [1.0, 2.0, 3.0]  # move one joint's head in armature space
+    t2, _ = neutral_joints(sk, moved)
+    parent = sk.parents[3]
+    world = sk.neutral_world_matrices()
+    np.testing.assert_allclose(t2[3] - t[3], np.linalg.inv(world[parent][:3, :3]) @ [1.0, 2.0, 3.0], atol=1e-4)
+    children = np.flatnonzero(sk.parents == 3)
+    assert len(children) and not np.allclose(t2[children], t[children], atol=1e-3)  # they keep their world place

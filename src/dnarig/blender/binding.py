@@ -22,9 +22,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from dnarig.dna.rotations import matrix_to_euler
 from dnarig.exchange.gltf import basis_transform, matrix_to_quaternion
 
-__all__ = ["BONE_AXES", "blender_world", "BlenderRig", "bone_lengths"]
+__all__ = ["BONE_AXES", "blender_world", "BlenderRig", "bone_lengths", "neutral_joints"]
 
 #: columns: the joint-space directions of a bone's x, y and z axes (bone +Y = joint +X)
 BONE_AXES = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -94,3 +95,20 @@ class BlenderRig:
         scale = np.linalg.norm(m, axis=-2)
         q = matrix_to_quaternion(m / scale[..., None, :])
         return basis[..., :3, 3], q[..., [3, 0, 1, 2]], scale
+
+
+def neutral_joints(skeleton, rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The DNA neutral joints behind bone rest matrices ``rest (J, 4, 4)`` (armature space, joint
+    order; :attr:`BlenderRig.rest` of an unedited rig gives the skeleton's own values back up to
+    float32 rounding): translations ``(J, 3)`` relative to the parent and Euler rotations
+    ``(J, 3)`` in the skeleton's unit, sequence and signs, float32."""
+    world = np.asarray(rest, np.float64) @ _C4.T
+    parents = skeleton.parents
+    local = world.copy()
+    has = parents >= 0
+    local[has] = np.linalg.inv(world[parents[has]]) @ world[has]
+    euler = matrix_to_euler(np.swapaxes(local[:, :3, :3], -1, -2), skeleton.rotation_sequence,
+                            skeleton.rotation_signs)
+    if skeleton.rotation_in_degrees:
+        euler = euler.astype(np.float64) * (180.0 / np.pi)
+    return local[:, :3, 3].astype(np.float32), np.asarray(euler, np.float32)

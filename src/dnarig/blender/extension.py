@@ -4,7 +4,7 @@ writes.
 The zip holds the add-on's Blender-side code (``dnarig/blender/data/addon/``: it imports
 ``bpy``, so it is package data, never imported outside Blender), a ``blender_manifest.toml``
 and, under ``wheels/``, a wheel of this dnarig and wheels of its runtime dependencies (numba,
-llvmlite, pygltflib, tqdm and theirs) for each Python version Blender uses: 3.11 (Blender
+llvmlite, pygltflib, tqdm, and scipy and fast-simplification for ``dnarig.edit``, with theirs) for each Python version Blender uses: 3.11 (Blender
 4.2 to 4.5) and 3.13 (Blender 5). numpy is left out: Blender ships it. Blender installs the
 wheels that match its Python and platform when the zip is installed, with no network
 (``bpy.ops.extensions.package_install_files`` or Edit > Preferences > Get Extensions >
@@ -98,11 +98,17 @@ def dnarig_wheel(directory: PathLike) -> Path:
     return path
 
 
+#: dnarig extras the add-on needs inside Blender (the write-back runs dnarig.edit)
+_EXTRAS = ("edit",)
+
+
 def _requirements() -> list[str]:
-    """dnarig's runtime requirements pinned to the installed versions (numpy left out)."""
+    """dnarig's runtime requirements and those of :data:`_EXTRAS`, pinned to the installed
+    versions (numpy left out)."""
     out = []
     for req in importlib.metadata.requires("dnarig") or []:
-        if "extra ==" in req:
+        extra = re.search(r"extra\s*==\s*['\"]([^'\"]+)", req)
+        if extra is not None and extra.group(1) not in _EXTRAS:
             continue
         name = re.split(r"[\s<>=!~;\[]", req, maxsplit=1)[0]
         if name.lower() in _BUILT_IN:
