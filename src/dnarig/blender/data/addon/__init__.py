@@ -16,7 +16,7 @@ import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from . import animation, live
+from . import animation, live, writeback
 from .build import LOD, REGIONS, SOURCE, import_dna
 
 
@@ -106,6 +106,33 @@ class DNARIG_OT_bake(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class EXPORT_SCENE_OT_metahuman_dna(bpy.types.Operator, ExportHelper):
+    """Write the edited neutral mesh and joints back to a DNA (the rest of the source DNA as it was)"""
+    bl_idname = "export_scene.metahuman_dna"
+    bl_label = "Export MetaHuman DNA"
+    filename_ext = ".dna"
+    filter_glob: StringProperty(default="*.dna;*.json", options={"HIDDEN"})
+    calibrate: BoolProperty(name="Carry joints with the mesh", default=False,
+                            description="dnarig.edit calibrate: joints that skin an edited mesh follow it")
+
+    @classmethod
+    def poll(cls, context):
+        return _rig_of(context) is not None
+
+    def execute(self, context):
+        from dnarig.errors import DNAError
+        ob = _rig_of(context)
+        if ob.mode == "EDIT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        try:
+            n = writeback.write_back(ob, self.filepath, self.calibrate)
+        except (OSError, DNAError) as e:
+            self.report({"ERROR"}, f"{self.filepath}: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {self.filepath} ({n} edits)")
+        return {"FINISHED"}
+
+
 class DNARIG_PT_board(bpy.types.Panel):
     bl_label = "Face Board"
     bl_space_type = "VIEW_3D"
@@ -137,7 +164,12 @@ def _menu_import(self, context):
     self.layout.operator(IMPORT_SCENE_OT_metahuman_dna.bl_idname, text="MetaHuman DNA (.dna)")
 
 
-CLASSES = (IMPORT_SCENE_OT_metahuman_dna, DNARIG_OT_key_clip, DNARIG_OT_bake, DNARIG_PT_board)
+def _menu_export(self, context):
+    self.layout.operator(EXPORT_SCENE_OT_metahuman_dna.bl_idname, text="MetaHuman DNA (.dna)")
+
+
+CLASSES = (IMPORT_SCENE_OT_metahuman_dna, DNARIG_OT_key_clip, DNARIG_OT_bake, EXPORT_SCENE_OT_metahuman_dna,
+           DNARIG_PT_board)
 
 
 def register() -> None:
@@ -145,11 +177,13 @@ def register() -> None:
         bpy.utils.register_class(cls)
     bpy.types.WindowManager.dnarig_search = StringProperty(name="Search controls")
     bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+    bpy.types.TOPBAR_MT_file_export.append(_menu_export)
     live.register()
 
 
 def unregister() -> None:
     live.unregister()
+    bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
     bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
     del bpy.types.WindowManager.dnarig_search
     for cls in reversed(CLASSES):
