@@ -61,10 +61,12 @@ def test_key_clip_bake_and_gltf_round_trip(extension, data, empty_scene, tmp_pat
     from scipy.spatial import cKDTree
 
     from test_addon import _world
-    meshes = [o for o in empty_scene.objects if o.type == "MESH"]
-    assert sorted(o.name for o in meshes) == sorted(dna.definition.mesh_names[k] for k in expected)
+    names = dna.definition.mesh_names
+    # skinned meshes only (the importer adds a bone-shape sphere); ".001": an earlier mesh had the name
+    meshes = [o for o in empty_scene.objects if o.type == "MESH" and o.name.split(".")[0] in names]
+    assert sorted(o.name.split(".")[0] for o in meshes) == sorted(names[k] for k in expected)
     for ob in meshes:
-        want = expected[dna.definition.mesh_names.index(ob.name)]
+        want = expected[names.index(ob.name.split(".")[0])]
         # glTF splits vertices at UV seams: every imported vertex sits on a posed DNA vertex
         distance, _ = cKDTree(want).query(_world(ob))
         assert distance.max() <= 1e-5 * diagonal, (ob.name, distance.max(), diagonal)

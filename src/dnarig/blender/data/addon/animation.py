@@ -112,7 +112,7 @@ def bake(ob, frame_start: int, frame_end: int) -> int:
                 child.driver_remove(fc.data_path)
         if key is None:
             continue
-        channels = [_driver_channel(fc) for fc in key.animation_data.drivers] if key.animation_data else []
+        channels = [_driver_channel(key, fc) for fc in key.animation_data.drivers] if key.animation_data else []
         for fc in list(key.animation_data.drivers) if key.animation_data else []:
             key.driver_remove(fc.data_path)
         key_action = _action(key, f"{child.name} shape keys")
@@ -122,11 +122,13 @@ def bake(ob, frame_start: int, frame_end: int) -> int:
     return len(frames)
 
 
-def _driver_channel(fc) -> tuple[str, int]:
-    """A shape-key driver's F-curve path and the blend-shape channel its variable reads."""
+def _driver_channel(key, fc) -> tuple[str, int]:
+    """The keyed path (by name, as exporters expect) of a shape-key driver's key block, and the
+    blend-shape channel its variable reads."""
     path = fc.driver.variables[0].targets[0].data_path  # '["dnarig_blend_shapes"][c]'
     assert path.startswith(f'["{BLEND_SHAPES}"]')
-    return fc.data_path, int(path.rsplit("[", 1)[1].rstrip("]"))
+    block = key.path_resolve(fc.data_path.rsplit(".", 1)[0])  # 'key_blocks[i]' (drivers use indices: fast)
+    return f'key_blocks["{block.name}"].value', int(path.rsplit("[", 1)[1].rstrip("]"))
 
 
 __all__ = ["key_clip", "bake", "board_over", "scene_fps", "ANIMATED_MAPS"]
