@@ -101,36 +101,38 @@ def test_demo_head_import_counts_and_board(extension, data, empty_scene):
     assert sorted(n for names in regions.values() for n in names) == sorted(d.gui_control_names)
 
 
-@pytest.mark.parametrize("name", ["demo_head", "metahuman_head"])
-def test_live_evaluation_matches_rig_deform(extension, data, empty_scene, name):
-    import dnarig
-    dna = dnarig.read(data / f"{name}.dna")
-    rig = dnarig.Rig(dna)
-    rig_ob = _import(data / f"{name}.dna")
-    meshes = [o for o in empty_scene.objects if o.type == "MESH"]
+def _check_live(dna, rig, rig_ob, scene) -> None:
+    """Board values set from Python, then keyed and played: Blender's meshes equal rig.deform."""
+    meshes = [o for o in scene.objects if o.type == "MESH"]
     lo, hi = rig.gui_ranges()
     rng = np.random.default_rng(7)
     picks = rng.choice(len(rig.gui_names), 12, replace=False)
     gui = {rig.gui_names[i]: float(lo[i] + (hi[i] - lo[i]) * rng.random()) for i in picks}
     _set_board(rig_ob, gui)
     bpy.context.view_layer.update()
-    err, diagonal = _max_error(meshes, _expected(dna, rig, gui, 0))
+    expected = _expected(dna, rig, gui, 0)
+    err, diagonal = _max_error(meshes, expected)
     rest = _expected(dna, rig, {}, 0)
-    moved = max(float(np.abs(_expected(dna, rig, gui, 0)[k] - rest[k]).max()) for k in rest)
+    moved = max(float(np.abs(expected[k] - rest[k]).max()) for k in rest)
     assert moved > 1e-3 * diagonal  # the controls really move the face
     assert err <= 1e-5 * diagonal, (err, diagonal)
     # the frame path: keys on the board, evaluated by scene.frame_set alone
-    for k, (control, value) in enumerate(gui.items()):
+    for control, value in gui.items():
         rig_ob.keyframe_insert(f'["{control}"]', frame=1)
         rig_ob[control] = value * 0.5
         rig_ob.keyframe_insert(f'["{control}"]', frame=3)
-    empty_scene.frame_set(3)
-    half = {c: v * 0.5 for c, v in gui.items()}
-    err, diagonal = _max_error(meshes, _expected(dna, rig, half, 0))
+    scene.frame_set(3)
+    err, diagonal = _max_error(meshes, _expected(dna, rig, {c: v * 0.5 for c, v in gui.items()}, 0))
     assert err <= 1e-5 * diagonal, (err, diagonal)
 
 
-def test_metahuman_head_names_fit_blender(extension, data, empty_scene):
+def test_demo_head_live_evaluation_matches_rig_deform(extension, data, empty_scene):
+    import dnarig
+    dna = dnarig.read(data / "demo_head.dna")
+    _check_live(dna, dnarig.Rig(dna), _import(data / "demo_head.dna"), empty_scene)
+
+
+def test_metahuman_head_names_and_live_evaluation(extension, data, empty_scene):
     import dnarig
     dna = dnarig.read(data / "metahuman_head.dna")
     d = dna.definition
@@ -148,4 +150,4 @@ def test_metahuman_head_names_fit_blender(extension, data, empty_scene):
     assert [name_map.get(k, k) for k in keys] == [d.blend_shape_channel_names[t.blend_shape_channel_index]
                                                  for t in targets]
     assert len(rig_ob.keys()) >= len(d.gui_control_names) == 174
-
+    _check_live(dna, dnarig.Rig(dna), rig_ob, empty_scene)
