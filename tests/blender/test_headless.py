@@ -44,9 +44,9 @@ def blender_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("blender")
     wheel_dir = os.environ.get("DNARIG_BLENDER_WHEELS")  # a folder of dependency wheels: offline builds
     zip_path = build_extension(tmp / "dnarig_blender.zip", pythons=[_python_version(python)], wheel_dir=wheel_dir)
-    validator = next(Path(subprocess.run(
-        [str(python), "-c", "import bpy, os; print(os.path.dirname(bpy.__file__))"],
-        capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]).glob("*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
+    scripts = subprocess.run([str(python), "-c", "import bpy; print(bpy.utils.system_resource('SCRIPTS'))"],
+                             capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
+    validator = Path(scripts) / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
     checked = subprocess.run([str(python), str(validator), "validate", str(zip_path)], capture_output=True, text=True)
     data = tmp / "data"
     data.mkdir()
