@@ -13,12 +13,14 @@ import warnings
 from typing import Optional, Sequence
 
 from dnarig import __version__
-from dnarig.cli import bake, bench, convert, demo, edit, evaluate, export, fit, inspection, lipsync, mix, pack, synth, take, view
+from dnarig.cli import (bake, bench, blender, convert, demo, edit, evaluate, export, fit, inspection, lipsync, mix,
+                        pack, synth, take, view)
 from dnarig.errors import DNAError, DNAWarning
 
 #: the command modules, in the order ``dnarig --help`` lists them; each has ``register(sub)``
 #: adding its subcommand(s) with ``func=`` set to the function that runs it
-COMMANDS = (inspection, convert, synth, evaluate, export, edit, take, lipsync, mix, pack, bake, fit, demo, bench, view)
+COMMANDS = (inspection, convert, synth, evaluate, export, edit, take, lipsync, mix, pack, bake, fit, demo, bench, view,
+            blender)
 
 
 def build_parser() -> argparse.ArgumentParser:
