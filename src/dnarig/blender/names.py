@@ -2,32 +2,21 @@
 or object name, and DNA names can be longer (the synthetic MetaHuman head has 90 to 100 blend
 shape channels over 63 characters, by seed).
 
-:class:`NameMap` keeps names that fit as they are and shortens the others to a 54-byte prefix,
-``~`` and 8 hexadecimal digits of the name's SHA-1, so every long name still has its own
-Blender name (one to one, the same for every import of the same names) and the prefix keeps it
-readable. A clash with another name is resolved by trying the next digest (``sha1(name + "#1")``
-and so on).
+:class:`NameMap` keeps names that fit as they are and shortens the others with
+:func:`dnarig.exchange.names.short_names` (a 54-byte prefix, ``~`` and 8 hexadecimal digits of
+the name's SHA-1), so every long name still has its own Blender name, one to one, the same for
+every import of the same names and the same as in a ``.glb`` that ``dnarig export`` writes.
 """
 
 from __future__ import annotations
 
-import hashlib
 import warnings
 from typing import Iterable
 
 from dnarig.errors import DNAWarning
+from dnarig.exchange.names import BLENDER_NAME_BYTES, short_names
 
 __all__ = ["NameMap", "BLENDER_NAME_BYTES"]
-
-#: the longest name Blender stores, in UTF-8 bytes (its ``MAX_NAME`` is 64 with the NUL)
-BLENDER_NAME_BYTES = 63
-_PREFIX_BYTES = BLENDER_NAME_BYTES - 9
-
-
-def _prefix(name: str) -> str:
-    """The longest prefix of ``name`` whose UTF-8 form fits in the prefix budget."""
-    data = name.encode("utf-8")[:_PREFIX_BYTES]
-    return data.decode("utf-8", errors="ignore")
 
 
 class NameMap:
@@ -40,22 +29,8 @@ class NameMap:
         self.names = [str(n) for n in names]
         if len(set(self.names)) != len(self.names):
             raise ValueError(f"the {kind} names are not unique")
-        fits = [len(n.encode("utf-8")) <= BLENDER_NAME_BYTES for n in self.names]
-        taken = {n for n, ok in zip(self.names, fits) if ok}
-        self.blender: list[str] = []
-        for name, ok in zip(self.names, fits):
-            if ok:
-                self.blender.append(name)
-                continue
-            attempt = 0
-            while True:
-                salt = name if attempt == 0 else f"{name}#{attempt}"
-                short = f"{_prefix(name)}~{hashlib.sha1(salt.encode('utf-8')).hexdigest()[:8]}"
-                if short not in taken:
-                    break
-                attempt += 1
-            taken.add(short)
-            self.blender.append(short)
+        self.blender: list[str] = short_names(self.names)
+        fits = [b == n for b, n in zip(self.blender, self.names)]
         self.shortened = {b: n for b, n, ok in zip(self.blender, self.names, fits) if not ok}
         self._back = dict(zip(self.blender, self.names))
         if warn and self.shortened:
