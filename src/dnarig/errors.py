@@ -104,3 +104,12 @@ class PacketError(ClipError):
         where = [p for p in (self.path, None if packet is None else f"packet {packet}",
                              None if column is None else f"column {column!r}") if p]
         self.args = (f"{', '.join(where)}: {message}" if where else message,)
+
+
+class StoreError(DNAError):
+    """A bake store (a Zarr v3 store at a path or fsspec URL) cannot be opened or written;
+    ``url`` says which."""
+
+    def __init__(self, message: str, *, url: Optional[str] = None) -> None:
+        self.url, self.reason = url, message
+        super().__init__(f"{url}: {message}" if url else message)
