@@ -61,6 +61,12 @@ def arrays(url: Path) -> dict[str, np.ndarray]:
         f"{g}/{name}": z[...] for g, sub in root.groups() for name, z in _walk(sub)}
 
 
+def chunk_files(url: Path) -> list[Path]:
+    """The stored chunk objects (``.../c/<frame chunk>/...``) of every array, relative to the store."""
+    return sorted(p.relative_to(url) for p in url.rglob("*")
+                  if p.is_file() and "c" in p.relative_to(url).parts and "_manifest" not in p.parts)
+
+
 def _walk(group):
     for name, z in group.arrays():
         yield name, z
@@ -99,11 +105,12 @@ def test_store_equals_single_machine_bake_and_resumes(cluster, clip_file, tmp_pa
         assert attrs["dna_sha256"] == hashlib.sha256(TINY.read_bytes()).hexdigest()
         assert attrs["fps"] == 30.0 and attrs["lod"] == lod and attrs["dnarig_version"] and attrs["frames"] == 40
     before = arrays(url)
-    mtimes = {p: p.stat().st_mtime_ns for p in url.rglob("c/*") if p.is_file()}
+    mtimes = {p: (url / p).stat().st_mtime_ns for p in chunk_files(url)}
+    assert len(mtimes) >= 2 * 3 * 2               # joints and blend shapes at least (all-zero chunks are not stored)
     again = bake_store([str(clip_file)], [str(TINY)], str(url), cluster=cluster.scheduler_address,
                        lods=(0, 1), outputs=outputs, chunk_frames=16)
     assert (again.frames, again.chunks, again.frames_skipped, again.chunks_skipped) == (0, 0, 80, 6)
-    assert {p: p.stat().st_mtime_ns for p in url.rglob("c/*") if p.is_file()} == mtimes    # nothing rewritten
+    assert {p: (url / p).stat().st_mtime_ns for p in chunk_files(url)} == mtimes    # nothing rewritten
     forced = bake_store([str(clip_file)], [str(TINY)], str(url), cluster=cluster.scheduler_address,
                         lods=(0, 1), outputs=outputs, chunk_frames=16, force=True)
     assert (forced.frames, forced.chunks, forced.chunks_skipped) == (80, 6, 0)
@@ -112,25 +119,31 @@ def test_store_equals_single_machine_bake_and_resumes(cluster, clip_file, tmp_pa
 
 
 def test_takes_onto_two_dnas_and_bad_inputs_reported(cluster, clip_file, tmp_path, capsys) -> None:
-    bad_take, bad_dna = tmp_path / "broken.csv", tmp_path / "broken.dna"
+    from dnarig.anim.mapping import map_take
+    from dnarig.dna.io import write
+    from dnarig.exchange.takes import read_take
+    from dnarig.rigs.demo_head import demo_head
+    demo, bad_take, bad_dna = tmp_path / "demo.dna", tmp_path / "broken.csv", tmp_path / "broken.dna"
+    write(demo_head(), demo)
     bad_take.write_text("frame,CTRL_x\n0,not-a-number\n")
     bad_dna.write_bytes(b"DNA\x00" + os.urandom(64))
     url = tmp_path / "s.zarr"
-    code = main(["bake", str(clip_file), str(TAKE), str(bad_take), "--dna", str(TINY), "--dna", str(SMALL),
+    code = main(["bake", str(clip_file), str(TAKE), str(bad_take), "--dna", str(TINY), "--dna", str(demo),
                  "--dna", str(bad_dna), "--out", str(url), "--cluster", cluster.scheduler_address,
-                 "--chunk-frames", "64", "-q"])
-    err = capsys.readouterr().err
+                 "--chunk-frames", "64", "--json"])
+    captured = capsys.readouterr()
     assert code == 1
-    assert f"failed: {bad_take}" in err and f"failed: {bad_dna}" in err
+    assert f"failed: {bad_take}" in captured.err and f"failed: {bad_dna}" in captured.err
+    import json
+    summary = json.loads(captured.out)
+    assert {f["file"] for f in summary["failures"]} == {str(bad_take), str(bad_dna), str(TAKE), str(clip_file)}
+    dna = read(demo)
+    clip = map_take(read_take(TAKE), dna)                          # the take as `dnarig take` maps it
+    assert summary["groups"] == ["tiny/ramp", "demo/llv_dao"] and summary["frames"] == 40 + clip.frame_count
     root = zarr.open_group(str(url), mode="r")
-    assert sorted(root["tiny"].group_keys()) == ["llv_dao", "ramp"] and "small" in root
-    # the mapped take equals its single-machine bake
-    from dnarig.anim.mapping import map_take
-    from dnarig.exchange.takes import read_take
-    dna = read(SMALL)
-    clip = map_take(read_take(TAKE), dna)
+    assert list(root["tiny"].group_keys()) == ["ramp"] and list(root["demo"].group_keys()) == ["llv_dao"]
     baked = bake_clip(Rig(dna), clip)
-    group = root["small/llv_dao"]
+    group = root["demo/llv_dao"]
     assert group["joints"].shape[0] == clip.frame_count > 64
     for name in ("joints", "blend_shapes", "animated_maps"):
         assert np.array_equal(group[name][...], baked[name])
@@ -174,8 +187,8 @@ def test_killed_worker_loses_nothing(cluster, tmp_path) -> None:
     assert summary.failures == [] and summary.frames == 240 and summary.chunks == 60
     a, b = arrays(clean), arrays(killed)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
-    chunks = sorted(p.relative_to(clean) for p in clean.rglob("c/*") if p.is_file())
-    assert chunks and all((clean / c).read_bytes() == (killed / c).read_bytes() for c in chunks)
+    chunks = chunk_files(clean)
+    assert len(chunks) >= 2 * 60 and chunk_files(killed) == chunks and all((clean / c).read_bytes() == (killed / c).read_bytes() for c in chunks)
 
 
 def _free_port() -> int:

@@ -73,6 +73,7 @@ def open_store(url: str) -> Any:
             raise StoreError("is a file, not a store directory", url=url)
         group = zarr.open_group(url, mode="a", zarr_format=3)
         group.attrs["dnarig_version"] = __version__
+        group.require_group(MANIFEST)                        # a group, so Zarr tools know the folder
         fs.makedirs(f"{root}/{MANIFEST}", exist_ok=True)
         fs.pipe_file(f"{root}/{MANIFEST}/.probe", b"ok")
     except StoreError:
