@@ -58,7 +58,7 @@ def clip_file(tmp_path_factory) -> Path:
 def arrays(url: Path) -> dict[str, np.ndarray]:
     root = zarr.open_group(str(url), mode="r")
     return {name: z[...] for name, z in root.arrays()} | {
-        f"{g}/{name}": z[...] for g, sub in root.groups() for name, z in _walk(sub)}
+        f"{g}/{name}": z[...] for g, sub in root.groups() if g != "_manifest" for name, z in _walk(sub)}
 
 
 def chunk_files(url: Path) -> list[Path]:

@@ -76,6 +76,7 @@ def open_store(url: str) -> Any:
         group.require_group(MANIFEST)                        # a group, so Zarr tools know the folder
         fs.makedirs(f"{root}/{MANIFEST}", exist_ok=True)
         fs.pipe_file(f"{root}/{MANIFEST}/.probe", b"ok")
+        fs.rm_file(f"{root}/{MANIFEST}/.probe")
     except StoreError:
         raise
     except Exception as exc:  # OSError, PermissionError, fsspec and zarr errors alike

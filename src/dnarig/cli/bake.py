@@ -77,7 +77,8 @@ def _bake_store(args: argparse.Namespace) -> int:
               f"in {summary.seconds:.1f} s: {summary.frames_per_second:.0f} frames/s, "
               f"{summary.bytes_written / 1e6:.1f} MB of arrays{size}")
         for group, names in summary.ignored.items():
-            print(f"  {group}: {len(names)} control(s) the DNA lacks, ignored: {', '.join(names)}")
+            more = f" and {len(names) - 6} more (--json lists all)" if len(names) > 6 else ""
+            print(f"  {group}: {len(names)} control(s) the DNA lacks, ignored: {', '.join(names[:6])}{more}")
     for failure in summary.failures:
         print(f"dnarig: failed: {failure['file']}: {failure['error']}", file=sys.stderr)
     return 1 if summary.failures else 0
