@@ -7,8 +7,10 @@ A seeded clip of ``--frames`` frames over every GUI control is baked (joints, bl
 animated maps at LOD 0): once by ``evaluate_clip`` in this process (the baseline), then by
 ``dnarig.bake.run.bake_store`` into a Zarr store on a LocalCluster of 1 and of 2 worker
 processes x 1 thread. The cluster is started and warmed (rigs compiled, kernels jitted) by a
-first bake; the timed bakes rerun with ``force``. Figures: frames/s (best of ``--repeat``) and
-the overhead against the ideal ``baseline time / workers`` (goal <= 15 % at 2 workers).
+first bake; the timed bakes rerun with ``force``. A second baseline runs the same chunk tasks one
+after the other in this process (evaluation + Zarr writes with compression, no Dask). Figures:
+frames/s (best of ``--repeat``) and the overhead against ``baseline time / workers`` for both
+baselines (goal <= 15 % at 2 workers).
 The machine's cores are shared, so read the ratios, measured side by side, not the absolutes.
 """
 
@@ -49,6 +51,10 @@ def main() -> None:
     print(f"{HEAD.name}: {len(names)} GUI controls, {args.frames} frames, chunks of {args.chunk_frames}")
     print(f"single process, batch evaluate_clip: {base:7.2f} s  {args.frames / base:8.0f} frames/s")
     with tempfile.TemporaryDirectory() as tmp:
+        written = min(_timed(lambda: _in_process(clip, os.path.join(tmp, "p.zarr"), args.chunk_frames))
+                      for _ in range(args.repeat))
+        print(f"single process, evaluate + write Zarr: {written:5.2f} s  {args.frames / written:8.0f} frames/s"
+              f"  (the store's chunks and compression, no Dask)")
         take = Path(tmp) / "take.npz"
         write_clip(clip, take)
         for workers in (1, 2):
@@ -59,9 +65,26 @@ def main() -> None:
                 bake_store([str(take)], [str(HEAD)], url, **run)               # warm: compile and jit
                 seconds = min(bake_store([str(take)], [str(HEAD)], url, force=True, **run).seconds
                               for _ in range(args.repeat))
-            ideal = base / workers
             print(f"dask, {workers} worker(s) x 1 thread:    {seconds:7.2f} s  {args.frames / seconds:8.0f} frames/s"
-                  f"  speed-up {base / seconds:4.2f}x  overhead {100 * (seconds / ideal - 1):+5.1f} % vs ideal")
+                  f"  overhead vs evaluation / {workers}: {100 * (seconds / (base / workers) - 1):+6.1f} %,"
+                  f" vs evaluation + write / {workers}: {100 * (seconds / (written / workers) - 1):+6.1f} %")
+
+
+def _in_process(clip: Clip, url: str, chunk_frames: int) -> None:
+    """The bake's chunk tasks run one after the other in this process, into a fresh store."""
+    import hashlib
+
+    from dnarig.bake.store import GroupSpec, open_store, prepare_group
+    from dnarig.bake.tasks import Chunk, bake_chunk, describe
+    data = HEAD.read_bytes()
+    sha = hashlib.sha256(data).hexdigest()
+    outputs = ("joints", "blend_shapes", "animated_maps")
+    open_store(url)
+    prepare_group(url, GroupSpec("head/take", clip.frame_count, chunk_frames, tuple(describe(sha, data, 0, outputs)),
+                                 {}), force=True)
+    for k, start in enumerate(range(0, clip.frame_count, chunk_frames)):
+        bake_chunk(Chunk(url, "head/take", k, start, clip.fps, clip.kind, clip.names,
+                         clip.values[start:start + chunk_frames], 0, outputs, sha), data)
 
 
 def _timed(fn) -> float:
