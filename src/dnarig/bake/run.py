@@ -59,7 +59,7 @@ def _client(cluster: str, workers: Optional[int]) -> tuple[Any, Any]:
         return Client(local), local
     if not cluster.startswith("tcp://"):
         raise ValueError(f"--cluster must be local or tcp://HOST:PORT, got {cluster!r}")
-    return Client(cluster, timeout="20s"), None
+    return Client(cluster, timeout="60s"), None
 
 
 def _dashboard(client: Any) -> Optional[str]:
