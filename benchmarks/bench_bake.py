@@ -11,7 +11,8 @@ first bake; the timed bakes rerun with ``force``. A second baseline runs the sam
 after the other in this process (evaluation + Zarr writes with compression, no Dask). Figures:
 frames/s (best of ``--repeat``) and the overhead against ``baseline time / workers`` for both
 baselines (goal <= 15 % at 2 workers).
-The machine's cores are shared, so read the ratios, measured side by side, not the absolutes.
+Workers run numba single-threaded (``WORKER_ENV``); the baselines run with this process's
+numba threads (``NUMBA_NUM_THREADS=1`` in the environment makes them one core). The machine's cores are shared, so read the ratios, measured side by side, not the absolutes.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from dnarig.anim.clip import Clip, evaluate_clip
-from dnarig.bake.run import bake_store
+from dnarig.bake.run import WORKER_ENV, bake_store
 from dnarig.dna.io import read
 from dnarig.exchange.clip_files import write_clip
 from dnarig.rig.rig import Rig
@@ -59,7 +60,7 @@ def main() -> None:
         write_clip(clip, take)
         for workers in (1, 2):
             with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                              dashboard_address=None) as cluster:
+                              dashboard_address=None, env=WORKER_ENV) as cluster:
                 url = os.path.join(tmp, f"w{workers}.zarr")
                 run = dict(cluster=cluster.scheduler_address, chunk_frames=args.chunk_frames)
                 bake_store([str(take)], [str(HEAD)], url, **run)               # warm: compile and jit

@@ -52,10 +52,15 @@ class Summary:
                 "failures": self.failures, "dashboard": self.dashboard}
 
 
+#: the environment of local worker processes: one thread each, numba's kernels included (the
+#: parallelism is the workers')
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
 def _client(cluster: str, workers: Optional[int]) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster
     if cluster == "local":
-        local = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True)
+        local = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, env=WORKER_ENV)
         return Client(local), local
     if not cluster.startswith("tcp://"):
         raise ValueError(f"--cluster must be local or tcp://HOST:PORT, got {cluster!r}")
