@@ -145,3 +145,12 @@ class TimelineError(ClipError):
         super().__init__(message, path=path)
         self.where = where
         self.args = (": ".join(p for p in (self.path, where, message) if p),)
+
+
+class StoreError(DNAError):
+    """A bake store (a Zarr v3 store at a path or fsspec URL) cannot be opened or written;
+    ``url`` says which."""
+
+    def __init__(self, message: str, *, url: Optional[str] = None) -> None:
+        self.url, self.reason = url, message
+        super().__init__(f"{url}: {message}" if url else message)
