@@ -11,7 +11,6 @@ drive only what no ARKit shape in the take drives, the eye angles only eyes with
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from functools import lru_cache
@@ -21,6 +20,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from dnarig.anim.clip import Clip
+from dnarig.anim.json_files import read_json
 from dnarig.errors import ClipError
 from dnarig.anim.calibration import calibrate
 from dnarig.anim.filters import apply_filter
@@ -85,12 +85,7 @@ class Mapping:
 
 def load_mapping(path: PathLike) -> Mapping:
     """Read a mapping table from a JSON file."""
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ClipError(f"cannot read: {exc.strerror or exc}", path=path) from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ClipError(f"not valid JSON: {exc}", path=path) from None
+    doc = read_json(path)
     return Mapping.from_dict(doc, path)
 
 

@@ -7,15 +7,14 @@ clip's kind); names it does not list pass unchanged.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
 
 from dnarig.anim.clip import Clip
+from dnarig.anim.json_files import read_json
 from dnarig.errors import ClipError
 
 __all__ = ["RetargetReport", "retarget", "load_remap"]
@@ -38,12 +37,7 @@ class RetargetReport:
 
 def load_remap(path: PathLike) -> dict:
     """A remap file (see the module docstring) as a dict."""
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ClipError(f"cannot read: {exc.strerror or exc}", path=path) from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ClipError(f"not valid JSON: {exc}", path=path) from None
+    doc = read_json(path)
     if not isinstance(doc, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in doc.items()):
         raise ClipError('a remap is an object of "source control": "target control"', path=path)
     return doc

@@ -25,7 +25,7 @@ import numpy as np
 
 from dnarig.errors import ClipError, PacketError
 from dnarig.anim.take import Take
-from dnarig.exchange.takes.names import canonical
+from dnarig.exchange.takes.names import ARKIT_SHAPES, ROTATIONS, canonical
 from dnarig.exchange.takes.scan import parse_timecodes, scan_numeric
 
 __all__ = ["read_livelinkface_csv", "read_llv", "sniff_llv", "decode_packet", "Packet", "PacketFormatError",
@@ -34,18 +34,7 @@ __all__ = ["read_livelinkface_csv", "read_llv", "sniff_llv", "decode_packet", "P
 PathLike = Union[str, os.PathLike]
 CSV_HEADER_START = "Timecode,BlendShapeCount"
 #: the 61 values of a UDP packet, in order (ARKit's enumeration, then head and eye angles)
-PACKET_CHANNELS = (
-    "EyeBlinkLeft", "EyeLookDownLeft", "EyeLookInLeft", "EyeLookOutLeft", "EyeLookUpLeft", "EyeSquintLeft",
-    "EyeWideLeft", "EyeBlinkRight", "EyeLookDownRight", "EyeLookInRight", "EyeLookOutRight", "EyeLookUpRight",
-    "EyeSquintRight", "EyeWideRight", "JawForward", "JawLeft", "JawRight", "JawOpen", "MouthClose", "MouthFunnel",
-    "MouthPucker", "MouthLeft", "MouthRight", "MouthSmileLeft", "MouthSmileRight", "MouthFrownLeft",
-    "MouthFrownRight", "MouthDimpleLeft", "MouthDimpleRight", "MouthStretchLeft", "MouthStretchRight",
-    "MouthRollLower", "MouthRollUpper", "MouthShrugLower", "MouthShrugUpper", "MouthPressLeft", "MouthPressRight",
-    "MouthLowerDownLeft", "MouthLowerDownRight", "MouthUpperUpLeft", "MouthUpperUpRight", "BrowDownLeft",
-    "BrowDownRight", "BrowInnerUp", "BrowOuterUpLeft", "BrowOuterUpRight", "CheekPuff", "CheekSquintLeft",
-    "CheekSquintRight", "NoseSneerLeft", "NoseSneerRight", "TongueOut", "HeadYaw", "HeadPitch", "HeadRoll",
-    "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll", "RightEyeYaw", "RightEyePitch", "RightEyeRoll",
-)
+PACKET_CHANNELS = tuple(n[0].upper() + n[1:] for n in ARKIT_SHAPES + ROTATIONS)
 PACKET_NAMES = tuple(canonical(n) for n in PACKET_CHANNELS)
 #: Live Link Face's timecode frame field counts at this rate
 TIMECODE_BASE_FPS = 60.0
