@@ -19,11 +19,14 @@ import statistics
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Optional, Union
 
 import numpy as np
+
+from dnarig.errors import DNAWarning
 
 __all__ = ["REFERENCE", "BATCH_TARGET_FPS", "Row", "row", "median_seconds", "run_suite", "print_table", "write_json",
            "sgemm_gflops"]
@@ -146,7 +149,8 @@ def _head_rows(repeat: int, batch: int, step: Callable[[str], None]) -> list[Row
     rows.append(_row(name, "deform head mesh", median_seconds(lambda: pose(mesh, skeleton, outputs), repeat), "ms",
                      f"{len(mesh.positions):,} vertices: blend shapes, skinning, normals"))
     step("export")
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", DNAWarning)  # the synthetic head's long names, shortened as expected
         target = Path(tmp) / "head.glb"
         rows.append(_row(name, "export glTF LOD 0", median_seconds(lambda: export_glb(dna, target), 2), "ms",
                          "skinned mesh, skeleton, morph targets"))
