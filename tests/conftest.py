@@ -20,5 +20,5 @@ def pytest_configure(config: pytest.Config) -> None:
 
 @pytest.fixture(scope="session")
 def corpus() -> Path:
-    """The conformance corpus directory (``$DNARIG_CONFORMANCE`` or ``<repo>/../shared/conformance``)."""
+    """The conformance corpus directory (``$DNARIG_CONFORMANCE`` or ``tests/data/conformance``)."""
     return corpus_dir()

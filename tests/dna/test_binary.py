@@ -1,7 +1,7 @@
 """Binary container: byte-exact round trips, version conversion, selective loading.
 
 Every expectation here is a file or figure produced by the reference implementation
-(``../shared/conformance``) or printed in the specification.
+(copied into ``tests/data/conformance``) or printed in the specification.
 """
 
 from __future__ import annotations

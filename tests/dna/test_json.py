@@ -1,6 +1,6 @@
 """JSON DNA: lossless round trips, the reference writer's structure, reading its output, errors.
 
-The golden corpus is found through ``DNARIG_CONFORMANCE`` (default ``<repo>/../shared/conformance``).
+The golden corpus is found through ``DNARIG_CONFORMANCE`` (default: the copy in ``tests/data/conformance``).
 """
 
 from __future__ import annotations

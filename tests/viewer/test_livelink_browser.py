@@ -4,34 +4,20 @@ server at its own timing moves the page's sliders (headless Chromium)."""
 from __future__ import annotations
 
 import socket
-import threading
 import time
-
-import uvicorn
 
 from dnarig.exchange.takes.livelinkface import decode_packet
 from dnarig.rigs.demo_head import demo_head
-from dnarig.viewer import create_app
 from test_livelink import _packets
-from test_viewer_browser import browser, browser_page  # noqa: F401  (the module's Chromium fixture)
+from test_viewer_browser import browser, browser_page, serving  # noqa: F401  (the module's Chromium fixture)
 
 
 def test_the_page_sliders_follow_the_packets(browser):  # noqa: F811
-    app = create_app(demo_head(), livelink_port=0)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    sock.listen(16)
-    srv = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-    thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not srv.started:
-        time.sleep(0.02)
-    try:
+    with serving(demo_head(), livelink_port=0) as (url, app):
         live = app.state.livelink
         packets = _packets()
         frames = [decode_packet(p) for p in packets]
-        with browser_page(browser, f"http://127.0.0.1:{sock.getsockname()[1]}") as page, \
-                socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        with browser_page(browser, url) as page, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             start, t0 = time.monotonic(), frames[0].time
             for k, (packet, frame) in enumerate(zip(packets, frames)):
                 delay = (frame.time - t0) - (time.monotonic() - start)
@@ -47,6 +33,3 @@ def test_the_page_sliders_follow_the_packets(browser):  # noqa: F811
             for name, value in live.controls.items():
                 assert abs(values[name] - value) < 1e-6, name
             assert page.errors == []
-    finally:
-        srv.should_exit = True
-        thread.join(10)

@@ -30,9 +30,10 @@ JAW, SMILE = "CTRL_C_jaw.ty", ("CTRL_L_mouth_cornerPull.ty", "CTRL_R_mouth_corne
 
 
 @contextlib.contextmanager
-def serving(dna):
-    """(base URL, app) of a uvicorn server for ``dna`` on a free port, in a background thread."""
-    app = create_app(dna)
+def serving(dna, **options):
+    """(base URL, app) of a uvicorn server for ``dna`` (``create_app`` ``options``) on a free
+    port, in a background thread."""
+    app = create_app(dna, **options)
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
