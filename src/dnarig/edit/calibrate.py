@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dnarig.dna.model import DNA
 from dnarig.rig.skeleton import Skeleton
@@ -22,6 +21,7 @@ def calibrate(dna: DNA, mesh: Any, positions: Any, neighbours: int = NEIGHBOURS)
     orientation, so the neutral joint translations are re-expressed in each parent's frame.
     Behaviour (joint groups, blend shape deltas, skin weights) is kept as it is (in place;
     returns ``dna``)."""
+    from scipy.spatial import cKDTree
     m, g = mesh_of(dna, mesh)
     old = np.asarray(g.positions, np.float64)
     new = checked_array(positions, old.shape, f"positions of mesh {dna.definition.mesh_names[m]!r}")

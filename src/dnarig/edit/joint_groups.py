@@ -11,14 +11,16 @@ the error that pruning introduces per joint attribute over sampled poses.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Optional, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.errors import EditError
 from dnarig.edit.indices import ATTRS
+
+if TYPE_CHECKING:  # scipy is imported where it is used, so that ``import dnarig.edit`` stays light
+    import scipy.sparse as sp
 
 #: bytes a group costs besides its values: five array counts and its LOD row counts (u16 each)
 _GROUP_BYTES = 5 * 4
@@ -27,6 +29,7 @@ _GROUP_BYTES = 5 * 4
 def joint_matrix(dna: DNA) -> sp.csr_array:
     """The behaviour's joint matrix ``(joints * 9, controls)`` float32, from every joint
     group's rows (LOD 0 rows; a later group's value for the same entry wins, as in RigLogic)."""
+    import scipy.sparse as sp
     d, b = dna.definition, dna.behavior
     shape = (len(d.joint_names) * ATTRS,
              dna.raw_control_count + dna.psd_count + dna.ml_control_count + dna.rbf_pose_control_count)
@@ -191,6 +194,7 @@ def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: flo
     ``column_order``: controls in the order their columns should take inside a group (the
     rest follow, ascending); default ascending. It matters for quaternion-represented joints,
     whose per-column rotations RigLogic multiplies in column order, and for float32 rounding."""
+    import scipy.sparse as sp
     m0 = sp.csr_array(matrix, dtype=np.float32)
     m0.eliminate_zeros()
     n_rows, n_cols = m0.shape

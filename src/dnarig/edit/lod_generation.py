@@ -4,11 +4,9 @@ joint subset per LOD chosen by skinning influence."""
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from dnarig.dna.codecs import Ragged
 from dnarig.dna.model import DNA, BlendShapeTarget, LODMapping, Mesh
@@ -16,6 +14,9 @@ from dnarig.edit.indices import ATTRS, skin_from_triplets
 from dnarig.edit.lods import freeze_column_order, set_lods
 from dnarig.errors import EditError
 from dnarig.mesh.deform import fan_triangles
+
+if TYPE_CHECKING:  # scipy is imported where it is used, so that ``import dnarig.edit`` stays light
+    import scipy.sparse as sp
 
 #: candidate triangles (nearest centroids) searched for each new vertex's closest point
 _CANDIDATES = 16
@@ -58,6 +59,8 @@ def barycentric_transfer(points: np.ndarray, vertices: np.ndarray, triangles: np
     """The ``(len(points), len(vertices))`` matrix that interpolates per-vertex data of the
     triangle mesh ``(vertices, triangles)`` at the closest surface point of each of ``points``
     (three barycentric weights per row)."""
+    import scipy.sparse as sp
+    from scipy.spatial import cKDTree
     tri = vertices[triangles]  # (T, 3, 3)
     k = min(_CANDIDATES, len(triangles))
     _, cand = cKDTree(tri.mean(axis=1)).query(points, k=k)
@@ -132,6 +135,7 @@ def _decimate(mesh: Mesh, ratio: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _lod_mesh(dna: DNA, m: int, ratio: float, joint_target: np.ndarray, max_influence: int) -> tuple[Mesh, list]:
     """A decimated copy of mesh ``m`` with its data transferred; also its targets' channels."""
+    import scipy.sparse as sp
     src = dna.geometry.meshes[m]
     points, tris = _decimate(src, ratio)
     old_p = np.asarray(src.positions, np.float64)

@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from dnarig.dna.model import DNA
 from dnarig.dna.rotations import euler_to_matrix, matrix_to_euler
@@ -52,12 +51,22 @@ def _translation_rows(dna: DNA, joints: np.ndarray):
             yield g, rows, out[rows]
 
 
+def _fixed_axes_rotation(degrees: np.ndarray) -> np.ndarray:
+    """The column-vector rotation ``(3, 3)`` float64 about the fixed x, then y, then z axis:
+    ``Rz(c) @ Ry(b) @ Rx(a)``."""
+    (ca, cb, cc), (sa, sb, sc) = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
 def rotate(dna: DNA, degrees: Sequence[float], origin: Sequence[float] = (0.0, 0.0, 0.0)) -> DNA:
     """Rotate the rig about ``origin`` by ``degrees`` ``[x, y, z]`` (about the fixed x, then
     y, then z axis): root joints (position and orientation), vertices, normals, blend shape
     deltas and the roots' joint-group translation rows (in place; returns ``dna``).
     The roots' joint-group rotation rows are Euler deltas and are kept as they are."""
-    R = Rotation.from_euler("xyz", _vec3(degrees, "degrees"), degrees=True).as_matrix()
+    R = _fixed_axes_rotation(_vec3(degrees, "degrees"))
     o = _vec3(origin, "origin")
     d, desc = dna.definition, dna.descriptor
     r = roots(dna)
