@@ -7,7 +7,9 @@ import pytest
 import scipy.sparse as sp
 
 import dnarig
-from dnarig.edit.joint_groups import joint_groups_from_matrix, joint_matrix, lod_joint_lists
+from dnarig.dna.derived import ml_joint_attribute_count
+from dnarig.edit.joint_groups import (joint_groups_from_matrix, joint_matrix, lod_joint_lists, quaternion_column_orders,
+                                    quaternion_joints)
 from support.edits import evaluate, rig_file, round_trip
 
 RIGS = ["tiny", "small", "medium", "ml_ext"]
@@ -23,13 +25,42 @@ def _dense_from_groups(dna):
     return m
 
 
+def _joint_group_stage(dna, controls, lod):
+    """Spec 7.3 in float64, rounded once to float32: per group and LOD, the first ``lods[l]``
+    rows, each ``out[outIdx[r]] = sum_c M[r][c] v[inIdx[c]]`` unless the row is all zero (then
+    it writes nothing), a later group overwriting an earlier one. ``controls`` ``(N, C)``
+    (raw, psd, ml, rbf). Returns ``(N, joints * 9)`` float32, NaN where no row writes."""
+    out = np.full((len(controls), 9 * len(dna.definition.joint_names)), np.nan)
+    v = controls.astype(np.float64)
+    for g in dna.behavior.joint_groups:
+        n = int(g.lods[lod]) if lod < len(g.lods) else 0
+        m = g.matrix[:n].astype(np.float64)
+        live = (m != 0).any(axis=1)
+        out[:, np.asarray(g.output_indices[:n], np.int64)[live]] = v[:, np.asarray(g.input_indices, np.int64)] @ m[live].T
+    return out.astype(np.float32)
+
+
+def _group_only_outputs(dna):
+    """``(joints * 9,)`` bool: outputs that only joint groups write, summed linearly (not the
+    rotations of quaternion-represented joints, not twist/swing or ML joints)."""
+    joints = len(dna.definition.joint_names)
+    mask = np.ones((joints, 9), bool)
+    mask[quaternion_joints(dna), 3:6] = False
+    ts = dna.twist_swing
+    for s in (ts.twists + ts.swings) if ts is not None else []:
+        mask[np.asarray(s.output_joint_indices, np.int64)] = False
+    if dna.ml is not None and len(dna.ml.joint_output_indices):
+        mask[np.asarray(dna.ml.joint_output_indices, np.int64) // (ml_joint_attribute_count(dna.ml) or 9)] = False
+    return mask.reshape(-1)
+
+
 @pytest.mark.parametrize("name", RIGS)
 def test_rebuild_at_threshold_zero(name):
     dna = rig_file(name)
     dense = _dense_from_groups(dna)
     assert np.array_equal(joint_matrix(dna).toarray(), dense)
     lods = lod_joint_lists(dna)
-    authored = joint_groups_from_matrix(sp.csr_array(dense), lods)
+    authored = joint_groups_from_matrix(sp.csr_array(dense), lods, quaternion_orders=quaternion_column_orders(dna))
     out = dna.copy()
     out.behavior.joint_groups = authored.groups
     assert dnarig.validate(out) == []
@@ -41,16 +72,31 @@ def test_rebuild_at_threshold_zero(name):
             inside = np.isin(joints, idx)
             assert inside[:g.lods[lod]].all() and not inside[g.lods[lod]:].any()
         assert (np.abs(g.matrix) > 0).any(axis=1).all() and (np.abs(g.matrix) > 0).any(axis=0).all()
-    # evaluation: the same deltas up to float32 summation order, at every LOD
-    quaternion = dna.joint_behavior_metadata.rotation_representation(len(dna.definition.joint_names)) == 1
-    x = np.random.default_rng(1).uniform(-0.2, 1.2, (32, dna.raw_control_count)).astype(np.float32)
-    for lod in range(dna.lod_count):
-        a, b = evaluate(dna, x, lod).joints[:, ~quaternion], evaluate(out, x, lod).joints[:, ~quaternion]
-        ok = np.isfinite(a)
-        assert np.array_equal(ok, np.isfinite(b))
-        assert (np.abs(a - b)[ok] <= 1e-5 * np.maximum(1, np.abs(a[ok]))).all()
     assert authored.report.values_kept == authored.report.values_in == np.count_nonzero(dense)
     assert authored.report.error.max() == 0
+    quaternion = quaternion_joints(dna)
+    linear = _group_only_outputs(dna)
+    x = np.random.default_rng(1).uniform(-0.2, 1.2, (32, dna.raw_control_count)).astype(np.float32)
+    for lod in range(dna.lod_count):
+        e, f = evaluate(dna, x, lod), evaluate(out, x, lod)
+        v = np.concatenate([e.raw, e.psd, e.ml, e.rbf], axis=1)
+        # the spec's sums accumulated in float64 and rounded once: the same outputs exactly
+        a, b = _joint_group_stage(dna, v, lod), _joint_group_stage(out, v, lod)
+        assert np.array_equal(a, b, equal_nan=True)
+        # float32 evaluation (any summation order): within the dot-product bound
+        # gamma_n * sum |m v| of the exact sums, for the original and the rebuilt groups alike
+        exact = v.astype(np.float64) @ dense.T.astype(np.float64)
+        terms = np.abs(v).astype(np.float64) @ np.abs(dense).T.astype(np.float64)
+        n = np.count_nonzero(dense, axis=1)
+        gamma = n * 2.0 ** -24 / (1 - n * 2.0 ** -24)
+        written = ~np.isnan(a) & linear
+        for got in (e.joints.reshape(len(x), -1), f.joints.reshape(len(x), -1)):
+            err = np.abs(got.astype(np.float64) - exact)
+            assert (err <= gamma * terms + 1e-30)[written].all()
+        # quaternion-represented joints keep their multiplication order: float32 rounding only
+        ok = np.isfinite(e.joints[:, quaternion])
+        assert np.array_equal(ok, np.isfinite(f.joints[:, quaternion]))
+        assert (np.abs(e.joints[:, quaternion] - f.joints[:, quaternion])[ok] <= 2e-6).all()
     round_trip(out)
 
 
@@ -87,12 +133,19 @@ def test_regions_never_share_a_group():
     assert joints == len(regions)
 
 
-def test_column_order_reproduces_the_quaternion_joints():
-    from dnarig.edit.joint_groups import joint_column_order
-    dna = rig_file("tiny")  # one quaternion-represented joint: its column order decides its rotation
-    authored = joint_groups_from_matrix(joint_matrix(dna), lod_joint_lists(dna), column_order=joint_column_order(dna))
-    out = dna.copy()
-    out.behavior.joint_groups = authored.groups
+def test_quaternion_joints_need_their_order():
+    """Without the multiplication order (the matrix alone), medium's quaternion joints turn
+    differently; with it they evaluate as before (see test_rebuild_at_threshold_zero)."""
+    dna = rig_file("medium")
+    orders = quaternion_column_orders(dna)
+    quaternion = quaternion_joints(dna)
+    dense = _dense_from_groups(dna)
+    rotating = dense.reshape(len(quaternion), 9, -1)[:, 3:6].any(axis=(1, 2))
+    assert sorted(orders) == np.nonzero(quaternion & rotating)[0].tolist() and len(orders) > 20
+    for j, order in orders.items():  # each order lists exactly the joint's non-zero rotation columns
+        used = np.nonzero(dense[9 * j + 3:9 * j + 6].any(axis=0))[0]
+        assert sorted(order.tolist()) == used.tolist()
     x = np.random.default_rng(2).uniform(0, 1, (16, dna.raw_control_count)).astype(np.float32)
-    for lod in range(dna.lod_count):
-        assert np.array_equal(evaluate(dna, x, lod).joints, evaluate(out, x, lod).joints, equal_nan=True)
+    plain = dna.copy()
+    plain.behavior.joint_groups = joint_groups_from_matrix(joint_matrix(dna), lod_joint_lists(dna)).groups
+    assert np.nanmax(np.abs(evaluate(dna, x).joints[:, quaternion] - evaluate(plain, x).joints[:, quaternion])) > 1

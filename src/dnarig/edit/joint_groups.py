@@ -11,7 +11,7 @@ the error that pruning introduces per joint attribute over sampled poses.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -50,15 +50,28 @@ def joint_matrix(dna: DNA) -> sp.csr_array:
     return sp.csr_array((v[last].astype(np.float32), (r[last], c[last])), shape=shape)
 
 
-def joint_column_order(dna: DNA) -> np.ndarray:
-    """The controls in the order the behaviour's joint groups first list them (pass it to
-    :func:`joint_groups_from_matrix` to rebuild a rig's groups with their column order)."""
-    cols = [np.asarray(g.input_indices, np.int64) for g in dna.behavior.joint_groups]
-    if not cols:
-        return np.zeros(0, np.int64)
-    allc = np.concatenate(cols)
-    _, first = np.unique(allc, return_index=True)
-    return allc[np.sort(first)]
+def quaternion_joints(dna: DNA) -> np.ndarray:
+    """``(joints,)`` bool: the joints whose rotation representation is quaternion (``jbmd``)."""
+    jbmd, n = dna.joint_behavior_metadata, len(dna.definition.joint_names)
+    return (jbmd.rotation_representation(n) == 1) if jbmd is not None else np.zeros(n, bool)
+
+
+def quaternion_column_orders(dna: DNA) -> dict[int, np.ndarray]:
+    """For every quaternion-represented joint with rotation rows, the controls in the order
+    RigLogic multiplies their rotations (``riglogic-eval.md`` 7.5: its group's non-zero
+    columns after pruning and the LOD column reordering; a later group wins). The joint
+    matrix does not carry this order; pass it to :func:`joint_groups_from_matrix` as
+    ``quaternion_orders`` to rebuild these joints as they evaluate."""
+    from dnarig.rig.stages.joint_groups import split_group
+    quat = quaternion_joints(dna)
+    orders: dict[int, np.ndarray] = {}
+    for g in (dna.behavior.joint_groups if dna.behavior is not None else []):
+        part = split_group(g, quat, dna.lod_count, (0.0, 0.0, 0.0))[1]
+        row_joint = np.asarray(part.outputs, np.int64) // ATTRS
+        for j in np.unique(row_joint):
+            used = (part.matrix[row_joint == j] != 0).any(axis=0)
+            orders[int(j)] = np.asarray(part.inputs, np.int64)[used]
+    return orders
 
 
 def lod_joint_lists(dna: DNA) -> list[np.ndarray]:
@@ -180,7 +193,8 @@ def _group(m: sp.csr_array, joints: np.ndarray, depth: np.ndarray, lod_count: in
 def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: float = 0.0,
                              regions: Optional[Sequence[Any]] = None, min_density: float = 0.5,
                              samples: int = 256, seed: int = 0,
-                             column_order: Optional[Sequence[int]] = None) -> AuthoredJointGroups:
+                             column_order: Optional[Sequence[int]] = None,
+                             quaternion_orders: Optional[Mapping[int, Sequence[int]]] = None) -> AuthoredJointGroups:
     """Joint groups for the joint matrix ``matrix`` ``(joints * 9, controls)`` (dense or
     ``scipy.sparse``; float32 values are stored).
 
@@ -192,8 +206,14 @@ def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: flo
     ``seed``) and measures each joint attribute's change caused by pruning.
 
     ``column_order``: controls in the order their columns should take inside a group (the
-    rest follow, ascending); default ascending. It matters for quaternion-represented joints,
-    whose per-column rotations RigLogic multiplies in column order, and for float32 rounding."""
+    rest follow, ascending); default ascending. It changes float32 rounding only.
+
+    ``quaternion_orders``: ``{joint: controls}`` for quaternion-represented joints, whose
+    rotation RigLogic composes from one quaternion per column in column order (7.5), an order
+    the matrix does not carry (:func:`quaternion_column_orders` reads a rig's). Each such
+    joint's rotation rows get a group of their own with the columns in that order (controls
+    not listed follow, ascending), which RigLogic's LOD column reordering leaves as it is;
+    its other rows are grouped like any joint's."""
     import scipy.sparse as sp
     m0 = sp.csr_array(matrix, dtype=np.float32)
     m0.eliminate_zeros()
@@ -208,22 +228,38 @@ def joint_groups_from_matrix(matrix: Any, lods: Sequence[Any], *, threshold: flo
     m.data[np.abs(m.data) < threshold] = 0
     m.data[np.repeat(depth[np.arange(n_rows) // ATTRS] == 0, np.diff(m.indptr))] = 0
     m.eliminate_zeros()
+    quat = {int(j): np.asarray(o, np.int64) for j, o in (quaternion_orders or {}).items()}
+    if any(not 0 <= j < joints for j in quat):
+        raise EditError(f"quaternion_orders names joints outside 0..{joints - 1}")
+    rotation_row = np.zeros(n_rows, bool)
+    for j in quat:
+        rotation_row[j * ATTRS + 3:j * ATTRS + 6] = True
+    m_rot = sp.csr_array(sp.diags_array(rotation_row.astype(np.float32)) @ m)  # rows kept apart
+    m_lin = sp.csr_array(sp.diags_array((~rotation_row).astype(np.float32)) @ m)  # the others, clustered
+    m_rot.eliminate_zeros()
+    m_lin.eliminate_zeros()
     region = np.zeros(joints, object) if regions is None else np.asarray(list(regions), object)
     if len(region) != joints:
         raise EditError(f"regions must have one label per joint ({joints}), got {len(region)}")
-    per_joint = sp.csr_array((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape)
+    per_joint = sp.csr_array((np.ones(m_lin.nnz), m_lin.indices, m_lin.indptr), shape=m.shape)
     pick = sp.csr_array((np.ones(n_rows), (np.arange(n_rows) // ATTRS, np.arange(n_rows))), shape=(joints, n_rows))
     support = (pick @ per_joint).tocsr()
     support.data[:] = 1
     support.sort_indices()
-    row_counts = np.bincount(np.arange(n_rows)[np.diff(m.indptr) > 0] // ATTRS, minlength=joints)
+    row_counts = np.bincount(np.arange(n_rows)[np.diff(m_lin.indptr) > 0] // ATTRS, minlength=joints)
     live = np.nonzero(row_counts)[0]
     clusters = _clusters(support[live], row_counts[live], region[live], min_density)
     rank = np.full(n_cols, n_cols, np.int64) + np.arange(n_cols)
     if column_order is not None:
         order = np.asarray(column_order, np.int64)
         rank[order] = np.arange(len(order))
-    groups = [_group(m, live[c], depth, len(lods), rank) for c in clusters]
+    groups = [_group(m_lin, live[c], depth, len(lods), rank) for c in clusters]
+    for j, order in quat.items():
+        own = np.full(n_cols, n_cols, np.int64) + np.arange(n_cols)
+        own[order] = np.arange(len(order))
+        g = _group(m_rot, np.array([j]), depth, len(lods), own)
+        if len(g.output_indices):
+            groups.append(g)
     groups.sort(key=lambda g: (int(g.output_indices[0]) if len(g.output_indices) else 0))
     stored = sum(g.values.size for g in groups)
     size = sum(_GROUP_BYTES + 4 * g.values.size + 2 * (len(g.input_indices) + len(g.output_indices)
