@@ -87,14 +87,57 @@ def test_remove_joint(name):
     w0 = Skeleton.from_dna(dna).neutral_world_matrices()[kept]
     w1 = Skeleton.from_dna(out).neutral_world_matrices()
     np.testing.assert_allclose(w1, w0, atol=2e-3)
-    # every other joint evaluates bit for bit as before
+    # every joint but the children evaluates bit for bit as before; the children's translation
+    # deltas are turned into the new parent's frame, so their lengths stay
     if evaluable(dna):
         x = raw_frames(dna)
+        others = ~np.isin(kept, children)
         for lod in (0, dna.lod_count - 1):
             e, f = evaluate(dna, x, lod), evaluate(out, x, lod)
-            assert np.array_equal(e.joints[:, kept], f.joints, equal_nan=True)
+            assert np.array_equal(e.joints[:, kept][:, others], f.joints[:, others], equal_nan=True)
+            np.testing.assert_allclose(np.linalg.norm(f.joints[:, new_children, :3], axis=-1),
+                                       np.linalg.norm(e.joints[:, children, :3], axis=-1), rtol=1e-6, atol=1e-6)
             assert np.array_equal(e.blend_shapes, f.blend_shapes) and np.array_equal(e.animated_maps, f.animated_maps)
     assert untouched(dna, out, {"defn", "bhvr", "geom", "jbmd", "twsw", "mlbe"}) == []
+
+
+def _world_positions(dna, x):
+    sk = Skeleton.from_dna(dna)
+    return sk.world_matrices(sk.local_matrices(evaluate(dna, x).joints))[..., :3, 3]
+
+
+@pytest.mark.parametrize("name, joint, exact", [
+    ("small.v25", "FACIAL_C_neck2", True),  # rest rotation the identity: every kept joint stays
+    ("small.v25", "FACIAL_C_tongue4", False),  # turned 100.6 degrees at rest: its child stays
+    ("medium", None, False)])
+def test_removed_joint_leaves_the_posed_skeleton_where_it_was(name, joint, exact):
+    """Posed before and after the removal of a still joint, the kept joints land at the same
+    world positions: the children exactly (translation rows turned into the parent's frame),
+    their descendants too when the removed joint's rest rotation is the identity."""
+    dna = rig_file(name)
+    d = dna.definition
+    parents = np.asarray(d.joint_hierarchy, np.int64)
+    rest = Skeleton.from_dna(dna).local_matrices()[:, :3, :3]
+    if joint is None:  # the turned joint whose children move most
+        animated = np.unique(np.concatenate([np.asarray(g.output_indices) // 9 for g in dna.behavior.joint_groups]))
+        cands = [j for j in range(len(parents)) if parents[j] != j and not np.allclose(rest[j], np.eye(3))
+                 and np.isin(np.nonzero(parents == j)[0], animated).any()]
+        joint = d.joint_names[cands[0]]
+    j = d.joint_names.index(joint)
+    assert np.array_equal(rest[j], np.eye(3)) == exact
+    still = edited(dna, {"op": "remove_joint_animation", "name": joint})
+    out = edited(still, {"op": "remove_joint", "name": joint})
+    kept = np.delete(np.arange(len(parents)), j)
+    children = np.nonzero((parents == j) & (np.arange(len(parents)) != j))[0]
+    x = smooth_frames(dna, 16)
+    before, after = _world_positions(still, x)[:, kept], _world_positions(out, x)
+    err = np.linalg.norm(before - after, axis=-1)
+    scale = np.abs(before).max()
+    moved = np.abs(evaluate(still, x).joints[:, children, :3]).max()
+    assert moved > 0.1  # the children's translation rows do move them
+    assert err[:, np.isin(kept, children)].max() <= 4e-8 * scale  # float32 rounding
+    if exact:
+        assert err.max() <= 4e-8 * scale
 
 
 def test_removing_a_root_joint_is_refused():

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from dnarig.dna.derived import ml_joint_attribute_count
-from dnarig.dna.model import DNA, LODMapping
+from dnarig.dna.model import DNA, JointGroup, LODMapping
 from dnarig.dna.rotations import matrix_to_euler
 from dnarig.rig.skeleton import Skeleton
 from dnarig.errors import EditError
@@ -50,22 +50,117 @@ def remove_joint_animation(dna: DNA, name: str) -> DNA:
 
 def _reparented_neutral(dna: DNA, j: int, children: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Neutral local translations and rotations ``(k, 3)`` of ``children`` once their parent
-    ``j`` is gone, so that their world rest transforms stay where they were."""
+    ``j`` is gone, so that their world rest transforms stay where they were. Of the Euler
+    angles that give the new rest rotation, the ones nearest the child's old angles are kept
+    (the deltas RigLogic adds to them then turn the child as before)."""
     sk = Skeleton.from_dna(dna)
     desc = dna.descriptor
     local = sk.local_matrices()
     composed = local[j] @ local[children]  # (k, 4, 4) column-vector matrices
     t = composed[:, :3, 3]
+    unit = np.pi / 180 if desc.rotation_unit == 0 else 1.0
+    old = np.asarray(dna.definition.neutral_joint_rotations, np.float64)[children] * unit
+    if np.array_equal(local[j][:3, :3], np.eye(3)):
+        return t.astype(np.float32), np.asarray(dna.definition.neutral_joint_rotations, np.float32)[children]
     row = np.swapaxes(composed[:, :3, :3], -1, -2)  # the DNA's row-vector convention
     e = matrix_to_euler(row, desc.rotation_sequence, desc.rotation_sign).astype(np.float64)
-    if desc.rotation_unit == 0:  # degrees
-        e = np.degrees(e)
-    return t.astype(np.float32), e.astype(np.float32)
+    sign = np.asarray(desc.rotation_sign, np.float64)
+    other = np.stack([e[:, 0] + sign[0] * np.pi, sign[1] * np.pi - e[:, 1], e[:, 2] + sign[2] * np.pi], axis=1)
+    best = []
+    for cands, target, want in zip(np.stack([e, other], axis=1), old, composed[:, :3, :3]):
+        cands = cands + 2 * np.pi * np.round((target - cands) / (2 * np.pi))  # nearest turn of each angle
+        same = np.abs(_euler_columns(cands, desc.rotation_sequence, sign) - want).max(axis=(1, 2)) < 1e-5
+        cands = cands[same] if same.any() else cands[:1]  # (a + pi, pi - b, c + pi) is the same rotation
+        best.append(cands[np.argmin(np.linalg.norm(cands - target, axis=1))])
+    return t.astype(np.float32), (np.asarray(best) / unit).astype(np.float32)
+
+
+#: the DNA's rotation sequences in the order of their enum values (dna-format.md)
+_SEQUENCES = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
+
+
+def _euler_columns(e: np.ndarray, sequence: int, signs) -> np.ndarray:
+    """Column-vector rotations ``(..., 3, 3)`` float64 of Euler angles ``(..., 3)`` in radians
+    (the transpose of :func:`dnarig.dna.rotations.euler_to_matrix`, in float64)."""
+    row = np.broadcast_to(np.eye(3), e.shape[:-1] + (3, 3))
+    for ch in _SEQUENCES[sequence]:  # row-vector R = R_first . R_second . R_third
+        k = "xyz".index(ch)
+        s, c = np.sin(e[..., k]) * float(signs[k]), np.cos(e[..., k])
+        m = np.zeros(e.shape[:-1] + (3, 3))
+        a, b = [(1, 2), (2, 0), (0, 1)][k]
+        m[..., k, k] = 1
+        m[..., a, a] = m[..., b, b] = c
+        m[..., a, b], m[..., b, a] = s, -s
+        row = row @ m
+    return np.swapaxes(row, -1, -2)
+
+
+def _angular_rates(e: np.ndarray, sequence: int, signs, h: float = 1e-6) -> np.ndarray:
+    """``(3, 3)``: the angular velocity (parent frame) per unit rate of each Euler angle at
+    ``e`` (radians): column k is ``vee(dR/de_k R^T)``, by central differences in float64."""
+    steps = np.eye(3) * h
+    d = (_euler_columns(e + steps, sequence, signs) - _euler_columns(e - steps, sequence, signs)) / (2 * h)
+    w = d @ _euler_columns(e, sequence, signs).T  # (3, 3, 3): skew matrices
+    return np.stack([w[:, 2, 1], w[:, 0, 2], w[:, 1, 0]], axis=0)  # (component, angle)
+
+
+def _transform_rows(g: JointGroup, joint: int, first: int, a: np.ndarray) -> None:
+    """Replace ``joint``'s rows ``first .. first + 2`` of group ``g`` by ``a @ rows`` (a missing
+    row counts as zero): rows that become non-zero are inserted beside the joint's first row
+    with its LOD membership, rows that become zero go."""
+    out = np.asarray(g.output_indices, np.int64)
+    mine = out // ATTRS == joint
+    sel = mine & (out % ATTRS >= first) & (out % ATTRS < first + 3)
+    if not sel.any():
+        return
+    m = g.matrix
+    block = np.zeros((3, m.shape[1]))
+    block[out[sel] % ATTRS - first] = m[sel]
+    new = (a @ block).astype(np.float32)
+    live = np.nonzero((new != 0).any(axis=1))[0]
+    anchor = int(np.argmax(mine))
+    order = np.concatenate([np.arange(anchor), np.full(len(live), -1), np.arange(anchor, len(out))])
+    order = order[(order < 0) | ~sel[np.maximum(order, 0)]]
+    inside = np.asarray(g.lods, np.int64)[None, :] > np.where(order < 0, anchor, order)[:, None]
+    values = np.where((order < 0)[:, None], 0, m[np.maximum(order, 0)])
+    outputs = np.where(order < 0, 0, out[np.maximum(order, 0)])
+    at = np.nonzero(order < 0)[0]
+    values[at], outputs[at] = new[live], joint * ATTRS + first + live
+    g.values = np.ascontiguousarray(values, np.float32).reshape(-1)
+    g.output_indices = outputs.astype(np.uint16)
+    g.lods = inside.sum(axis=0).astype(np.uint16)
+    if not live.size and not (outputs // ATTRS == joint).any():
+        g.joint_indices = np.asarray(g.joint_indices)[np.asarray(g.joint_indices) != joint].copy()
+
+
+def _reexpress_child_rows(dna: DNA, j: int, children: np.ndarray, new_rotations: np.ndarray) -> None:
+    """The joint-group rows of ``children``, re-expressed in the frame of ``j``'s parent: the
+    translation deltas turned by ``j``'s rest rotation (exact), the Euler rotation deltas
+    mapped so that they turn the child about the same axes at rest (exact to first order in
+    the delta; exact when ``j``'s rest rotation is the identity)."""
+    if dna.behavior is None or not len(children):
+        return
+    desc = dna.descriptor
+    sk = Skeleton.from_dna(dna)
+    rot_j = sk.local_matrices()[j][:3, :3]
+    if np.array_equal(rot_j, np.eye(3)):  # the parent's frame is j's: every row stays as it is
+        return
+    unit = np.pi / 180 if desc.rotation_unit == 0 else 1.0
+    old = np.asarray(dna.definition.neutral_joint_rotations, np.float64)[children] * unit
+    for c, before, after in zip(children, old, np.asarray(new_rotations, np.float64) * unit):
+        rates_before = _angular_rates(before, desc.rotation_sequence, desc.rotation_sign)
+        rates_after = _angular_rates(after, desc.rotation_sequence, desc.rotation_sign)
+        turn = np.linalg.solve(rates_after, rot_j @ rates_before)
+        for g in dna.behavior.joint_groups:
+            _transform_rows(g, int(c), 0, rot_j)
+            _transform_rows(g, int(c), 3, turn)
 
 
 def remove_joint(dna: DNA, name: str) -> DNA:
     """Remove joint ``name`` (in place; returns ``dna``): its children are re-parented to its
-    parent with their rest pose kept in world space; its joint-group rows, LOD entries,
+    parent with their rest pose kept in world space and their joint-group rows re-expressed in
+    the parent's frame (translations exactly, Euler rotation deltas to first order: see
+    :func:`_reexpress_child_rows`); its joint-group rows, LOD entries,
     twist/swing and ML outputs and skin weights go (each vertex's remaining weights are
     re-normalised; a vertex left with none is bound to the parent); every joint index is
     renumbered."""
@@ -81,6 +176,7 @@ def remove_joint(dna: DNA, name: str) -> DNA:
     if len(children):
         t[children], r[children] = _reparented_neutral(dna, j, children)
     _drop_joint_outputs(dna, j)
+    _reexpress_child_rows(dna, j, children, r[children])
     new = renumber_after(len(parents), j)
 
     parents[children] = parent
