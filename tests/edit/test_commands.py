@@ -56,8 +56,20 @@ def test_set_neutral_joint(name):
     round_trip(out)
 
 
+def _sitting(dna, m, world):
+    """The calibrate rule, by brute force: joints skinning mesh ``m``, plus joints skinning no
+    mesh that are no farther from its nearest vertex than its farthest skinning joint."""
+    skin = [set(np.asarray(g.skin_weights.joint_indices.values).tolist()) for g in dna.geometry.meshes]
+    p = np.asarray(dna.geometry.meshes[m].positions, np.float64)
+    nearest = np.sqrt(((world[:, None, :] - p[None, :, :]) ** 2).sum(-1)).min(axis=1)
+    own = sorted(skin[m])
+    reach = nearest[own].max()
+    free = [j for j in range(len(world)) if not any(j in s for s in skin)]
+    return np.array(sorted(set(own) | {j for j in free if nearest[j] <= reach}), np.int64), len(own)
+
+
 @pytest.mark.parametrize("name", ["tiny.v21", "small.v25", "ml_ext", "medium"])
-def test_calibrate_rigid_shift_moves_the_skinning_joints_with_the_mesh(name):
+def test_calibrate_rigid_shift_moves_the_joints_on_the_mesh_with_it(name):
     dna = rig_file(name)
     m = int(np.argmax([len(g.positions) for g in dna.geometry.meshes]))
     mesh = dna.geometry.meshes[m]
@@ -65,11 +77,13 @@ def test_calibrate_rigid_shift_moves_the_skinning_joints_with_the_mesh(name):
     out = apply_commands(dna, [{"op": "calibrate", "mesh": m, "positions": np.asarray(mesh.positions) + offset}])
     w0 = Skeleton.from_dna(dna).neutral_world_matrices()[:, :3, 3]
     w1 = Skeleton.from_dna(out).neutral_world_matrices()[:, :3, 3]
-    skinning = np.unique(np.asarray(mesh.skin_weights.joint_indices.values, np.int64))
-    still = np.setdiff1d(np.arange(len(w0)), skinning)
-    assert len(skinning) > 0
-    np.testing.assert_allclose(w1[skinning] - w0[skinning], np.broadcast_to(offset, (len(skinning), 3)), atol=1e-4)
+    sitting, skinning = _sitting(dna, m, w0)
+    still = np.setdiff1d(np.arange(len(w0)), sitting)
+    assert skinning > 0 and (len(still) > 0 or name.startswith("tiny"))  # on tiny every joint sits on it
+    np.testing.assert_allclose(w1[sitting] - w0[sitting], np.broadcast_to(offset, (len(sitting), 3)), atol=1e-4)
     np.testing.assert_allclose(w1[still], w0[still], atol=1e-4)
+    np.testing.assert_array_equal(np.asarray(out.geometry.meshes[m].positions),
+                                  (np.asarray(mesh.positions, np.float64) + offset).astype(np.float32))
     # world rest orientations are kept, and the behaviour is untouched
     r0 = Skeleton.from_dna(dna).neutral_world_matrices()[:, :3, :3]
     r1 = Skeleton.from_dna(out).neutral_world_matrices()[:, :3, :3]
