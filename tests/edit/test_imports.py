@@ -19,8 +19,11 @@ warnings.simplefilter("ignore")
 dna = dnarig.read(sys.argv[1])
 d = dna.definition
 positions = np.asarray(dna.geometry.meshes[0].positions) + np.float32(0.5)
+weights = np.zeros((len(positions), len(d.joint_names)))
+weights[:, 0], weights[::2, 1] = 1.0, 3.0
 out = apply_commands(dna, [
     {"op": "rename", "kind": "joint", "from": d.joint_names[1], "to": "renamed"},
+    {"op": "set_skin_weights", "mesh": d.mesh_names[0], "weights": weights},
     {"op": "remove_joint", "name": [n for j, n in enumerate(d.joint_names) if d.joint_hierarchy[j] != j][-1]},
     {"op": "scale", "factor": 0.01},
     {"op": "rotate", "degrees": [10, 20, 30]},
@@ -28,7 +31,8 @@ out = apply_commands(dna, [
     {"op": "set_vertex_positions", "mesh": d.mesh_names[0], "positions": positions},
     {"op": "set_lods", "keep": [0]},
 ])
-print(json.dumps({"scipy": sorted(m for m in sys.modules if m.startswith("scipy") and sys.modules[m] is not None),
+sw = out.geometry.meshes[0].skin_weights
+print(json.dumps({"weights": np.asarray(sw.weights.values)[:3].tolist(), "scipy": sorted(m for m in sys.modules if m.startswith("scipy") and sys.modules[m] is not None),
                   "joints": len(out.definition.joint_names), "lods": out.lod_count}))
 """
 
@@ -39,6 +43,7 @@ def test_edit_imports_and_runs_without_scipy():
     assert done.returncode == 0, done.stderr[-2000:]
     got = json.loads(done.stdout.strip().splitlines()[-1])
     assert got["scipy"] == []
+    assert got["weights"] == [0.25, 0.75, 1.0]  # vertex 0: 1 and 3 normalised; vertex 1: 1
     import dnarig
     dna = dnarig.read(rig)
     assert got["joints"] == len(dna.definition.joint_names) - 1 and got["lods"] == 1

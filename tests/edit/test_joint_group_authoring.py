@@ -8,6 +8,7 @@ import scipy.sparse as sp
 
 import dnarig
 from dnarig.dna.derived import ml_joint_attribute_count
+from dnarig.rig.rig import Rig
 from dnarig.edit.joint_groups import (joint_groups_from_matrix, joint_matrix, lod_joint_lists, quaternion_column_orders,
                                     quaternion_joints)
 from support.edits import evaluate, rig_file, round_trip
@@ -77,8 +78,9 @@ def test_rebuild_at_threshold_zero(name):
     quaternion = quaternion_joints(dna)
     linear = _group_only_outputs(dna)
     x = np.random.default_rng(1).uniform(-0.2, 1.2, (32, dna.raw_control_count)).astype(np.float32)
+    before, after = Rig(dna), Rig(out)
     for lod in range(dna.lod_count):
-        e, f = evaluate(dna, x, lod), evaluate(out, x, lod)
+        e, f = before.evaluate(raw=x, lod=lod), after.evaluate(raw=x, lod=lod)
         v = np.concatenate([e.raw, e.psd, e.ml, e.rbf], axis=1)
         # the spec's sums accumulated in float64 and rounded once: the same outputs exactly
         a, b = _joint_group_stage(dna, v, lod), _joint_group_stage(out, v, lod)

@@ -61,18 +61,22 @@ def set_skin_weights(dna: DNA, mesh: Any, weights: Any) -> DNA:
     """Replace the skin weights of ``mesh`` by ``weights``: ``(V, J)`` per vertex and joint,
     a dense array or a ``scipy.sparse`` matrix, non-negative with a positive sum per vertex.
     Each vertex's weights are normalised to sum 1 (in place; returns ``dna``)."""
-    import scipy.sparse as sp
     m, g = mesh_of(dna, mesh)
     V, J = len(g.positions), len(dna.definition.joint_names)
     what = f"skin weights of mesh {dna.definition.mesh_names[m]!r}"
-    coo = sp.coo_array(weights) if sp.issparse(weights) else sp.coo_array(checked_array(weights, (V, J), what))
-    if coo.shape != (V, J):
-        raise EditError(f"{what} must have shape ({V} x {J}), got {coo.shape}")
-    w = np.asarray(coo.data, np.float64)
+    if hasattr(weights, "tocoo"):  # a scipy.sparse matrix (scipy is only needed for these)
+        coo = weights.tocoo()
+        if coo.shape != (V, J):
+            raise EditError(f"{what} must have shape ({V} x {J}), got {coo.shape}")
+        row, col, w = np.asarray(coo.row, np.int64), np.asarray(coo.col, np.int64), np.asarray(coo.data, np.float64)
+    else:
+        dense = checked_array(weights, (V, J), what)
+        row, col = np.nonzero(dense)
+        w = dense[row, col]
     if not np.isfinite(w).all() or (w < 0).any():
         raise EditError(f"{what} must be finite and non-negative")
     nz = w > 0
-    vid, jid, w = np.asarray(coo.row, np.int64)[nz], np.asarray(coo.col, np.int64)[nz], w[nz]
+    vid, jid, w = row[nz], col[nz], w[nz]
     empty = np.setdiff1d(np.arange(V), vid)
     if len(empty):
         raise EditError(f"{what}: {len(empty)} vertices have no weight (first: vertex {int(empty[0])})")
