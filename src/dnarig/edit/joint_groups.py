@@ -5,7 +5,10 @@ The behaviour's joint deltas are ``delta = M @ controls`` with ``M`` of shape
 of joint ``j``. RigLogic stores ``M`` as dense sub-matrices (joint groups). This module
 builds them: small values pruned, joints grouped by region and by the inputs they share so
 that each block is dense, rows ordered so that each LOD's rows are a prefix, and a report of
-the error that pruning introduces per joint attribute over sampled poses.
+the error that pruning introduces per joint attribute over sampled poses. The rotation of a
+quaternion-represented joint is a product of one quaternion per column, in column order
+(``riglogic-eval.md`` 7.5), which the matrix does not carry: such joints take their order from
+``quaternion_orders`` and get a group of their own for their rotation rows.
 """
 
 from __future__ import annotations
