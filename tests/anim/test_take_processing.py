@@ -85,7 +85,8 @@ def test_filters_remove_jitter_without_lagging_peaks_on_the_real_takes(real, nam
     lag = np.concatenate(lags)
     assert len(lag) > 2000
     assert np.mean(removed) > (0.55 if name == "one-euro" else 0.75)  # of the energy above 8 Hz
-    assert np.mean(lag) <= 1.0 and np.median(lag) <= 1.0  # frames; the bound for One-Euro
+    # frames; the bound: the typical peak, and 9 peaks in 10, at most 1 frame late
+    assert np.mean(lag) <= 1.0 and np.median(lag) <= 1.0 and np.percentile(lag, 90) <= 1.0
     assert min(removed) > 0.4
 
 

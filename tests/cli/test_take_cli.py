@@ -64,3 +64,18 @@ def test_take_on_the_demo_head_exports_to_a_valid_glb(tmp_path):
     glb = tmp_path / "take.glb"
     assert main(["export", "--anim", str(clip), "--lod", "2", "-o", str(glb), "-q"]) == 0
     validate(glb)
+
+
+def test_take_with_head_rotation_writes_a_glb_that_turns_the_head(tmp_path, capsys):
+    from exchange.test_export import GLB
+
+    glb = tmp_path / "dao.glb"
+    assert main(["take", str(DATA / "llv_dao.gesichter"), "--fps", "10", "-o", str(tmp_path / "dao.json"),
+                 "--glb", str(glb), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["head_rotation"] is True
+    doc = GLB(glb).doc
+    head = [i for i, n in enumerate(doc["nodes"]) if n.get("name") == "head"][0]
+    assert {"node": head, "path": "rotation"} in [c["target"] for c in doc["animations"][0]["channels"]]
+    with pytest.raises(SystemExit) as e:
+        main(["take", str(DATA / "llv_dao.gesichter"), "-o", str(tmp_path / "x.json"), "--glb", str(tmp_path / "x.obj")])
+    assert e.value.code == 2

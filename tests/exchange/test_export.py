@@ -667,3 +667,30 @@ def test_obj_lands_where_the_gltf_does(tmp_path, axes):
     assert (tmp_path / "head_m.obj").read_text().startswith("# dnarig OBJ export, m, +Y up")
     with pytest.raises(ValueError, match="units"):
         export_posed_obj(tmp_path / "bad.obj", dna, 0, units="mm")
+
+
+def test_take_head_rotation_turns_the_head_node(tmp_path):
+    """A take's head rotation is baked on the head joint's node: its glTF rotation is the head
+    turn (yaw about -y, then pitch about x, then roll about z, in the demo head's axes, which are
+    glTF's) composed with the joint's own, frame by frame; the file validates."""
+    from scipy.spatial.transform import Rotation
+    from dnarig.anim.head import head_motion
+    from dnarig.anim.mapping import map_take
+    from dnarig.exchange import read_take
+    from dnarig.rigs.demo_head import demo_head
+    dna = demo_head()
+    take = read_take(ROOT / "tests" / "data" / "anim" / "llv_dao.gesichter")
+    clip, head = map_take(take, dna), head_motion(take)
+    path = export_glb(dna, tmp_path / "dao.glb", clip=clip, head=head)
+    validate(path)
+    glb = GLB(path)
+    (animation,) = glb.doc["animations"]
+    node = [i for i, n in enumerate(glb.doc["nodes"]) if n.get("name") == "head"][0]
+    (channel,) = [c for c in animation["channels"] if c["target"] == {"node": node, "path": "rotation"}]
+    q = glb.accessor(animation["samplers"][channel["sampler"]]["output"]).astype(np.float64)
+    yaw, pitch, roll = head.angles.astype(np.float64).T
+    expected = Rotation.from_euler("ZXY", np.stack([roll, pitch, -yaw], 1))  # intrinsic: Rz @ Rx @ Ry
+    # the head joint's own rest rotation is identity in the demo head, so the node's is the turn
+    assert np.allclose(dna.definition.neutral_joint_rotations[dna.definition.joint_names.index("head")], 0)
+    angle = (Rotation.from_quat(q) * expected.inv()).magnitude()
+    assert angle.max() < 1e-3 and np.degrees(np.ptp(yaw)) > 20  # the capture turns the head 28 degrees

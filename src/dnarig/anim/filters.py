@@ -18,7 +18,7 @@ __all__ = ["one_euro", "savgol", "FILTERS", "ONE_EURO_DEFAULTS", "SAVGOL_DEFAULT
 
 FILTERS = ("one-euro", "savgol", "none")
 #: defaults: min_cutoff (Hz) at rest, beta (cutoff gain per unit/s of speed), d_cutoff (Hz)
-ONE_EURO_DEFAULTS = {"min_cutoff": 5.0, "beta": 0.5, "d_cutoff": 4.0}
+ONE_EURO_DEFAULTS = {"min_cutoff": 6.0, "beta": 0.5, "d_cutoff": 4.0}
 #: defaults: window in seconds (rounded to an odd frame count >= order + 2), polynomial order
 SAVGOL_DEFAULTS = {"window_s": 0.2, "order": 3}
 

@@ -32,28 +32,37 @@ def _fps(text: str) -> float:
 
 
 def cmd_take(args: argparse.Namespace) -> int:
+    from dnarig.anim.head import head_motion
     from dnarig.anim.mapping import gui_ranges, load_mapping, map_take, plan_mapping
     from dnarig.exchange.clip_files import write_clip
     from dnarig.exchange.takes import read_take
 
     if os.path.splitext(args.output)[1].lower() not in (".json", ".csv"):
         usage_error(f"{args.output}: the output clip must end in .json or .csv")
+    if args.glb and os.path.splitext(args.glb)[1].lower() != ".glb":
+        usage_error(f"{args.glb}: --glb must end in .glb")
     take = read_take(args.input, args.format)
-    dna, source = load_dna(args.dna, layers=EVALUATION_LAYERS)
+    dna, source = load_dna(args.dna, **({} if args.glb else {"layers": EVALUATION_LAYERS}))
     mapping = load_mapping(args.mapping) if args.mapping else None
     clip = map_take(take, dna, mapping, fps=args.fps, neutral=args.neutral, filter=args.filter)
     write_clip(clip, args.output)
+    head = head_motion(take, args.fps, neutral=args.neutral, filter=args.filter)
+    if args.glb:
+        from dnarig.exchange.gltf import export_glb
+        export_glb(dna, args.glb, clip=clip, head=head)
     plan = plan_mapping(take.names, gui_ranges(dna)[0], mapping)
     report = {"output": args.output, "dna": source, "format": take.source, "take_rows": take.frame_count,
               "dropouts": int((~take.valid).sum()), "take_fps": take.fps, "frames": clip.frame_count,
               "fps": clip.fps, "seconds": round(clip.frame_count / clip.fps, 3), "neutral": args.neutral,
-              "filter": args.filter, **plan.report()}
+              "filter": args.filter, "glb": args.glb, "head_rotation": head is not None, **plan.report()}
     if args.json:
         dump_json(report)
     elif not args.quiet:
         print(f"wrote {args.output}: {clip.frame_count} frames at {clip.fps:g} fps, {len(clip.names)} GUI controls "
               f"of {source}, from a {take.source} take of {take.frame_count} rows ({report['dropouts']} dropouts "
               f"filled)")
+        if args.glb:
+            print(f"wrote {args.glb}: the clip{' and the head rotation' if head is not None else ''} as an animation")
         if plan.unmapped:
             print(f"  take curves the mapping does not use ({len(plan.unmapped)}): {', '.join(plan.unmapped)}")
         if plan.missing:
@@ -80,6 +89,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--filter", choices=FILTERS, default="one-euro", help="smoothing (default: one-euro)")
     p.add_argument("--mapping", metavar="FILE", help="your own mapping table (JSON) instead of the bundled one")
     p.add_argument("-o", "--output", required=True, metavar="CLIP", help="output clip, .json or .csv")
+    p.add_argument("--glb", metavar="FILE", help="also export the DNA animated by the clip and the take's head "
+                   "rotation (headYaw/Pitch/Roll turn the head joint) as a .glb")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_take)

@@ -58,6 +58,7 @@ from pygltflib import (ANIM_LINEAR, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, G
 from pygltflib import Mesh as GLMesh
 
 from dnarig.anim.clip import Clip, evaluate_clip
+from dnarig.anim.head import HeadMotion, apply_head_motion
 from dnarig.errors import ClipError, DNAWarning
 from dnarig.exchange.names import BLENDER_NAME_BYTES, short_names
 from dnarig.dna.coordsys import change_of_basis
@@ -379,9 +380,12 @@ def _add_skeleton(gltf: GLTF2, dna: DNA, skeleton: Skeleton, kept: np.ndarray) -
 
 
 def _add_animation(gltf: GLTF2, binary: _Binary, skeleton: Skeleton, kept: np.ndarray, clip: Clip, rig: Any,
-                   lod: int, morph_nodes: list[tuple[int, list[int]]], progress: bool) -> None:
-    """Bake ``clip`` (evaluated on ``rig`` at ``lod``) into one glTF animation."""
+                   lod: int, morph_nodes: list[tuple[int, list[int]]], progress: bool,
+                   head: Optional[HeadMotion] = None) -> None:
+    """Bake ``clip`` (evaluated on ``rig`` at ``lod``, the head turned by ``head``) into one glTF animation."""
     outputs = evaluate_clip(rig, clip, lod, progress=progress)
+    if head is not None:
+        outputs = apply_head_motion(outputs, rig, head)
     joints = np.asarray(outputs.joints, np.float64)
     if joints.shape[-1] != 9:
         raise ValueError("the rig must output Euler-angle joint deltas: build it with rotation='euler'")
@@ -457,14 +461,16 @@ def _add_mesh(gltf: GLTF2, binary: _Binary, dna: DNA, index: int, render: Render
 
 
 def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = None, rig: Any = None, *,
-               blend_shapes: bool = True, all_joints: bool = False, progress: bool = False) -> Path:
+               blend_shapes: bool = True, all_joints: bool = False, progress: bool = False,
+               head: Optional[HeadMotion] = None) -> Path:
     """Write the meshes of ``lod`` with skeleton, skin and (``blend_shapes``) morph targets as
     a glTF 2.0 binary at ``path``, atomically; with ``clip``, also the clip baked as an
     animation, evaluated on ``rig`` (built with ``rotation="euler"`` when ``None``). The
     skeleton holds the joints the LOD needs (``all_joints``: every DNA joint). See the
     module docstring for the layout and the change of units and axes. The document is built
     and serialised with pygltflib. ``progress`` shows a bar while the clip is evaluated.
-    Returns the path."""
+    ``head`` (a :class:`dnarig.anim.head.HeadMotion`, e.g. a take's ``head_motion``) turns the
+    head joint in the animation too. Returns the path."""
     if dna.geometry is None or dna.definition is None:
         raise ValueError("glTF export needs the definition and geometry layers (read with layers='all')")
     mesh_indices = lod_meshes(dna, lod)
@@ -511,7 +517,7 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     if clip is not None:
         from dnarig.rig.rig import Rig  # imported here: it loads numba, which exporting alone does not need
         _add_animation(gltf, binary, skeleton, kept, clip, rig if rig is not None else Rig(dna, rotation="euler"),
-                       lod, morph_nodes, progress)
+                       lod, morph_nodes, progress, head)
     if not binary.size:  # pygltflib always writes a buffer, and glTF forbids an empty one
         raise ValueError(f"nothing to export: LOD {lod} has no faces and the DNA no joints")
     gltf.scenes.append(Scene(name=dna.descriptor.name or "dna", nodes=scene_nodes,
