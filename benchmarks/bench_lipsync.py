@@ -1,6 +1,12 @@
 """Lip-sync quality and speed on the LibriVox utterances of ``../shared/speech``.
 
     .venv/bin/python benchmarks/bench_lipsync.py [--speech ../shared/speech] [--json-out F]
+    .venv/bin/python benchmarks/bench_lipsync.py --decoders [--speech DIR ...]
+
+``--decoders`` instead compares alignment decoder settings side by side (the shipped ones
+against faster candidates): CPU seconds of the two pocketsphinx passes (best of interleaved
+rounds), agreement with the reference, and whether the phones equal the shipped settings' on
+the clean audio and with noise at 20 and 10 dB.
 
 Viseme agreement is measured against the reference alignments (``*.phone.json``, which are
 pocketsphinx's own forced alignments — so this is agreement with pocketsphinx, not with hand
@@ -28,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from dnarig.anim.lipsync import lipsync, pose_controls
-from dnarig.anim.lipsync.recognizer import FRAME_RATE, Recognizer
+from dnarig.anim.lipsync.recognizer import _WORD, FRAME_RATE, Recognizer
 from dnarig.anim.lipsync.visemes import Spans, labels_at, visemes_from_phones
 from dnarig.exchange.audio import read_audio
 from dnarig.exchange.timing_files import read_timings
@@ -100,12 +106,80 @@ def _run(decoder, pcm: np.ndarray) -> None:
     decoder.end_utt()
 
 
+#: alignment decoder settings compared by --decoders; "shipped" is what Recognizer uses
+CANDIDATES = {"shipped": {}, "beams 1e-30": {"beam": 1e-30, "pbeam": 1e-30},
+              "beams 1e-30, wbeam 1e-20": {"beam": 1e-30, "pbeam": 1e-30, "wbeam": 1e-20},
+              "beams 1e-25, wbeam 1e-20": {"beam": 1e-25, "pbeam": 1e-25, "wbeam": 1e-20},
+              "topn 2": {"topn": 2}, "ds 2": {"ds": 2}}
+
+
+def decoders(folders: list, rounds: int = 3) -> None:
+    """Side-by-side CPU time and results of the two alignment passes under each of :data:`CANDIDATES`."""
+    from pocketsphinx import Decoder
+    rec = Recognizer()
+    cases = []
+    for folder in folders:
+        for wav in sorted(Path(folder).glob("librivox_*.wav")):
+            audio = read_audio(wav)
+            ref, _ = read_timings(wav.with_suffix("").with_suffix(".phone.json"))
+            text = wav.with_suffix(".txt").read_text(encoding="utf-8").lower()
+            words = " ".join(rec._dictionary_word(w) for w in _WORD.findall(text))  # as Recognizer.align does
+            for snr in (None, 20, 10):
+                x = audio.samples if snr is None else noisy(audio.samples, snr, seed=snr)
+                cases.append((f"{wav.stem}{'' if snr is None else f' {snr} dB'}", pcm16(x).tobytes(), words, ref,
+                              audio.duration, snr))
+    decs = {k: Decoder(lm=None, bestpath=False, loglevel="FATAL", **o) for k, o in CANDIDATES.items()}
+
+    def align(d, buf: bytes, words: str):
+        d.reinit_feat()
+        d.set_align_text(words)
+        try:
+            _run_bytes(d, buf)
+            d.set_alignment()
+            _run_bytes(d, buf)
+        except RuntimeError:
+            return None
+        return tuple((p.name, p.start / FRAME_RATE, (p.start + p.duration) / FRAME_RATE)
+                     for w in d.get_alignment() for p in w)
+
+    cpu = {k: {c[0]: float("inf") for c in cases} for k in decs}
+    out: dict = {}
+    for _ in range(rounds):  # interleaved: every setting once per round
+        for k, d in decs.items():
+            for name, buf, words, *_ in cases:
+                t = time.process_time()
+                out[k, name] = align(d, buf, words)
+                cpu[k][name] = min(cpu[k][name], time.process_time() - t)
+    clean = [c for c in cases if c[5] is None]
+    total = sum(c[4] for c in clean)
+    print(f"alignment decoder settings, {len(clean)} utterances ({total:.1f} s), CPU best of {rounds} interleaved "
+          f"rounds, one core; '=' phones identical to the shipped settings, 'x' different, 'F' alignment failed")
+    for k in decs:
+        marks = " ".join("F" if out[k, c[0]] is None else "=" if out[k, c[0]] == out["shipped", c[0]] else "x"
+                         for c in cases)
+        agree = [agreement(Spans.of(out[k, c[0]]), c[3], c[4]) for c in clean if out[k, c[0]] is not None]
+        secs = sum(cpu[k][c[0]] for c in clean)
+        print(f"  {k:26s} {total / secs:5.1f}x real time (two passes only)  agreement {np.mean(agree):6.1%}  {marks}")
+    print("  cases: " + ", ".join(c[0] for c in cases))
+
+
+def _run_bytes(decoder, buf: bytes) -> None:
+    decoder.start_utt()
+    decoder.process_raw(buf, full_utt=True)
+    decoder.end_utt()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--speech", default=str(HERE.parent.parent / "shared" / "speech"),
                     help="folder of librivox_*.wav/.txt/.phone.json (default ../shared/speech)")
     ap.add_argument("--json-out", help="also write the figures as JSON")
+    ap.add_argument("--decoders", nargs="*", metavar="DIR",
+                    help="compare alignment decoder settings on --speech and these folders instead")
     args = ap.parse_args()
+    if args.decoders is not None:
+        decoders([args.speech] + args.decoders)
+        return
     folder = Path(args.speech)
     names = sorted(p.name[:-len(".phone.json")] for p in folder.glob("*.phone.json"))
     rec = Recognizer()
