@@ -1,4 +1,5 @@
-"""Every mapping entry the demo head can show moves the expected region of its mesh the expected way."""
+"""Every mapping entry the demo head can show moves the expected region of its mesh the expected way; every
+entry drives the MetaHuman expressions its ARKit / FACS meaning names (sign and side) on the synthetic MetaHuman head."""
 import numpy as np
 import pytest
 
@@ -147,3 +148,68 @@ def test_the_same_take_drives_the_demo_head_and_the_synthetic_metahuman_head():
     j = demo.names.index("CTRL_C_jaw.ty")
     np.testing.assert_array_equal(demo.values[:, j], mh.values[:, mh.names.index("CTRL_C_jaw.ty")])
     assert demo.values[:, j].max() > 0.9 and demo.values[:, j].min() >= 0.0  # apfel opens the jaw to 0.97
+
+
+# What each source curve is, as the MetaHuman expressions (raw controls, ``CTRL_expressions.*``)
+# it must drive: written from Apple's ARKit blend-shape descriptions and the FACS action units,
+# sides as the subject sees them (ARKit "Left" = MetaHuman L), not from the mapping table.
+def _both(*names):
+    return [f"{n}{s}" for n in names for s in "LR"]
+
+
+EXPRESSIONS = {
+    **{f"{a}{side}": [f"{e}{side[0]}"] for side in ("Left", "Right") for a, e in (
+        ("eyeBlink", "eyeBlink"), ("eyeWide", "eyeWiden"), ("eyeSquint", "eyeSquintInner"),
+        ("eyeLookUp", "eyeLookUp"), ("eyeLookDown", "eyeLookDown"), ("browDown", "browDown"),
+        ("browOuterUp", "browRaiseOuter"), ("cheekSquint", "eyeCheekRaise"), ("noseSneer", "noseWrinkle"),
+        ("mouthSmile", "mouthCornerPull"), ("mouthFrown", "mouthCornerDepress"), ("mouthDimple", "mouthDimple"),
+        ("mouthStretch", "mouthStretch"), ("mouthLowerDown", "mouthLowerLipDepress"),
+        ("mouthUpperUp", "mouthUpperLipRaise"))},
+    "mouthPressLeft": ["mouthPressUL", "mouthPressDL"], "mouthPressRight": ["mouthPressUR", "mouthPressDR"],
+    # the left eye looks out to the subject's left, in towards the nose (the subject's right)
+    "eyeLookOutLeft": ["eyeLookLeftL"], "eyeLookInLeft": ["eyeLookRightL"],
+    "eyeLookOutRight": ["eyeLookRightR"], "eyeLookInRight": ["eyeLookLeftR"],
+    "browInnerUp": _both("browRaiseIn"), "cheekPuff": _both("mouthCheekBlow"),
+    "jawOpen": ["jawOpen"], "jawForward": ["jawFwd"], "jawLeft": ["jawLeft"], "jawRight": ["jawRight"],
+    "mouthLeft": ["mouthLeft"], "mouthRight": ["mouthRight"],
+    "mouthClose": _both("mouthLipsTogetherU", "mouthLipsTogetherD"),
+    "mouthFunnel": _both("mouthFunnelU", "mouthFunnelD"), "mouthPucker": _both("mouthLipsPurseU", "mouthLipsPurseD"),
+    "mouthRollUpper": _both("mouthUpperLipRollIn"), "mouthRollLower": _both("mouthLowerLipRollIn"),
+    "mouthShrugUpper": _both("jawChinRaiseU"), "mouthShrugLower": _both("jawChinRaiseD"),
+    "tongueOut": ["tongueOut"],
+    "AU01": _both("browRaiseIn"), "AU02": _both("browRaiseOuter"), "AU04": _both("browDown"),
+    "AU05": _both("eyeWiden"), "AU06": _both("eyeCheekRaise"), "AU07": _both("eyeSquintInner"),
+    "AU09": _both("noseWrinkle"), "AU10": _both("mouthUpperLipRaise"), "AU11": _both("noseNasolabialDeepen"),
+    "AU12": _both("mouthCornerPull"), "AU14": _both("mouthDimple"), "AU15": _both("mouthCornerDepress"),
+    "AU17": _both("jawChinRaiseD"), "AU20": _both("mouthStretch"),
+    "AU23": _both("mouthLipsTightenU", "mouthLipsTightenD"), "AU24": _both("mouthPressU", "mouthPressD"),
+    "AU25": _both("mouthLowerLipDepress"), "AU26": ["jawOpen"],
+    "AU28": _both("mouthUpperLipRollIn", "mouthLowerLipRollIn"), "AU43": _both("eyeBlink"), "AU45": _both("eyeBlink"),
+    # Live Link Face eye angles: yaw > 0 turns the eye to the subject's right, pitch > 0 looks down
+    "leftEyeYaw": ["eyeLookRightL"], "rightEyeYaw": ["eyeLookRightR"],
+    "leftEyePitch": ["eyeLookDownL"], "rightEyePitch": ["eyeLookDownR"],
+}
+
+
+def test_every_entry_drives_the_metahuman_expressions_its_source_names():
+    """All entries in one evaluation batch on the synthetic MetaHuman head, whose GUI -> raw table
+    has MetaHuman's control names on both sides of each range: each curve alone drives exactly
+    the expressions of its ARKit / FACS meaning (sign and side included), and nothing else."""
+    from dnarig.rigs.synth import synthesize
+    dna = synthesize("metahuman-head", seed=0)
+    rig = dnarig.Rig(dna)
+    curves = [n for _, n, _ in default_mapping().entries()]
+    assert sorted(curves) == sorted(EXPRESSIONS)  # every entry of the table has its expectation
+    rows = []
+    for curve in curves:
+        take = Take((curve,), np.full((2, 1), _value(curve)), [0.0, 1 / 30], [True, True], 30.0)
+        rows.append(map_take(take, dna, neutral="none", filter="none").to_controls(rig)[0])
+    raw = rig.evaluate(gui=np.stack(rows), raw=rig.rest_raw).raw
+    names = [n.split(".", 1)[1] if n.startswith("CTRL_expressions.") else n for n in rig.raw_names]
+    for curve, values in zip(curves, raw):
+        expected = [names.index(e) for e in EXPRESSIONS[curve]]
+        assert (values[expected] > 0.2).all(), (curve, dict(zip(EXPRESSIONS[curve], values[expected])))
+        # MetaHuman's GUI -> raw table also drives an expression's "Extreme" form near full range
+        moved = [names[k] for k in np.flatnonzero(np.abs(values - rig.rest_raw) > 1e-3)
+                 if k not in expected and names[k].replace("Extreme", "") not in EXPRESSIONS[curve]]
+        assert not moved, (curve, moved)
