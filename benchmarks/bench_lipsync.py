@@ -110,6 +110,9 @@ def _run(decoder, pcm: np.ndarray) -> None:
 CANDIDATES = {"shipped": {}, "beams 1e-30": {"beam": 1e-30, "pbeam": 1e-30},
               "beams 1e-30, wbeam 1e-20": {"beam": 1e-30, "pbeam": 1e-30, "wbeam": 1e-20},
               "beams 1e-25, wbeam 1e-20": {"beam": 1e-25, "pbeam": 1e-25, "wbeam": 1e-20},
+              "no fillers in the word pass": {"fsgusefiller": False},
+              "no fillers, beams 1e-30": {"fsgusefiller": False, "beam": 1e-30, "pbeam": 1e-30},
+              "topn_beam 1e-10": {"topn_beam": 1e-10},
               "topn 2": {"topn": 2}, "ds 2": {"ds": 2}}
 
 
