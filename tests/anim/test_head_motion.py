@@ -78,3 +78,21 @@ def test_head_motion_of_a_take_follows_its_grid_and_is_absent_when_tracking_is_o
     np.testing.assert_allclose(unfiltered.angles, raw, atol=1e-6)
     assert head_motion(read_take(ANIM / "llf_alexdjulin_apfel.csv.gz")) is None  # head rotation off
     assert head_motion(Take(("jawOpen",), np.zeros((2, 1)), [0, 0.1], [True, True], 10.0)) is None
+
+
+def test_the_mapping_table_names_the_head_joint_and_curves(tmp_path):
+    import json
+    from dnarig.anim.mapping import DEFAULT_MAPPING, Mapping
+    from dnarig.errors import ClipError
+    dao = read_take(ANIM / "llv_dao.gesichter")
+    doc = json.loads(DEFAULT_MAPPING.read_text())
+    assert doc["head"]["joint"] == "head" and head_motion(dao).joint == "head"
+    doc["head"] = {"joint": "neck_01", "yaw": "headyaw", "pitch": "HeadPitch", "roll": "headRoll"}
+    neck = head_motion(dao, mapping=Mapping.from_dict(doc))
+    assert neck.joint == "neck_01"
+    np.testing.assert_array_equal(neck.angles, head_motion(dao).angles)
+    del doc["head"]
+    assert head_motion(dao, mapping=Mapping.from_dict(doc)) is None  # a table without a head entry
+    doc["head"] = {"joint": "head", "yaw": "headYaw"}
+    with pytest.raises(ClipError, match="head"):
+        Mapping.from_dict(doc)

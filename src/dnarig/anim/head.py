@@ -3,7 +3,8 @@ track: the rig's ``head`` joint turned, with everything under it, about its own 
 
 The face board has no head control (in Unreal the body's neck and head bones carry it), so the
 angles are not GUI controls: :func:`head_motion` makes a :class:`HeadMotion` on the same frame grid
-as :func:`dnarig.anim.mapping.map_take`'s clip (resampled, calibrated, filtered the same way), and
+as :func:`dnarig.anim.mapping.map_take`'s clip (resampled, calibrated, filtered the same way; the
+mapping table's ``"head"`` entry names the joint and the three curves), and
 :func:`apply_head_motion` composes it into evaluated :class:`dnarig.Outputs` before deformation or
 export (``export_glb(..., head=motion)``).
 
@@ -26,14 +27,17 @@ import numpy as np
 from dnarig.anim.calibration import calibrate
 from dnarig.anim.clip import Clip
 from dnarig.anim.filters import apply_filter
+from dnarig.anim.mapping import Mapping, default_mapping, load_mapping
 from dnarig.anim.take import Take
 from dnarig.dna.rotations import matrix_to_euler
 
 __all__ = ["HEAD_CURVES", "HEAD_JOINT", "HeadMotion", "head_motion", "head_rotation_matrices", "apply_head_motion"]
 
-#: the take curves a head motion reads, in the order of :attr:`HeadMotion.angles`
+#: the angles of :attr:`HeadMotion.angles`, in order (the bundled table reads Live Link Face's
+#: ``headYaw``, ``headPitch``, ``headRoll``)
 HEAD_CURVES = ("headYaw", "headPitch", "headRoll")
-#: the joint a head motion turns (MetaHuman's head bone; the demo head and the synthetic heads have it)
+#: the joint a head motion turns by default (MetaHuman's head bone; the demo head and the
+#: synthetic heads have it); a mapping's ``"head"`` entry may name another
 HEAD_JOINT = "head"
 
 
@@ -57,22 +61,29 @@ class HeadMotion:
         return len(self.angles)
 
 
-def head_motion(take: Take, fps: Optional[float] = None, *, neutral: Union[str, int, None] = "auto",
-                filter: str = "one-euro", fill: str = "linear") -> Optional[HeadMotion]:
+def head_motion(take: Take, fps: Optional[float] = None, mapping: Any = None, *,
+                neutral: Union[str, int, None] = "auto", filter: str = "one-euro",
+                fill: str = "linear") -> Optional[HeadMotion]:
     """The head rotation of ``take`` on the grid ``map_take(take, ..., fps=fps)`` uses, or
-    ``None`` when the take has no head angles or they never move (head tracking off).
+    ``None`` when the take has no head angles, they never move (head tracking off) or the
+    mapping (the bundled table, a :class:`~dnarig.anim.mapping.Mapping` or a JSON path) has no
+    ``"head"`` entry. The entry names the joint and the yaw, pitch and roll curves.
     ``neutral`` (``"auto"``: the median pose faces forward; a frame; ``"none"``) and
     ``filter`` act as in :func:`~dnarig.anim.mapping.map_take`."""
-    present = {n.lower(): n for n in take.names}
-    if not all(c.lower() in present for c in HEAD_CURVES):
+    table = default_mapping() if mapping is None else mapping if isinstance(mapping, Mapping) else load_mapping(mapping)
+    if table.head is None:
         return None
-    names = tuple(present[c.lower()] for c in HEAD_CURVES)
+    joint, curves = table.head
+    present = {n.lower(): n for n in take.names}
+    if not all(c.lower() in present for c in curves):
+        return None
+    names = tuple(present[c.lower()] for c in curves)
     regular = take.select(names).resample(fps, fill)
     if not np.ptp(regular.values, axis=0).any():
         return None
     angles = calibrate(regular, neutral, bipolar=names).apply(regular.values)
     filtered = apply_filter(Clip(regular.fps, HEAD_CURVES, angles), filter)
-    return HeadMotion(regular.fps, filtered.values)
+    return HeadMotion(regular.fps, filtered.values, joint)
 
 
 def head_rotation_matrices(angles: np.ndarray) -> np.ndarray:

@@ -1,7 +1,9 @@
 """Source curves onto a rig's GUI controls: the mapping table and :func:`map_take`.
 
 The table is data (JSON, ``format: "dnarig-take-mapping/1"``): an ordered list of groups, each
-``{"name", "kind": "unipolar" | "bipolar", "curves": {source curve: {GUI control: gain}}}``.
+``{"name", "kind": "unipolar" | "bipolar", "curves": {source curve: {GUI control: gain}}}``,
+and optionally ``"head": {"joint", "yaw", "pitch", "roll"}``: the joint the take's head angles
+(those curves) turn, see :mod:`dnarig.anim.head`.
 A control's value is the sum of ``gain * calibrated curve`` over the entries of the *first*
 group that has a curve in the take driving it; later groups are fall-backs (the FACS units
 drive only what no ARKit shape in the take drives, the eye angles only eyes without
@@ -48,6 +50,8 @@ class Mapping:
 
     groups: tuple
     path: Optional[str] = None
+    #: ``(joint, (yaw curve, pitch curve, roll curve))`` the head angles turn, or None
+    head: Optional[tuple] = None
 
     def entries(self) -> list:
         """Every ``(group, source curve, {control: gain})`` in table order."""
@@ -80,7 +84,14 @@ class Mapping:
                     raise ClipError("the group names this curve twice", column=col, **where)
                 curves[src.lower()] = (src, {c: float(v) for c, v in targets.items()})
             groups.append(Group(str(g.get("name", f"group{k}")), kind, curves))
-        return cls(tuple(groups), where["path"])
+        head = doc.get("head")
+        if head is not None:
+            keys = ("joint", "yaw", "pitch", "roll")
+            if not isinstance(head, dict) or not all(isinstance(head.get(key), str) and head[key] for key in keys):
+                raise ClipError(f'"head" must be an object with the strings {", ".join(keys)}', column="head",
+                                **where)
+            head = (head["joint"], (head["yaw"], head["pitch"], head["roll"]))
+        return cls(tuple(groups), where["path"], head)
 
 
 def load_mapping(path: PathLike) -> Mapping:

@@ -46,7 +46,7 @@ def cmd_take(args: argparse.Namespace) -> int:
     mapping = load_mapping(args.mapping) if args.mapping else None
     clip = map_take(take, dna, mapping, fps=args.fps, neutral=args.neutral, filter=args.filter)
     write_clip(clip, args.output)
-    head = head_motion(take, args.fps, neutral=args.neutral, filter=args.filter)
+    head = head_motion(take, args.fps, mapping, neutral=args.neutral, filter=args.filter)
     if args.glb:
         from dnarig.exchange.gltf import export_glb
         export_glb(dna, args.glb, clip=clip, head=head)
