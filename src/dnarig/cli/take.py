@@ -47,6 +47,8 @@ def cmd_take(args: argparse.Namespace) -> int:
     clip = map_take(take, dna, mapping, fps=args.fps, neutral=args.neutral, filter=args.filter)
     write_clip(clip, args.output)
     head = head_motion(take, args.fps, mapping, neutral=args.neutral, filter=args.filter)
+    if head is not None and head.joint not in dna.definition.joint_names:
+        head = None  # a DNA without that joint: the clip alone
     if args.glb:
         from dnarig.exchange.gltf import export_glb
         export_glb(dna, args.glb, clip=clip, head=head)
