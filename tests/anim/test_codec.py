@@ -1,16 +1,21 @@
 """The curve codec: bit-exact lossless round trips (takes and adversarial float32 bits), the
-error bound on every value, constant tracks and random access."""
+error bound on every value, constant tracks, curves predicted from each other, checked decoding
+plans and random access."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+import zstandard
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from dnarig.anim.codec import decode_curves, encode_curves
 from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS
+from dnarig.errors import ClipFormatError
 from support.takes import llf_take
 
 SPECIAL_BITS = np.array([0x00000000, 0x80000000, 0x7F800000, 0xFF800000, 0x7FC00000, 0x7FC00001, 0xFFFFFFFF,
@@ -90,3 +95,36 @@ def test_random_access_matches_full_decode_forwards_and_backwards() -> None:
     assert np.array_equal(decode_curves(enc, 30, 100), full[30:100])
     with pytest.raises(Exception, match="outside"):
         decode_curves(enc, 170, 181)
+
+
+def test_left_and_right_curves_predict_each_other() -> None:
+    """A curve that moves with another is coded as its residual from that one: the pair costs
+    little more than one curve alone."""
+    rng = np.random.default_rng(3)
+    walk = np.cumsum(rng.normal(0, 0.01, 2000)).astype(np.float32)
+    shadow = (walk + rng.normal(0, 1e-5, 2000)).astype(np.float32)
+    one = coded_size(encode_curves(walk[:, None], 1e-4))
+    pair = encode_curves(np.stack([walk, shadow], 1), 1e-4)
+    assert coded_size(pair) < 1.3 * one
+    assert np.abs(decode_curves(pair) - np.stack([walk, shadow], 1)).max() <= 1e-4
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda perm, orders, refs: perm.__setitem__(1, perm[0]), "not a permutation"),
+    (lambda perm, orders, refs: orders.__setitem__(0, 3), "not 0, 1 or 2"),
+    (lambda perm, orders, refs: refs.__setitem__(perm[0], perm[1]), "not decoded before"),
+])
+def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
+    """The plan inside a chunk's zstd frame (decoding order, orders, references) is checked."""
+    _, take = llf_take()
+    enc = encode_curves(take, 0.0)
+    body = bytearray(zstandard.ZstdDecompressor().decompress(enc.chunks[0]))
+    C = len(enc.coded)
+    perm = np.frombuffer(body, "<u2", count=C).copy()
+    orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C).copy()
+    refs = np.frombuffer(body, "<u2", count=C, offset=3 * C).copy()
+    edit(perm, orders, refs)
+    body[:5 * C] = perm.tobytes() + orders.tobytes() + refs.tobytes()
+    bad = dataclasses.replace(enc, chunks=(zstandard.ZstdCompressor().compress(bytes(body)),))
+    with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
+        decode_curves(bad)

@@ -1,14 +1,14 @@
 """``.dnaclip``: a packed animation clip (named float32 curves, lossless or within a bound),
 with random access to any frame or window.
 
-Layout, version 1 (all numbers little-endian)
+Layout, version 2 (all numbers little-endian)
 ---------------------------------------------
 
 ====== ===================== ===============================================================
 offset size                  field
 ====== ===================== ===============================================================
 0      8                     magic ``b"DNACLIP\\0"``
-8      2                     format version, u16 (1)
+8      2                     format version, u16 (2)
 10     2                     flags, u16 (0; reserved)
 12     8                     fps, f64 (positive, finite)
 20     8                     error bound ``E``, f64 (0 = lossless)
@@ -27,10 +27,13 @@ offset size                  field
 ...    ...                   the ``K`` chunk payloads, back to back, ending the file
 ====== ===================== ===============================================================
 
-Chunk ``i`` holds frames ``i N`` to ``min((i + 1) N, F)``; its payload is one byte per
-non-constant curve (the prediction order 0, 1 or 2), then one zstd frame of the residual byte
-planes (see :mod:`dnarig.anim.codec.curves` for the coding). Decoding frame ``k`` reads the
-header and chunk ``k // N`` only.
+Chunk ``i`` holds frames ``i N`` to ``min((i + 1) N, F)``; its payload is one zstd frame
+(empty when every curve is constant) of, for the ``n`` non-constant curves: their decoding
+order (``n`` u16 curve positions among the non-constant curves), their prediction orders
+(``n`` u8, 0 to 2), their reference curves (``n`` u16, 0xFFFF for none), then the residual
+byte planes (see :mod:`dnarig.anim.codec.curves` for the coding). Decoding frame ``k`` reads
+the header and chunk ``k // N`` only. Version 1 (no decoding order or references) is no longer
+read: no version-1 files were kept.
 
 Every problem with a file (truncated, corrupt, wrong magic or version, inconsistent tables)
 raises :class:`~dnarig.errors.ClipFormatError` (a :class:`~dnarig.errors.ClipError`) naming
@@ -49,7 +52,8 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from dnarig.anim.clip import KINDS, Clip
-from dnarig.anim.codec.curves import DEFAULT_CHUNK_FRAMES, MODES, EncodedCurves, decode_curves, encode_curves
+from dnarig.anim.codec.curves import (DEFAULT_CHUNK_FRAMES, MODES, PLAN_BYTES, EncodedCurves, decode_curves,
+                                      encode_curves)
 from dnarig.dna.io import atomic_write
 from dnarig.errors import ClipError, ClipFormatError
 
@@ -58,7 +62,7 @@ __all__ = ["MAGIC", "VERSION", "PackedClip", "pack_values", "pack_clip", "unpack
 
 PathLike = Union[str, os.PathLike]
 MAGIC = b"DNACLIP\0"
-VERSION = 1
+VERSION = 2
 _HEAD = struct.Struct("<8sHHddIIIB3x")
 _CURVE = np.dtype([("mode", "u1"), ("constant", "<f4"), ("step", "<f8")])
 _CHUNK = np.dtype([("offset", "<u8"), ("size", "<u4"), ("crc", "<u4")])
@@ -225,7 +229,7 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
         if offset != expected:
             raise r.fail(f"chunk {i} starts at {offset}, expected {expected} (right after chunk {i - 1})", at)
         n = min(chunk_frames, frames - i * chunk_frames)
-        if size < coded or 4 * coded * n > _MAX_EXPANSION * (int(size) - coded + 1):
+        if (coded == 0) != (size == 0) or (PLAN_BYTES + 4 * n) * coded > _MAX_EXPANSION * int(size):
             raise r.fail(f"chunk {i} of {size} bytes cannot hold {n} frames of {coded} curves", at)
         expected += int(size)
     if expected != len(data):

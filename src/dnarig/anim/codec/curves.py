@@ -31,6 +31,10 @@ MODES = (CONSTANT, LOSSLESS, LATTICE)
 #: frames per chunk: the unit of random access
 DEFAULT_CHUNK_FRAMES = 1024
 DEFAULT_LEVEL = 6
+#: frames sampled to plan a chunk's prediction (the costs of its choices)
+PLAN_FRAMES = 256
+#: bytes of a chunk's plan per coded curve: decoding order u16, order u8, reference u16
+PLAN_BYTES = 5
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,16 +125,21 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
     ints = ints[coded]
     compressor = zstandard.ZstdCompressor(level=level)
     chunks = []
+    n = len(coded)
     for start in range(0, F, chunk_frames):
+        if n == 0:
+            chunks.append(b"")
+            continue
         block = np.ascontiguousarray(ints[:, start:start + chunk_frames])
+        perm, orders, refs = np.empty(n, "<u2"), np.empty(n, np.uint8), np.empty(n, "<u2")
+        kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), perm, orders, refs)
         planes = np.empty(4 * block.size, np.uint8)
-        orders = np.empty(len(coded), np.uint8)
-        kernels.encode_chunk(block, planes, orders)
-        chunks.append(orders.tobytes() + compressor.compress(planes.tobytes()))
+        kernels.encode_chunk(block, perm, orders, refs, planes)
+        chunks.append(compressor.compress(perm.tobytes() + orders.tobytes() + refs.tobytes() + planes.tobytes()))
     return EncodedCurves(F, chunk_frames, float(error), modes, constants, steps, tuple(chunks))
 
 
-def _decode_chunk(enc: EncodedCurves, index: int, out: np.ndarray) -> None:
+def _decode_chunk(enc: EncodedCurves, index: int, out: np.ndarray, dctx: zstandard.ZstdDecompressor) -> None:
     """Chunk ``index`` into ``out`` ``(its frames, curves)`` float32; a bad payload raises
     :class:`ClipFormatError` at its byte offset (in the file, when ``chunk_offsets`` says)."""
     start, stop = enc.chunk_range(index)
@@ -138,26 +147,28 @@ def _decode_chunk(enc: EncodedCurves, index: int, out: np.ndarray) -> None:
     coded = enc.coded
     blob = enc.chunks[index]
     base = 0 if enc.chunk_offsets is None else int(enc.chunk_offsets[index])
-    expected = 4 * len(coded) * n
-    if len(blob) < len(coded):
-        raise ClipFormatError(f"chunk {index}: {len(blob)} bytes cannot hold {len(coded)} prediction orders",
-                              offset=base)
-    orders = np.frombuffer(blob, np.uint8, count=len(coded))
-    if np.any(orders > 2):
-        bad = int(np.argmax(orders > 2))
-        raise ClipFormatError(f"chunk {index}: prediction order {orders[bad]} is not 0, 1 or 2", offset=base + bad)
-    try:
-        planes = zstandard.ZstdDecompressor().decompress(blob[len(coded):], max_output_size=expected)
-    except zstandard.ZstdError as exc:
-        planes = str(exc)
-    if isinstance(planes, str) or len(planes) != expected:
-        found = planes if isinstance(planes, str) else f"{len(planes)} bytes"
-        raise ClipFormatError(f"chunk {index}: the residuals do not decompress to {expected} bytes ({found})",
-                              offset=base + len(coded))
-    ints = np.empty((len(coded), n), np.uint32)
-    kernels.decode_chunk(np.frombuffer(planes, np.uint8), orders, n, ints)
+    C = len(coded)
     out[:] = enc.constants
-    kernels.curve_values(ints, enc.steps[coded], coded, out)
+    if C == 0:
+        return
+    expected = PLAN_BYTES * C + 4 * C * n
+    try:
+        body = dctx.decompress(blob, max_output_size=expected)
+    except zstandard.ZstdError as exc:
+        body = str(exc)
+    if isinstance(body, str) or len(body) != expected:
+        found = body if isinstance(body, str) else f"{len(body)} bytes"
+        raise ClipFormatError(f"chunk {index}: the payload does not decompress to {expected} bytes ({found})",
+                              offset=base)
+    perm = np.frombuffer(body, "<u2", count=C)
+    orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C)
+    refs = np.frombuffer(body, "<u2", count=C, offset=3 * C)
+    problem = kernels.plan_problem(perm, orders, refs)
+    if problem:       # the plan sits inside the zstd frame: the chunk's offset is the nearest
+        raise ClipFormatError(f"chunk {index}: {kernels.PLAN_PROBLEMS[problem]}", offset=base)
+    ints = np.empty((C, n), np.uint32)
+    kernels.decode_chunk(np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C), perm, orders, refs,
+                         enc.steps[coded], coded, ints, out)
 
 
 def decode_curves(enc: EncodedCurves, start: int = 0, stop: "int | None" = None) -> np.ndarray:
@@ -170,7 +181,8 @@ def decode_curves(enc: EncodedCurves, start: int = 0, stop: "int | None" = None)
     lo = first * enc.chunk_frames
     out = np.empty((min(last * enc.chunk_frames + enc.chunk_frames, enc.frame_count) - lo, enc.curve_count),
                    np.float32)
+    dctx = zstandard.ZstdDecompressor()
     for index in range(first, last + 1):
         a, b = enc.chunk_range(index)
-        _decode_chunk(enc, index, out[a - lo:b - lo])
+        _decode_chunk(enc, index, out[a - lo:b - lo], dctx)
     return out[start - lo:stop - lo]

@@ -14,6 +14,8 @@ from numba import njit
 
 #: prediction orders: 0 = the value itself, 1 = previous value, 2 = linear extrapolation
 ORDERS = (0, 1, 2)
+#: ``refs`` entry of a curve predicted from its own history only
+NO_REF = 0xFFFF
 
 
 @njit(cache=True, nogil=True)
@@ -56,88 +58,160 @@ def _bit_length(z: np.uint32) -> np.uint64:
 
 
 @njit(cache=True, nogil=True)
-def _predict(order: int, p1: np.uint32, p2: np.uint32) -> np.uint32:
+def _own_residual(x: np.ndarray, t: int, order: int) -> np.uint32:
+    """``x[t]`` less its prediction of ``order`` from ``x[t-1]``, ``x[t-2]`` (0 before the chunk)."""
+    v = x[t]
     if order == 0:
-        return np.uint32(0)
+        return v
+    p1 = x[t - 1] if t >= 1 else np.uint32(0)
     if order == 1:
-        return p1
-    return np.uint32(np.uint32(2) * p1 - p2)
+        return np.uint32(v - p1)
+    p2 = x[t - 2] if t >= 2 else np.uint32(0)
+    return np.uint32(v - np.uint32(2) * p1 + p2)
 
 
 @njit(cache=True, nogil=True)
-def encode_chunk(ints: np.ndarray, planes: np.ndarray, orders: np.ndarray) -> None:
-    """Residuals of one chunk. ``ints`` ``(C, n)`` uint32 (curve-major integers), ``planes``
-    ``(4 * C * n,)`` uint8 output, ``orders`` ``(C,)`` uint8 output: per curve the prediction
-    order (of :data:`ORDERS`) whose zigzag residuals have the fewest bits in all (a cheap
-    stand-in for their coded size). History before the chunk's first frame is 0, so a chunk
-    decodes alone."""
+def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
+    """Sum of the bit lengths of the integers held (rounded) in float32 ``f``, read through its
+    uint32 view ``u``: the exponent field less its bias (a loop the compiler vectorises)."""
+    total = np.uint64(0)
+    for j in range(f.size):
+        total += np.uint64(max(u[j] >> np.uint32(23), np.uint32(126)) - np.uint32(126))
+    return total
+
+
+@njit(cache=True, nogil=True)
+def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> None:
+    """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
+    prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
+    decoded before it (curves of a face move together: left and right, jaw and mouth). The cost
+    of each choice is the zigzag bit count of its residuals over every ``stride``-th frame;
+    Prim's minimum spanning tree over the curves (the root standing for "no reference") picks
+    the references, and its visiting order is the decoding order. Outputs ``perm`` ``(C,)``
+    uint16 (the decoding order), ``orders`` ``(C,)`` uint8 and ``refs`` ``(C,)`` uint16
+    (:data:`NO_REF` or the reference curve), both indexed by curve."""
+    C, n = ints.shape
+    m = (n + stride - 1) // stride
+    e1 = np.empty((C, m), np.uint32)
+    key = np.empty(C, np.uint64)
+    f = np.empty(m, np.float32)
+    u = f.view(np.uint32)
+    for c in range(C):
+        best, best_cost = 0, np.uint64(0)
+        for k in range(3):
+            for j in range(m):
+                f[j] = np.float32(_zigzag(_own_residual(ints[c], j * stride, k)))
+            cost = _bits(f, u)
+            if k == 0 or cost < best_cost:
+                best, best_cost = k, cost
+        for j in range(m):
+            e1[c, j] = _own_residual(ints[c], j * stride, 1)
+        orders[c], key[c], refs[c] = best, best_cost, NO_REF
+    done = np.zeros(C, np.bool_)
+    for i in range(C):
+        c = -1
+        for k in range(C):
+            if not done[k] and (c < 0 or key[k] < key[c]):
+                c = k
+        done[c] = True
+        perm[i] = c
+        for k in range(C):
+            if done[k]:
+                continue
+            for j in range(m):
+                f[j] = np.float32(_zigzag(np.uint32(e1[k, j] - e1[c, j])))
+            cost = _bits(f, u)
+            if cost < key[k]:
+                key[k], refs[k], orders[k] = cost, c, 1
+
+
+@njit(cache=True, nogil=True)
+def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray,
+                 planes: np.ndarray) -> None:
+    """Residuals of one chunk ``ints`` ``(C, n)`` uint32 as planned by :func:`plan_chunk`, into
+    ``planes`` ``(4 * C * n,)`` uint8: curves in decoding order, each value's zigzag residual
+    split over four byte planes."""
     C, n = ints.shape
     total = C * n
-    for c in range(C):
-        cost0 = cost1 = cost2 = np.uint64(0)
-        p1 = np.uint32(0)
-        p2 = np.uint32(0)
+    for i in range(C):
+        c = perm[i]
+        k = orders[c]
+        d = refs[c]
         for t in range(n):
-            v = ints[c, t]
-            cost0 += _bit_length(_zigzag(v))
-            cost1 += _bit_length(_zigzag(np.uint32(v - p1)))
-            cost2 += _bit_length(_zigzag(np.uint32(v - np.uint32(2) * p1 + p2)))
-            p2, p1 = p1, v
-        best = 0 if cost0 <= min(cost1, cost2) else (1 if cost1 <= cost2 else 2)
-        orders[c] = best
-        p1 = np.uint32(0)
-        p2 = np.uint32(0)
-        for t in range(n):
-            v = ints[c, t]
-            z = _zigzag(np.uint32(v - _predict(best, p1, p2)))
-            i = c * n + t
-            planes[i] = z & np.uint32(0xFF)
-            planes[total + i] = (z >> np.uint32(8)) & np.uint32(0xFF)
-            planes[2 * total + i] = (z >> np.uint32(16)) & np.uint32(0xFF)
-            planes[3 * total + i] = z >> np.uint32(24)
-            p2, p1 = p1, v
+            r = _own_residual(ints[c], t, k)
+            if d != NO_REF:
+                r = np.uint32(r - _own_residual(ints[d], t, k))
+            z = _zigzag(r)
+            at = i * n + t
+            planes[at] = z & np.uint32(0xFF)
+            planes[total + at] = (z >> np.uint32(8)) & np.uint32(0xFF)
+            planes[2 * total + at] = (z >> np.uint32(16)) & np.uint32(0xFF)
+            planes[3 * total + at] = z >> np.uint32(24)
+
+
+#: what :func:`plan_problem` finds wrong with a chunk's plan (index 0: nothing)
+PLAN_PROBLEMS = ("", "the decoding order is not a permutation of its curves", "a prediction order is not 0, 1 or 2",
+                 "a reference curve is not decoded before the curve it predicts")
 
 
 @njit(cache=True, nogil=True)
-def decode_chunk(planes: np.ndarray, orders: np.ndarray, n: int, ints: np.ndarray) -> None:
-    """Inverse of :func:`encode_chunk`: ``planes`` ``(4 * C * n,)`` uint8 and ``orders``
-    ``(C,)`` -> ``ints`` ``(C, n)`` uint32."""
-    C = orders.size
-    total = C * n
+def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> int:
+    """Index into :data:`PLAN_PROBLEMS` of what is wrong with a chunk's plan (``perm``,
+    ``orders``, ``refs``, each ``(C,)``, as :func:`plan_chunk` writes them), 0 when it decodes."""
+    C = perm.size
+    position = np.full(C, -1, np.int64)
+    for i in range(C):
+        if perm[i] >= C or position[perm[i]] >= 0:
+            return 1
+        position[perm[i]] = i
     for c in range(C):
-        order = orders[c]
-        p1 = np.uint32(0)
-        p2 = np.uint32(0)
-        for t in range(n):
-            i = c * n + t
-            z = (np.uint32(planes[i]) | (np.uint32(planes[total + i]) << np.uint32(8))
-                 | (np.uint32(planes[2 * total + i]) << np.uint32(16))
-                 | (np.uint32(planes[3 * total + i]) << np.uint32(24)))
-            if order == 0:
-                v = _unzigzag(z)
-            elif order == 1:
-                v = np.uint32(_unzigzag(z) + p1)
-            else:
-                v = np.uint32(_unzigzag(z) + np.uint32(2) * p1 - p2)
-            ints[c, t] = v
-            p2, p1 = p1, v
+        if orders[c] > 2:
+            return 2
+        if refs[c] != NO_REF and (refs[c] >= C or position[refs[c]] >= position[c]):
+            return 3
+    return 0
 
 
 @njit(cache=True, nogil=True)
-def curve_values(ints: np.ndarray, steps: np.ndarray, columns: np.ndarray, out: np.ndarray) -> None:
-    """Integers ``(C, n)`` uint32 -> float32 ``out[:, columns[c]]`` of ``out`` ``(n, curves)``:
-    ordered float bits where ``steps[c]`` is 0 (lossless), else ``float32(int32 * steps[c])``."""
+def decode_chunk(planes: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray,
+                 steps: np.ndarray, columns: np.ndarray, ints: np.ndarray, out: np.ndarray) -> None:
+    """Inverse of :func:`encode_chunk`: ``planes`` ``(4 * C * n,)`` uint8 and a checked plan
+    (``perm`` a permutation, every reference decoded before its curve) -> the integers ``ints``
+    ``(C, n)`` uint32 and their values in ``out[:, columns[c]]`` of ``out`` ``(n, curves)``
+    float32: ordered float bits where ``steps[c]`` is 0 (lossless), else
+    ``float32(int32 * steps[c])``."""
     C, n = ints.shape
+    total = C * n
     bits = out.view(np.uint32)
-    for c in range(C):
-        s = steps[c]
-        j = columns[c]
-        if s == 0.0:
+    for i in range(C):
+        c = perm[i]
+        k = orders[c]
+        d = refs[c]
+        x = ints[c]
+        base = i * n
+        for t in range(n):
+            at = base + t
+            x[t] = _unzigzag(np.uint32(planes[at]) | (np.uint32(planes[total + at]) << np.uint32(8))
+                             | (np.uint32(planes[2 * total + at]) << np.uint32(16))
+                             | (np.uint32(planes[3 * total + at]) << np.uint32(24)))
+        if d != NO_REF:
+            y = ints[d]
             for t in range(n):
-                bits[t, j] = _float_bits(ints[c, t])
+                x[t] += _own_residual(y, t, k)
+        if k == 1:
+            for t in range(1, n):
+                x[t] += x[t - 1]
+        elif k == 2:
+            for t in range(n):
+                x[t] += (np.uint32(2) * x[t - 1] if t >= 1 else np.uint32(0)) - (x[t - 2] if t >= 2 else np.uint32(0))
+        j = columns[c]
+        step = steps[c]
+        if step == 0.0:
+            for t in range(n):
+                bits[t, j] = _float_bits(x[t])
         else:
             for t in range(n):
-                out[t, j] = np.float32(float(np.int32(ints[c, t])) * s)
+                out[t, j] = np.float32(float(np.int32(x[t])) * step)
 
 
 @njit(cache=True, nogil=True)
