@@ -9,10 +9,14 @@ How a clip is coded
   ``2 * error``, the nearest lattice point, so that ``|decoded - original| <= error``; bounded
   error only; a curve the lattice cannot hold, such as one with a NaN, falls back to ``LOSSLESS``).
 * The frames are cut into **chunks** of ``chunk_frames`` (the last may be shorter). In a chunk,
-  every non-constant curve picks the prediction order (0: none, 1: previous value, 2: linear
-  extrapolation) that suits it, and stores the exact integer residuals (mod 2**32, zigzagged)
-  as four byte planes compressed by zstd. A chunk uses no history from before it, so frame
-  ``k`` decodes from one chunk, forwards or backwards alike.
+  every non-constant curve is predicted either from its own history (order 0: none, 1: previous
+  value, 2: linear extrapolation) or, when that is cheaper, from a **reference curve** decoded
+  before it: its order-1 residual less the reference's (a face's curves move together: left
+  and right sides, jaw and mouth). The references and the decoding order are a minimum
+  spanning tree over the curves (:func:`kernels.plan_chunk`). The exact integer residuals
+  (mod 2**32, zigzagged) are stored as four byte planes; the chunk's plan (decoding order,
+  orders, references) and the planes are one zstd frame. A chunk uses no history from before
+  it, so frame ``k`` decodes from one chunk, forwards or backwards alike.
 """
 
 from __future__ import annotations
@@ -43,8 +47,9 @@ class EncodedCurves:
 
     ``modes`` ``(curves,)`` uint8 (:data:`MODES`), ``constants`` ``(curves,)`` float32 (the
     value of ``CONSTANT`` curves, 0 elsewhere), ``steps`` ``(curves,)`` float64 (the lattice
-    step of ``LATTICE`` curves, 0 elsewhere), ``chunks``: one ``bytes`` per chunk (the prediction
-    orders of the coded curves, one byte each, then one zstd frame of their residual planes);
+    step of ``LATTICE`` curves, 0 elsewhere), ``chunks``: one ``bytes`` per chunk (one zstd frame of
+    the plan of its coded curves, :data:`PLAN_BYTES` each, then their residual planes; empty
+    when every curve is constant);
     ``chunk_offsets`` ``(chunks,)`` int64, where each chunk sits in its file (for errors)."""
 
     frame_count: int
@@ -71,27 +76,30 @@ class EncodedCurves:
         return start, min(start + self.chunk_frames, self.frame_count)
 
 
-def _constant(column: np.ndarray, error: float) -> "np.float32 | None":
-    """The one float32 standing for every value of ``column``, or None."""
-    bits = column.view(np.uint32)
-    if np.all(bits == bits[0]):
-        return column[0]
-    if error > 0 and np.all(np.isfinite(column)):
-        lo, hi = float(column.min()), float(column.max())
-        mid = np.float32((lo + hi) / 2)
-        if hi - lo <= 2 * error and np.all(np.abs(column.astype(np.float64) - float(mid)) <= error):
-            return mid
-    return None
-
-
-def _lattice_step(column: np.ndarray, error: float) -> float:
-    """The lattice step of a curve: ``2 * error`` less room for float32's rounding of
-    ``k * step`` (an ulp of the curve's largest magnitude); 0 when there is no room."""
-    with np.errstate(invalid="ignore"):
-        top = float(np.max(np.abs(column)))
-    if not np.isfinite(top):
-        return 0.0
-    return max(0.0, 2 * (error - float(np.spacing(np.float32(top)))))
+def _modes(values: np.ndarray, error: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per curve of ``values`` ``(F, C)`` float32: the mode (``CONSTANT`` when every value has
+    the same bits, or, with ``error > 0``, when finite values lie within ``error`` of their
+    midrange; else ``LATTICE`` candidates and ``LOSSLESS``), the constant ``(C,)`` float32, and
+    the lattice step ``(C,)`` float64 of the candidates: ``2 * error`` less room for float32's
+    rounding of ``k * step`` (an ulp of the curve's largest magnitude), 0 when there is none."""
+    C = values.shape[1]
+    bits = values.view(np.uint32)
+    same = np.all(bits == bits[0], axis=0)
+    modes = np.where(same, CONSTANT, LOSSLESS).astype(np.uint8)
+    constants = np.where(same, values[0], np.float32(0)).astype(np.float32)
+    steps = np.zeros(C, np.float64)
+    if error > 0:
+        finite = np.all(np.isfinite(values), axis=0) & ~same
+        with np.errstate(invalid="ignore"):
+            lo, hi = values.min(axis=0).astype(np.float64), values.max(axis=0).astype(np.float64)
+        mid = ((lo + hi) / 2).astype(np.float32)
+        with np.errstate(invalid="ignore"):
+            near = finite & (hi - lo <= 2 * error) & np.all(np.abs(values - mid.astype(np.float64)) <= error, axis=0)
+        modes[near], constants[near] = CONSTANT, mid[near]
+        lattice = finite & ~near
+        top = np.maximum(np.abs(lo), np.abs(hi)).astype(np.float32)
+        steps[lattice] = np.maximum(0.0, 2 * (error - np.spacing(top[lattice]).astype(np.float64)))
+    return modes, constants, steps
 
 
 def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
@@ -107,20 +115,11 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
     if chunk_frames < 1:
         raise ClipError(f"chunk_frames must be at least 1, got {chunk_frames}")
     F, C = values.shape
-    modes = np.full(C, LOSSLESS, np.uint8)
-    constants = np.zeros(C, np.float32)
-    steps = np.zeros(C, np.float64)
+    modes, constants, steps = _modes(values, error)
     ints = np.empty((C, F), np.uint32)
-    for c in range(C):
-        column = np.ascontiguousarray(values[:, c])
-        const = _constant(column, error)
-        if const is not None:
-            modes[c], constants[c] = CONSTANT, const
-        elif error > 0 and (step := _lattice_step(column, error)) > 0 and \
-                kernels.lattice_indices(column, step, error, ints[c]):
-            modes[c], steps[c] = LATTICE, step
-        else:
-            ints[c] = kernels.ordered_bits(column)
+    on_lattice = kernels.curve_ints(values, steps, error, ints)
+    modes[(modes != CONSTANT) & on_lattice] = LATTICE
+    steps[modes != LATTICE] = 0.0
     coded = np.flatnonzero(modes != CONSTANT)
     ints = ints[coded]
     compressor = zstandard.ZstdCompressor(level=level)

@@ -1,5 +1,6 @@
 """The codec's per-value loops (numba): float32 bits <-> ordered integers, the per-chunk
-prediction and its exact integer residuals, and the bounded-error lattice choice.
+prediction plan (own history or a reference curve), its exact integer residuals, and the
+bounded-error lattice choice.
 
 All integer arithmetic is modulo 2**32 (``uint32``), so every residual is exactly invertible
 whatever the input bits (NaN payloads, infinities, -0.0, subnormals). A chunk's values are
@@ -19,16 +20,11 @@ NO_REF = 0xFFFF
 
 
 @njit(cache=True, nogil=True)
-def ordered_bits(values: np.ndarray) -> np.ndarray:
-    """float32 ``(n,)`` -> uint32 ``(n,)`` whose unsigned order is the float order:
-    ``+x`` keeps its bits with the top bit set, ``-x`` has all bits flipped (so -0.0 sits just
-    below +0.0 and every bit pattern, NaNs included, maps to a distinct integer)."""
-    bits = values.view(np.uint32)
-    out = np.empty(bits.size, np.uint32)
-    for i in range(bits.size):
-        b = bits[i]
-        out[i] = b ^ np.uint32(0xFFFFFFFF) if b & np.uint32(0x80000000) else b | np.uint32(0x80000000)
-    return out
+def _ordered(b: np.uint32) -> np.uint32:
+    """float32 bits -> a uint32 whose unsigned order is the float order: ``+x`` keeps its bits
+    with the top bit set, ``-x`` has all bits flipped (so -0.0 sits just below +0.0 and every
+    bit pattern, NaNs included, maps to a distinct integer)."""
+    return b ^ np.uint32(0xFFFFFFFF) if b & np.uint32(0x80000000) else b | np.uint32(0x80000000)
 
 
 @njit(cache=True, nogil=True)
@@ -215,18 +211,31 @@ def decode_chunk(planes: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs:
 
 
 @njit(cache=True, nogil=True)
-def lattice_indices(x: np.ndarray, step: float, error: float, out: np.ndarray) -> bool:
-    """The nearest lattice index of each value of one curve ``x`` ``(F,)`` float32, as int32
-    bits in ``out`` ``(F,)`` uint32; returns False (``out`` partly written) when some value
-    cannot be held within ``|float32(index * step) - x| <= error`` (non-finite, beyond int32's
-    range, or float32 rounding past the bound)."""
+def curve_ints(values: np.ndarray, steps: np.ndarray, error: float, ints: np.ndarray) -> np.ndarray:
+    """The integers each curve of ``values`` ``(F, C)`` float32 is coded as, into ``ints``
+    ``(C, F)`` uint32: where ``steps[c] > 0``, the nearest lattice index ``k`` (int32 bits) of
+    each value, if every value of the curve is held within ``|float32(k * step) - x| <= error``
+    (finite, within int32's range, float32 rounding inside the bound); else (and where the
+    step is 0) the ordered float bits. Returns ``(C,)`` bool: which curves are on their lattice."""
+    F, C = values.shape
+    on = np.zeros(C, np.bool_)
+    bits = values.view(np.uint32)
     limit = 2.0 ** 30
-    for t in range(x.size):
-        v = float(x[t])
-        if not np.isfinite(v) or abs(v) / step > limit:
-            return False
-        k = np.rint(v / step)
-        if abs(float(np.float32(k * step)) - v) > error:
-            return False
-        out[t] = np.uint32(np.int32(k))
-    return True
+    for c in range(C):
+        step = steps[c]
+        if step > 0.0:
+            on[c] = True
+            for t in range(F):
+                v = float(values[t, c])
+                if not np.isfinite(v) or abs(v) / step > limit:
+                    on[c] = False
+                    break
+                k = np.rint(v / step)
+                if abs(float(np.float32(k * step)) - v) > error:
+                    on[c] = False
+                    break
+                ints[c, t] = np.uint32(np.int32(k))
+        if not on[c]:
+            for t in range(F):
+                ints[c, t] = _ordered(bits[t, c])
+    return on
