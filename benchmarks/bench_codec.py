@@ -7,8 +7,9 @@ compressor.
 
 Each take is a float32 clip of its 61 numeric channels (face-lost rows hold the last seen
 frame). For every method: total float32 bytes over total coded bytes (all takes together),
-and single-thread encode and decode speed in million values per second (medians of
-``--repeat`` runs, all methods timed side by side in one process). Baselines: zstd on the raw
+and single-thread encode and decode speed in MB/s of float32 and million values per second
+(best of ``--repeat`` interleaved rounds, all methods side by side in one process, on the
+thread's CPU clock so that other load on a shared machine does not count). Baselines: zstd on the raw
 floats; delta (integer, along time) + byte shuffle + zstd; quantise to within 1e-3 + zstd;
 blosc2 (delta + shuffle + zstd); numcodecs (Delta + Blosc shuffle + zstd).
 
@@ -105,26 +106,40 @@ def coded_bytes(blob) -> int:
         sum(map(len, blob.chunks)) + 13 * blob.curve_count
 
 
-def measure(name: str, codec, takes: list[np.ndarray], repeat: int, error: float) -> dict:
+def check(name: str, codec, takes: list[np.ndarray], error: float) -> list:
+    """The coded takes, each round trip checked (bit for bit, or within ``error``)."""
     enc, dec = codec
     blobs = [enc(v) for v in takes]
-    for v, b in zip(takes, blobs):                    # every figure is of a checked round trip
+    for v, b in zip(takes, blobs):
         out = dec(b, v)
         if error == 0:
             assert np.array_equal(out.view(np.uint32), v.view(np.uint32)), name
         else:
             assert np.abs(out.astype(np.float64) - v).max() <= error, name
-    values = sum(v.size for v in takes)
-    t_enc = min(_time(lambda: [enc(v) for v in takes]) for _ in range(repeat))
-    t_dec = min(_time(lambda: [dec(b, v) for b, v in zip(blobs, takes)]) for _ in range(repeat))
-    return {"method": name, "ratio": sum(v.nbytes for v in takes) / sum(map(coded_bytes, blobs)),
-            "encode": values / t_enc / 1e6, "decode": values / t_dec / 1e6}
+    return blobs
+
+
+def measure(methods: list, takes: list[np.ndarray], repeat: int) -> dict:
+    """Ratio and best-of-``repeat`` encode/decode CPU time of every method, the rounds
+    interleaved (every method once per round) so that load on a shared machine hits all alike.
+    Every codec runs in this thread, so its CPU time is its single-core time."""
+    blobs = {name: check(name, codec, takes, error) for name, codec, error in methods}
+    best = {name: [np.inf, np.inf] for name, _, _ in methods}
+    for _ in range(repeat):
+        for name, (enc, dec), _ in methods:
+            best[name][0] = min(best[name][0], _time(lambda: [enc(v) for v in takes]))
+            best[name][1] = min(best[name][1], _time(lambda: [dec(b, v) for b, v in zip(blobs[name], takes)]))
+    values, nbytes = sum(v.size for v in takes), sum(v.nbytes for v in takes)
+    return {name: {"ratio": nbytes / sum(map(coded_bytes, blobs[name])),
+                   "encode_MBs": nbytes / t_enc / 1e6, "decode_MBs": nbytes / t_dec / 1e6,
+                   "encode_Mvs": values / t_enc / 1e6, "decode_Mvs": values / t_dec / 1e6}
+            for name, (t_enc, t_dec) in best.items()}
 
 
 def _time(fn) -> float:
-    t = time.perf_counter()
+    t = time.thread_time()
     fn()
-    return time.perf_counter() - t
+    return time.thread_time() - t
 
 
 def rig_as_compressor(take: np.ndarray, error: float) -> dict:
@@ -175,15 +190,19 @@ def main() -> None:
                ("dnaclip lossless (zstd-6)", dnaclip(0.0), 0.0), ("dnaclip lossless zstd-19", dnaclip(0.0, 19), 0.0),
                ("quantise E=1e-3 + zstd-19", quantise_zstd(1e-3), 1e-3),
                ("dnaclip E=1e-3 (zstd-6)", dnaclip(1e-3), 1e-3), ("dnaclip E=1e-3 zstd-19", dnaclip(1e-3, 19), 1e-3)]
-    print(f"{'method':40s} {'ratio':>7s} {'encode Mv/s':>12s} {'decode Mv/s':>12s}")
-    rows = {}
-    for name, codec, error in methods:
-        r = rows[name] = measure(name, codec, takes, args.repeat, error)
-        print(f"{name:40s} {r['ratio']:7.2f} {r['encode']:12.1f} {r['decode']:12.1f}")
-    lossless, lossy = rows["dnaclip lossless (zstd-6)"], rows["dnaclip E=1e-3 (zstd-6)"]
-    print(f"lossless: dnaclip / delta+shuffle+zstd = {lossless['ratio'] / rows['delta+shuffle+zstd-19']['ratio']:.2f}x; "
-          f"E=1e-3: dnaclip / quantise+zstd = {lossy['ratio'] / rows['quantise E=1e-3 + zstd-19']['ratio']:.2f}x; "
-          f"decode speed dnaclip / zstd-3 = {lossless['decode'] / rows['zstd-3']['decode']:.2f}")
+    rows = measure(methods, takes, args.repeat)
+    print(f"{'method':40s} {'ratio':>7s} {'enc MB/s':>9s} {'dec MB/s':>9s} {'enc Mv/s':>9s} {'dec Mv/s':>9s}")
+    for name, r in rows.items():
+        print(f"{name:40s} {r['ratio']:7.2f} {r['encode_MBs']:9.1f} {r['decode_MBs']:9.1f} "
+              f"{r['encode_Mvs']:9.1f} {r['decode_Mvs']:9.1f}")
+    lossless, lossy, raw = rows["dnaclip lossless (zstd-6)"], rows["dnaclip E=1e-3 (zstd-6)"], rows["zstd-3"]
+    print(f"lossless: dnaclip / delta+shuffle+zstd-19 = {lossless['ratio'] / rows['delta+shuffle+zstd-19']['ratio']:.2f}x "
+          f"(goal 2.5x total: {lossless['ratio']:.2f}x); E=1e-3: dnaclip / quantise+zstd-19 = "
+          f"{lossy['ratio'] / rows['quantise E=1e-3 + zstd-19']['ratio']:.2f}x (goal 20x total: {lossy['ratio']:.2f}x)")
+    for label, r in (("lossless", lossless), ("E=1e-3", lossy)):
+        print(f"speed {label}: decode {r['decode_Mvs']:.0f} M values/s (goal 100; {r['decode_MBs'] / raw['decode_MBs']:.2f}x "
+              f"zstd-3's decode), encode {r['encode_Mvs']:.1f} M values/s (goal 10; {r['encode_MBs'] / raw['encode_MBs']:.2f}x "
+              f"zstd-3's encode), single thread, CPU time")
     if args.rig:
         take = takes[[p.name for p in paths].index("llf_alexdjulin_S07-001.csv")]
         for error in (0.0, 1e-3):
