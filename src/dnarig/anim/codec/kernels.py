@@ -17,6 +17,8 @@ from numba import njit
 ORDERS = (0, 1, 2)
 #: ``refs`` entry of a curve predicted from its own history only
 NO_REF = 0xFFFF
+#: a curve's reference is one of this many curves either side of it (all of a 61-channel take)
+REF_WINDOW = 64
 
 
 @njit(cache=True, nogil=True)
@@ -80,7 +82,8 @@ def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
 def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> None:
     """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
     prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
-    decoded before it (curves of a face move together: left and right, jaw and mouth). The cost
+    decoded before it (curves of a face move together: left and right, jaw and mouth), among the
+    :data:`REF_WINDOW` curves either side of it (which keeps the plan linear in the curves). The cost
     of each choice is the zigzag bit count of its residuals over every ``stride``-th frame;
     Prim's minimum spanning tree over the curves (the root standing for "no reference") picks
     the references, and its visiting order is the decoding order. Outputs ``perm`` ``(C,)``
@@ -111,7 +114,7 @@ def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarr
                 c = k
         done[c] = True
         perm[i] = c
-        for k in range(C):
+        for k in range(max(0, c - REF_WINDOW), min(C, c + REF_WINDOW + 1)):
             if done[k]:
                 continue
             for j in range(m):
