@@ -1,5 +1,6 @@
 """The codec's per-value loops (numba): float32 bits <-> ordered integers, the per-chunk
-prediction and its exact integer residuals, and the bounded-error lattice choice.
+prediction plan (own history or a reference curve), its exact integer residuals, and the
+bounded-error lattice choice.
 
 All integer arithmetic is modulo 2**32 (``uint32``), so every residual is exactly invertible
 whatever the input bits (NaN payloads, infinities, -0.0, subnormals). A chunk's values are
@@ -14,19 +15,18 @@ from numba import njit
 
 #: prediction orders: 0 = the value itself, 1 = previous value, 2 = linear extrapolation
 ORDERS = (0, 1, 2)
+#: ``refs`` entry of a curve predicted from its own history only
+NO_REF = 0xFFFF
+#: a curve's reference is one of this many curves either side of it (all of a 61-channel take)
+REF_WINDOW = 64
 
 
 @njit(cache=True, nogil=True)
-def ordered_bits(values: np.ndarray) -> np.ndarray:
-    """float32 ``(n,)`` -> uint32 ``(n,)`` whose unsigned order is the float order:
-    ``+x`` keeps its bits with the top bit set, ``-x`` has all bits flipped (so -0.0 sits just
-    below +0.0 and every bit pattern, NaNs included, maps to a distinct integer)."""
-    bits = values.view(np.uint32)
-    out = np.empty(bits.size, np.uint32)
-    for i in range(bits.size):
-        b = bits[i]
-        out[i] = b ^ np.uint32(0xFFFFFFFF) if b & np.uint32(0x80000000) else b | np.uint32(0x80000000)
-    return out
+def _ordered(b: np.uint32) -> np.uint32:
+    """float32 bits -> a uint32 whose unsigned order is the float order: ``+x`` keeps its bits
+    with the top bit set, ``-x`` has all bits flipped (so -0.0 sits just below +0.0 and every
+    bit pattern, NaNs included, maps to a distinct integer)."""
+    return b ^ np.uint32(0xFFFFFFFF) if b & np.uint32(0x80000000) else b | np.uint32(0x80000000)
 
 
 @njit(cache=True, nogil=True)
@@ -56,103 +56,189 @@ def _bit_length(z: np.uint32) -> np.uint64:
 
 
 @njit(cache=True, nogil=True)
-def _predict(order: int, p1: np.uint32, p2: np.uint32) -> np.uint32:
+def _own_residual(x: np.ndarray, t: int, order: int) -> np.uint32:
+    """``x[t]`` less its prediction of ``order`` from ``x[t-1]``, ``x[t-2]`` (0 before the chunk)."""
+    v = x[t]
     if order == 0:
-        return np.uint32(0)
+        return v
+    p1 = x[t - 1] if t >= 1 else np.uint32(0)
     if order == 1:
-        return p1
-    return np.uint32(np.uint32(2) * p1 - p2)
+        return np.uint32(v - p1)
+    p2 = x[t - 2] if t >= 2 else np.uint32(0)
+    return np.uint32(v - np.uint32(2) * p1 + p2)
 
 
 @njit(cache=True, nogil=True)
-def encode_chunk(ints: np.ndarray, planes: np.ndarray, orders: np.ndarray) -> None:
-    """Residuals of one chunk. ``ints`` ``(C, n)`` uint32 (curve-major integers), ``planes``
-    ``(4 * C * n,)`` uint8 output, ``orders`` ``(C,)`` uint8 output: per curve the prediction
-    order (of :data:`ORDERS`) whose zigzag residuals have the fewest bits in all (a cheap
-    stand-in for their coded size). History before the chunk's first frame is 0, so a chunk
-    decodes alone."""
+def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
+    """Sum of the bit lengths of the integers held (rounded) in float32 ``f``, read through its
+    uint32 view ``u``: the exponent field less its bias (a loop the compiler vectorises)."""
+    total = np.uint64(0)
+    for j in range(f.size):
+        total += np.uint64(max(u[j] >> np.uint32(23), np.uint32(126)) - np.uint32(126))
+    return total
+
+
+@njit(cache=True, nogil=True)
+def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> None:
+    """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
+    prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
+    decoded before it (curves of a face move together: left and right, jaw and mouth), among the
+    :data:`REF_WINDOW` curves either side of it (which keeps the plan linear in the curves). The cost
+    of each choice is the zigzag bit count of its residuals over every ``stride``-th frame;
+    Prim's minimum spanning tree over the curves (the root standing for "no reference") picks
+    the references, and its visiting order is the decoding order. Outputs ``perm`` ``(C,)``
+    uint16 (the decoding order), ``orders`` ``(C,)`` uint8 and ``refs`` ``(C,)`` uint16
+    (:data:`NO_REF` or the reference curve), both indexed by curve."""
+    C, n = ints.shape
+    m = (n + stride - 1) // stride
+    e1 = np.empty((C, m), np.uint32)
+    key = np.empty(C, np.uint64)
+    f = np.empty(m, np.float32)
+    u = f.view(np.uint32)
+    for c in range(C):
+        best, best_cost = 0, np.uint64(0)
+        for k in range(3):
+            for j in range(m):
+                f[j] = np.float32(_zigzag(_own_residual(ints[c], j * stride, k)))
+            cost = _bits(f, u)
+            if k == 0 or cost < best_cost:
+                best, best_cost = k, cost
+        for j in range(m):
+            e1[c, j] = _own_residual(ints[c], j * stride, 1)
+        orders[c], key[c], refs[c] = best, best_cost, NO_REF
+    done = np.zeros(C, np.bool_)
+    for i in range(C):
+        c = -1
+        for k in range(C):
+            if not done[k] and (c < 0 or key[k] < key[c]):
+                c = k
+        done[c] = True
+        perm[i] = c
+        for k in range(max(0, c - REF_WINDOW), min(C, c + REF_WINDOW + 1)):
+            if done[k]:
+                continue
+            for j in range(m):
+                f[j] = np.float32(_zigzag(np.uint32(e1[k, j] - e1[c, j])))
+            cost = _bits(f, u)
+            if cost < key[k]:
+                key[k], refs[k], orders[k] = cost, c, 1
+
+
+@njit(cache=True, nogil=True)
+def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray,
+                 planes: np.ndarray) -> None:
+    """Residuals of one chunk ``ints`` ``(C, n)`` uint32 as planned by :func:`plan_chunk`, into
+    ``planes`` ``(4 * C * n,)`` uint8: curves in decoding order, each value's zigzag residual
+    split over four byte planes."""
     C, n = ints.shape
     total = C * n
-    for c in range(C):
-        cost0 = cost1 = cost2 = np.uint64(0)
-        p1 = np.uint32(0)
-        p2 = np.uint32(0)
+    for i in range(C):
+        c = perm[i]
+        k = orders[c]
+        d = refs[c]
         for t in range(n):
-            v = ints[c, t]
-            cost0 += _bit_length(_zigzag(v))
-            cost1 += _bit_length(_zigzag(np.uint32(v - p1)))
-            cost2 += _bit_length(_zigzag(np.uint32(v - np.uint32(2) * p1 + p2)))
-            p2, p1 = p1, v
-        best = 0 if cost0 <= min(cost1, cost2) else (1 if cost1 <= cost2 else 2)
-        orders[c] = best
-        p1 = np.uint32(0)
-        p2 = np.uint32(0)
-        for t in range(n):
-            v = ints[c, t]
-            z = _zigzag(np.uint32(v - _predict(best, p1, p2)))
-            i = c * n + t
-            planes[i] = z & np.uint32(0xFF)
-            planes[total + i] = (z >> np.uint32(8)) & np.uint32(0xFF)
-            planes[2 * total + i] = (z >> np.uint32(16)) & np.uint32(0xFF)
-            planes[3 * total + i] = z >> np.uint32(24)
-            p2, p1 = p1, v
+            r = _own_residual(ints[c], t, k)
+            if d != NO_REF:
+                r = np.uint32(r - _own_residual(ints[d], t, k))
+            z = _zigzag(r)
+            at = i * n + t
+            planes[at] = z & np.uint32(0xFF)
+            planes[total + at] = (z >> np.uint32(8)) & np.uint32(0xFF)
+            planes[2 * total + at] = (z >> np.uint32(16)) & np.uint32(0xFF)
+            planes[3 * total + at] = z >> np.uint32(24)
+
+
+#: what :func:`plan_problem` finds wrong with a chunk's plan (index 0: nothing)
+PLAN_PROBLEMS = ("", "the decoding order is not a permutation of its curves", "a prediction order is not 0, 1 or 2",
+                 "a reference curve is not decoded before the curve it predicts")
 
 
 @njit(cache=True, nogil=True)
-def decode_chunk(planes: np.ndarray, orders: np.ndarray, n: int, ints: np.ndarray) -> None:
-    """Inverse of :func:`encode_chunk`: ``planes`` ``(4 * C * n,)`` uint8 and ``orders``
-    ``(C,)`` -> ``ints`` ``(C, n)`` uint32."""
-    C = orders.size
-    total = C * n
+def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> int:
+    """Index into :data:`PLAN_PROBLEMS` of what is wrong with a chunk's plan (``perm``,
+    ``orders``, ``refs``, each ``(C,)``, as :func:`plan_chunk` writes them), 0 when it decodes."""
+    C = perm.size
+    position = np.full(C, -1, np.int64)
+    for i in range(C):
+        if perm[i] >= C or position[perm[i]] >= 0:
+            return 1
+        position[perm[i]] = i
     for c in range(C):
-        order = orders[c]
-        p1 = np.uint32(0)
-        p2 = np.uint32(0)
-        for t in range(n):
-            i = c * n + t
-            z = (np.uint32(planes[i]) | (np.uint32(planes[total + i]) << np.uint32(8))
-                 | (np.uint32(planes[2 * total + i]) << np.uint32(16))
-                 | (np.uint32(planes[3 * total + i]) << np.uint32(24)))
-            if order == 0:
-                v = _unzigzag(z)
-            elif order == 1:
-                v = np.uint32(_unzigzag(z) + p1)
-            else:
-                v = np.uint32(_unzigzag(z) + np.uint32(2) * p1 - p2)
-            ints[c, t] = v
-            p2, p1 = p1, v
+        if orders[c] > 2:
+            return 2
+        if refs[c] != NO_REF and (refs[c] >= C or position[refs[c]] >= position[c]):
+            return 3
+    return 0
 
 
 @njit(cache=True, nogil=True)
-def curve_values(ints: np.ndarray, steps: np.ndarray, columns: np.ndarray, out: np.ndarray) -> None:
-    """Integers ``(C, n)`` uint32 -> float32 ``out[:, columns[c]]`` of ``out`` ``(n, curves)``:
-    ordered float bits where ``steps[c]`` is 0 (lossless), else ``float32(int32 * steps[c])``."""
+def decode_chunk(planes: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray,
+                 steps: np.ndarray, columns: np.ndarray, ints: np.ndarray, out: np.ndarray) -> None:
+    """Inverse of :func:`encode_chunk`: ``planes`` ``(4 * C * n,)`` uint8 and a checked plan
+    (``perm`` a permutation, every reference decoded before its curve) -> the integers ``ints``
+    ``(C, n)`` uint32 and their values in ``out[:, columns[c]]`` of ``out`` ``(n, curves)``
+    float32: ordered float bits where ``steps[c]`` is 0 (lossless), else
+    ``float32(int32 * steps[c])``."""
     C, n = ints.shape
+    total = C * n
     bits = out.view(np.uint32)
-    for c in range(C):
-        s = steps[c]
-        j = columns[c]
-        if s == 0.0:
+    for i in range(C):
+        c = perm[i]
+        k = orders[c]
+        d = refs[c]
+        x = ints[c]
+        base = i * n
+        for t in range(n):
+            at = base + t
+            x[t] = _unzigzag(np.uint32(planes[at]) | (np.uint32(planes[total + at]) << np.uint32(8))
+                             | (np.uint32(planes[2 * total + at]) << np.uint32(16))
+                             | (np.uint32(planes[3 * total + at]) << np.uint32(24)))
+        if d != NO_REF:
+            y = ints[d]
             for t in range(n):
-                bits[t, j] = _float_bits(ints[c, t])
+                x[t] += _own_residual(y, t, k)
+        if k == 1:
+            for t in range(1, n):
+                x[t] += x[t - 1]
+        elif k == 2:
+            for t in range(n):
+                x[t] += (np.uint32(2) * x[t - 1] if t >= 1 else np.uint32(0)) - (x[t - 2] if t >= 2 else np.uint32(0))
+        j = columns[c]
+        step = steps[c]
+        if step == 0.0:
+            for t in range(n):
+                bits[t, j] = _float_bits(x[t])
         else:
             for t in range(n):
-                out[t, j] = np.float32(float(np.int32(ints[c, t])) * s)
+                out[t, j] = np.float32(float(np.int32(x[t])) * step)
 
 
 @njit(cache=True, nogil=True)
-def lattice_indices(x: np.ndarray, step: float, error: float, out: np.ndarray) -> bool:
-    """The nearest lattice index of each value of one curve ``x`` ``(F,)`` float32, as int32
-    bits in ``out`` ``(F,)`` uint32; returns False (``out`` partly written) when some value
-    cannot be held within ``|float32(index * step) - x| <= error`` (non-finite, beyond int32's
-    range, or float32 rounding past the bound)."""
+def curve_ints(values: np.ndarray, steps: np.ndarray, error: float, ints: np.ndarray) -> np.ndarray:
+    """The integers each curve of ``values`` ``(F, C)`` float32 is coded as, into ``ints``
+    ``(C, F)`` uint32: where ``steps[c] > 0``, the nearest lattice index ``k`` (int32 bits) of
+    each value, if every value of the curve is held within ``|float32(k * step) - x| <= error``
+    (finite, within int32's range, float32 rounding inside the bound); else (and where the
+    step is 0) the ordered float bits. Returns ``(C,)`` bool: which curves are on their lattice."""
+    F, C = values.shape
+    on = np.zeros(C, np.bool_)
+    bits = values.view(np.uint32)
     limit = 2.0 ** 30
-    for t in range(x.size):
-        v = float(x[t])
-        if not np.isfinite(v) or abs(v) / step > limit:
-            return False
-        k = np.rint(v / step)
-        if abs(float(np.float32(k * step)) - v) > error:
-            return False
-        out[t] = np.uint32(np.int32(k))
-    return True
+    for c in range(C):
+        step = steps[c]
+        if step > 0.0:
+            on[c] = True
+            for t in range(F):
+                v = float(values[t, c])
+                if not np.isfinite(v) or abs(v) / step > limit:
+                    on[c] = False
+                    break
+                k = np.rint(v / step)
+                if abs(float(np.float32(k * step)) - v) > error:
+                    on[c] = False
+                    break
+                ints[c, t] = np.uint32(np.int32(k))
+        if not on[c]:
+            for t in range(F):
+                ints[c, t] = _ordered(bits[t, c])
+    return on
