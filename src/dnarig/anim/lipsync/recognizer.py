@@ -61,7 +61,7 @@ class Recognizer:
             from pocketsphinx import Decoder
             options = {} if beams is None else dict(zip(("beam", "wbeam", "pbeam"), beams))
             # the settings of `pocketsphinx align`: no language model, no best-path rescoring
-            self._aligners[beams] = Decoder(lm=None, bestpath=False, loglevel="FATAL", **options)
+            self._aligners[beams] = Decoder(lm=None, bestpath=False, topn=3, loglevel="FATAL", **options)
         return self._aligners[beams]
 
     def _hama_asr(self):
