@@ -34,24 +34,32 @@ FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM = 1, 2, 4, 8, 16
 # int arrays, in this order (a span [start, end) each after the header)
 (I_VOFF, I_NCOL, I_IN, I_INOFF, I_TG, I_TGOFF, I_ROWS, I_COLS, I_PSD_COMP, I_PSD_COMP_AT, I_PSD_COLS, I_PSD_ARITY,
  I_RBF_SOLVERS, I_RBF_SOLVERS_AT, I_RBF_INTS, I_BS_IN, I_BS_OUT, I_BS_ROWS, I_AM_IN, I_AM_OUT, I_AM_SKIP,
- I_AM_ROWS, I_PARALLEL) = range(23)
-N_INTS = 23
+ I_AM_ROWS, I_PARALLEL, I_FSPANS) = range(24)
+N_INTS = 24
 # float arrays
 F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT = range(7)
 N_FLOATS = 7
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
-def _span(ints, k):  # pragma: no cover - compiled
+def _ispan(ints, k):  # pragma: no cover - compiled
+    """Int array ``k`` of the program."""
     at = HEAD + 2 * k
-    return ints[at], ints[at + 1]
+    return ints[ints[at]:ints[at + 1]]
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _fspan(ints, floats, k):  # pragma: no cover - compiled
+    """Float array ``k`` of the program (its span is in the int array I_FSPANS)."""
+    at = ints[HEAD + 2 * I_FSPANS] + 2 * k
+    return floats[ints[at]:ints[at + 1]]
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
-def run_program(state, raw, fresh, lod, ints, floats, fspans, values):  # pragma: no cover - compiled
+def run_program(state, raw, fresh, lod, ints, floats, values):  # pragma: no cover - compiled
     """Evaluate every frame of ``state`` (N, S) in place at ``lod``. ``fresh``: start each frame
-    from a fresh instance's controls with ``raw`` (N, R) as its raw controls (else ``state``
-    holds the controls, as an instance's do). ``fspans``: (start, end) of each float array."""
+    from a fresh instance's controls with ``raw`` ((N, R), or (R,) for one frame) as its raw
+    controls (else ``state`` holds the controls, as an instance's do, and ``raw`` is unread)."""
     n = state.shape[0]
     c = ints[H_C]
     ja = ints[H_JA]
@@ -61,59 +69,42 @@ def run_program(state, raw, fresh, lod, ints, floats, fspans, values):  # pragma
     n_lods = ints[H_L]
     flags = ints[H_FLAGS]
     if fresh:
-        init = floats[fspans[2 * F_INIT]:fspans[2 * F_INIT + 1]]
+        init = _fspan(ints, floats, F_INIT)
+        x = raw.reshape((n, r))
         for f in range(n):
             for i in range(r, c):
                 state[f, i] = init[i]
             for i in range(r):
-                state[f, i] = raw[f, i]
+                state[f, i] = x[f, i]
     controls = state[:, :c]
     if flags & FLAG_RBF:
-        a, b = _span(ints, I_RBF_SOLVERS_AT)
-        at = ints[a + lod]
-        end = ints[a + lod + 1]
-        s0, _ = _span(ints, I_RBF_SOLVERS)
-        ri0, ri1 = _span(ints, I_RBF_INTS)
-        kernels.rbf_solvers(controls, ints[s0 + at:s0 + end], ints[ri0:ri1],
-                            floats[fspans[2 * F_RBF]:fspans[2 * F_RBF + 1]])
+        at = _ispan(ints, I_RBF_SOLVERS_AT)
+        kernels.rbf_solvers(controls, _ispan(ints, I_RBF_SOLVERS)[at[lod]:at[lod + 1]], _ispan(ints, I_RBF_INTS),
+                            _fspan(ints, floats, F_RBF))
     if flags & FLAG_PSD:
-        a, _ = _span(ints, I_PSD_COMP_AT)
-        s0, _ = _span(ints, I_PSD_COMP)
-        p0, p1 = _span(ints, I_PSD_COLS)
-        q0, q1 = _span(ints, I_PSD_ARITY)
-        kernels.psd_products(controls, ints[s0 + ints[a + lod]:s0 + ints[a + lod + 1]], r,
-                             ints[p0:p1].reshape((ints[H_PSD_N], ints[H_PSD_W])), ints[q0:q1],
-                             floats[fspans[2 * F_PSD_W]:fspans[2 * F_PSD_W + 1]])
+        at = _ispan(ints, I_PSD_COMP_AT)
+        kernels.psd_products(controls, _ispan(ints, I_PSD_COMP)[at[lod]:at[lod + 1]], r,
+                             _ispan(ints, I_PSD_COLS).reshape((ints[H_PSD_N], ints[H_PSD_W])),
+                             _ispan(ints, I_PSD_ARITY), _fspan(ints, floats, F_PSD_W))
     for f in range(n):  # the joint stage starts from zero deltas
         for i in range(c, c + ja):
             state[f, i] = 0
     if flags & FLAG_JOINTS:
-        sp = [_span(ints, k) for k in range(I_VOFF, I_COLS + 1)]
-        pa, _ = _span(ints, I_PARALLEL)
-        args = (values, ints[sp[0][0]:sp[0][1]], ints[sp[1][0]:sp[1][1]], ints[sp[2][0]:sp[2][1]],
-                ints[sp[3][0]:sp[3][1]], ints[sp[4][0]:sp[4][1]], ints[sp[5][0]:sp[5][1]], ints[sp[6][0]:sp[6][1]],
-                ints[sp[7][0]:sp[7][1]])
-        if ints[pa + lod]:
+        args = (values, _ispan(ints, I_VOFF), _ispan(ints, I_NCOL), _ispan(ints, I_IN), _ispan(ints, I_INOFF),
+                _ispan(ints, I_TG), _ispan(ints, I_TGOFF), _ispan(ints, I_ROWS), _ispan(ints, I_COLS))
+        if _ispan(ints, I_PARALLEL)[lod]:
             joint_kernels.linear_joint_groups_parallel(controls, state, c, lod, n_lods, 0, ints[H_PARTS], *args)
         else:
             joint_kernels.linear_joint_groups(controls, state, c, lod, n_lods, 0, ints[H_PARTS], *args)
     if flags & FLAG_BS:
-        i0, i1 = _span(ints, I_BS_IN)
-        o0, o1 = _span(ints, I_BS_OUT)
-        rw, _ = _span(ints, I_BS_ROWS)
-        kernels.copy_columns(controls, ints[i0:i1], state[:, c + ja:c + ja + nb], ints[o0:o1], ints[rw + lod])
+        kernels.copy_columns(controls, _ispan(ints, I_BS_IN), state[:, c + ja:c + ja + nb], _ispan(ints, I_BS_OUT),
+                             _ispan(ints, I_BS_ROWS)[lod])
     if flags & FLAG_AM:
-        i0, i1 = _span(ints, I_AM_IN)
-        o0, o1 = _span(ints, I_AM_OUT)
-        k0, k1 = _span(ints, I_AM_SKIP)
-        rw, _ = _span(ints, I_AM_ROWS)
         at = c + ja + nb
-        kernels.conditional_table(controls, state[:, at:at + na], ints[rw + lod], ints[i0:i1], ints[o0:o1],
-                                  floats[fspans[2 * F_AM_LO]:fspans[2 * F_AM_LO + 1]],
-                                  floats[fspans[2 * F_AM_HI]:fspans[2 * F_AM_HI + 1]],
-                                  floats[fspans[2 * F_AM_SLOPE]:fspans[2 * F_AM_SLOPE + 1]],
-                                  floats[fspans[2 * F_AM_CUT]:fspans[2 * F_AM_CUT + 1]],
-                                  ints[k0:k1])
+        kernels.conditional_table(controls, state[:, at:at + na], _ispan(ints, I_AM_ROWS)[lod], _ispan(ints, I_AM_IN),
+                                  _ispan(ints, I_AM_OUT), _fspan(ints, floats, F_AM_LO), _fspan(ints, floats, F_AM_HI),
+                                  _fspan(ints, floats, F_AM_SLOPE), _fspan(ints, floats, F_AM_CUT),
+                                  _ispan(ints, I_AM_SKIP))
 
 
 def _pack(arrays: list, dtype, head: int) -> tuple[np.ndarray, np.ndarray]:
@@ -177,14 +168,19 @@ class Program:
             ints[I_AM_ROWS] = rig.animated_maps.rows
             floats[F_AM_LO:F_AM_CUT + 1] = [t.lo, t.hi, t.slope, t.cut]
         floats[F_INIT] = rig.initial_controls
+        self.floats, ints[I_FSPANS] = _pack(floats, F32, 0)
         self.ints, spans = _pack(ints, np.int64, HEAD + 2 * N_INTS)
         self.ints[HEAD:HEAD + 2 * N_INTS] = spans
         self.ints[:HEAD] = (lay.controls, self.joint_width, self.blend_shape_width, self.animated_map_width, lay.raw,
                             lods, psd_n, psd_w, len(lg.parts), flags)
-        self.floats, self.float_spans = _pack(floats, F32, 0)
         self.controls, self.raw = lay.controls, lay.raw
+        self.one_frame = (lay.raw,)  # the shape of one frame's raw controls
         self.width = lay.controls + self.joint_width + self.blend_shape_width + self.animated_map_width
-        for a in (self.ints, self.floats, self.float_spans):
+        c, j = lay.controls, self.joint_width
+        #: where each output ends in a state row: raw, psd, ml, rbf, joints, blend shapes
+        self.cuts = (lay.raw, lay.ml_offset, lay.rbf_offset, c, c + j, c + j + self.blend_shape_width)
+        self.joint_shape = (lay.joints if rig.load_joints else 0, lay.attributes)
+        for a in (self.ints, self.floats):
             a.flags.writeable = False
         self._no_raw = np.zeros((0, lay.raw), F32)
 
@@ -195,11 +191,15 @@ class Program:
                   or rig.twist_swing is not None or len(rig.quaternion_groups.parts) > 0)
         return None if staged else cls(rig)
 
+    def arguments(self, state: np.ndarray, lod: int) -> tuple:
+        """``run_program(*arguments)`` evaluates ``state`` in place, as an instance does (no
+        fresh start): built once per instance and LOD, so a call costs one dispatch."""
+        return (state, self._no_raw, False, lod, self.ints, self.floats, self.values)
+
     def run(self, state: np.ndarray, lod: int, raw: Optional[np.ndarray] = None) -> None:
         """Evaluate ``state`` (N, width) in place; with ``raw`` (N, R) each frame starts fresh."""
         fresh = raw is not None
-        run_program(state, raw if fresh else self._no_raw, fresh, lod, self.ints, self.floats, self.float_spans,
-                    self.values)
+        run_program(state, raw if fresh else self._no_raw, fresh, lod, self.ints, self.floats, self.values)
 
     def frame(self, state: np.ndarray) -> Frame:
         """A :class:`Frame` of views into ``state`` (for the staged calls that share it)."""

@@ -17,7 +17,7 @@ import numpy as np
 from dnarig.dna.derived import joint_variable_attribute_indices
 from dnarig.dna.model import DNA
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
-from dnarig.rig.pipeline import Program
+from dnarig.rig.pipeline import Program, run_program
 from dnarig.rig.skeleton import Skeleton
 from dnarig.rig.stages.base import F32, Frame, Layout
 from dnarig.rig.stages.conditional import CompiledTable
@@ -85,6 +85,17 @@ class Outputs:
     def copy(self) -> "Outputs":
         """The same results in arrays of their own (an instance's outputs are views of its state)."""
         return Outputs(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
+    @classmethod
+    def of_row(cls, row: np.ndarray, program: Program) -> "Outputs":
+        """Views of one frame's state row ``(width,)`` of ``program`` (the per-call path: the
+        fields are set as the frozen dataclass's ``__init__`` would, without its per-field cost)."""
+        a, b, c, d, e, f = program.cuts
+        out = object.__new__(cls)
+        out.__dict__.update(raw=row[:a], psd=row[a:b], ml=row[b:c], rbf=row[c:d],
+                            joints=row[d:e].reshape(program.joint_shape), blend_shapes=row[e:f],
+                            animated_maps=row[f:])
+        return out
 
 
 def _is_w(name: str) -> bool:
@@ -357,6 +368,12 @@ class Rig:
         rigs that have them. Give both to set those raw controls as the reference's protocol
         does after mapping (``raw`` then only supplies the controls the GUI does not drive),
         e.g. ``evaluate(gui=g, raw=rig.rest_raw)`` for the rest pose of those inputs."""
+        program = self.program
+        if (gui is None and program is not None and type(raw) is np.ndarray and raw.dtype == F32
+                and raw.shape == program.one_frame and raw.flags.c_contiguous):  # one frame: one compiled call
+            state = np.empty((1, program.width), F32)
+            run_program(state, raw, True, self._lod(lod), program.ints, program.floats, program.values)
+            return Outputs.of_row(state[0], program)
         if raw is None and gui is None:
             raise ValueError("give raw=, gui=, or gui= with raw= for the controls the GUI does not drive")
         if gui is not None:
@@ -395,15 +412,17 @@ class RigInstance:
         self.rig = rig
         self.gui = np.zeros(len(rig.gui_names), F32)
         self._program = rig.program
+        self._lod = rig._lod(lod)
         if self._program is not None:
             self._state = np.zeros((1, self._program.width), F32)
             self._state[0, :rig.layout.controls] = rig.initial_controls
             self.frame = self._program.frame(self._state)
+            self._outputs = Outputs.of_row(self._state[0], self._program)
+            self._arguments = self._program.arguments(self._state, self._lod)
         else:
             self.frame = rig.new_frame(1)
+            self._outputs = rig.outputs(self.frame, (), copy=False)
         self._raw = self.frame.controls[0, :rig.layout.raw]
-        self._outputs = rig.outputs(self.frame, (), copy=False)
-        self._lod = rig._lod(lod)
 
     @property
     def lod(self) -> int:
@@ -426,6 +445,8 @@ class RigInstance:
             self.frame.blend_shapes[:] = 0
             self.frame.animated_maps[:] = 0
         self._lod = self.rig._lod(lod)
+        if self._program is not None:
+            self._arguments = self._program.arguments(self._state, self._lod)
 
     def set_gui(self, values: ArrayLike) -> None:
         """GUI values: an array of all of them or a dict of name -> value (others kept)."""
@@ -456,7 +477,7 @@ class RigInstance:
         :class:`~dnarig.rig.pipeline.Program`) and return its outputs: views of the instance's
         state, overwritten by the next call (``.copy()`` what you keep)."""
         if self._program is not None:
-            self._program.run(self._state, self._lod)
+            run_program(*self._arguments)
         else:
             self.rig.calculate(self.frame, self._lod)
         return self._outputs
