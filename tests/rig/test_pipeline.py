@@ -69,6 +69,24 @@ def test_instance_outputs_are_views_of_its_state() -> None:
     assert not np.array_equal(kept.joints, out.joints)  # the views moved on, the copy did not
 
 
+def test_instance_lod_switch_runs_the_new_lod() -> None:
+    """The instance's precomputed call follows set_lod: its frames at LOD 7 and back at LOD 0
+    are the golden ones, and equal a fresh one-frame evaluate bit for bit."""
+    z, _ = golden(MH)
+    rig = compiled(MH, "euler")
+    inst = rig.instance()
+    x = z["raw/inputs"][1]
+    for lod in (7, 0):
+        inst.set_lod(lod)
+        inst.set_raw(x)
+        out = inst.calculate()
+        ref = z[f"raw/lod{lod}/joints_euler"][1]
+        assert (np.abs(out.joints.reshape(-1) - ref) <= 1e-4 + 1e-5 * np.abs(ref)).all(), lod
+        one = rig.evaluate(raw=x, lod=lod)
+        for name in ("joints", "psd", "rbf", "blend_shapes", "animated_maps"):
+            assert np.array_equal(getattr(out, name), getattr(one, name), equal_nan=True), (lod, name)
+
+
 @pytest.mark.parametrize("storage", ["float16", "bfloat16"])
 @pytest.mark.parametrize("rig_name", ["small", MH])
 def test_compact_storage_stays_within_its_documented_error(rig_name: str, storage: str) -> None:

@@ -315,11 +315,12 @@ def _linear(controls, out, ob, lod, n_lods, part_begin, part_end, values, value_
             if r == 0:
                 continue
             c = cols[p * n_lods + lod]
-            xs = np.empty(c + 2 * LANES, np.float32)
+            xs = np.empty(c + 2 * LANES, np.float32)  # per part: numba's thread ids are not cacheable
             ib = input_offsets[p]
             for f in range(first, n_frames):
-                for j in range(c):
-                    xs[j] = controls[f, inputs[ib + j]]
+                row = controls[f]
+                for j in range(c):  # unsigned indices: no negative-index wraparound in the gather
+                    xs[j] = row[np.uint64(inputs[ib + j])]
                 for i in range(0, r, FRAME_ROWS):
                     _frame_block(xs, out, f, ob, values, value_offsets[p] + i * n_cols[p], n_cols[p], c, targets,
                                  target_offsets[p] + i, min(FRAME_ROWS, r - i))

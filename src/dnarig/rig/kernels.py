@@ -53,9 +53,9 @@ _PARALLEL_SAFE = None
 def conditional_table(inputs, out, n_rows, input_index, output_index, lo, hi, slope, cut, skip):  # pragma: no cover
     """Conditional-table rows over each frame: within a run the first matching row adds
     ``slope * x + cut``; outputs are then clamped to [0, 1] (riglogic-eval 5.2)."""
+    zero, one = np.float32(0), np.float32(1)
     for f in range(inputs.shape[0]):
-        for o in range(out.shape[1]):
-            out[f, o] = 0
+        out[f, :] = zero
         r = 0
         while r < n_rows:
             x = inputs[f, input_index[r]]
@@ -65,7 +65,7 @@ def conditional_table(inputs, out, n_rows, input_index, output_index, lo, hi, sl
             r += 1
         for o in range(out.shape[1]):
             v = out[f, o]
-            out[f, o] = 0 if v < 0 else (1 if v > 1 else v)
+            out[f, o] = zero if v < zero else (one if v > one else v)
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True)
@@ -73,8 +73,7 @@ def copy_columns(src, src_index, dst, dst_index, n):  # pragma: no cover - compi
     """``dst[f] = 0; dst[f, dst_index[:n]] = src[f, src_index[:n]]`` for each frame (later
     rows win on a repeated output, as numpy's assignment does)."""
     for f in range(src.shape[0]):
-        for o in range(dst.shape[1]):
-            dst[f, o] = 0
+        dst[f, :] = np.float32(0)
         for i in range(n):
             dst[f, dst_index[i]] = src[f, src_index[i]]
 

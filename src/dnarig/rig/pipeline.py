@@ -71,11 +71,9 @@ def run_program(state, raw, fresh, lod, ints, floats, values):  # pragma: no cov
     if fresh:
         init = _fspan(ints, floats, F_INIT)
         x = raw.reshape((n, r))
-        for f in range(n):
-            for i in range(r, c):
-                state[f, i] = init[i]
-            for i in range(r):
-                state[f, i] = x[f, i]
+        for f in range(n):  # slice copies: numba's element loops over a 2-D row do not vectorise
+            state[f, r:c] = init[r:c]
+            state[f, :r] = x[f]
     controls = state[:, :c]
     if flags & FLAG_RBF:
         at = _ispan(ints, I_RBF_SOLVERS_AT)
@@ -87,8 +85,7 @@ def run_program(state, raw, fresh, lod, ints, floats, values):  # pragma: no cov
                              _ispan(ints, I_PSD_COLS).reshape((ints[H_PSD_N], ints[H_PSD_W])),
                              _ispan(ints, I_PSD_ARITY), _fspan(ints, floats, F_PSD_W))
     for f in range(n):  # the joint stage starts from zero deltas
-        for i in range(c, c + ja):
-            state[f, i] = 0
+        state[f, c:c + ja] = np.float32(0)
     if flags & FLAG_JOINTS:
         args = (values, _ispan(ints, I_VOFF), _ispan(ints, I_NCOL), _ispan(ints, I_IN), _ispan(ints, I_INOFF),
                 _ispan(ints, I_TG), _ispan(ints, I_TGOFF), _ispan(ints, I_ROWS), _ispan(ints, I_COLS))
