@@ -172,6 +172,8 @@ class Program:
                             lods, psd_n, psd_w, len(lg.parts), flags)
         self.controls, self.raw = lay.controls, lay.raw
         self.one_frame = (lay.raw,)  # the shape of one frame's raw controls
+        #: LOD asked for -> LOD evaluated (clamped as ``Rig._lod`` does), for the per-call path
+        self.lod_of = {lod: rig._lod(lod) for lod in range(lods)}
         self.width = lay.controls + self.joint_width + self.blend_shape_width + self.animated_map_width
         c, j = lay.controls, self.joint_width
         #: where each output ends in a state row: raw, psd, ml, rbf, joints, blend shapes

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 STORAGES = ("float32", "float16", "bfloat16")
 
 ArrayLike = Union[np.ndarray, Sequence[float], Mapping[str, float]]
+_F32 = np.dtype(F32)  # dtype objects of the built-in types are singletons: ``is`` compares them
 
 
 @dataclass(frozen=True)
@@ -369,10 +370,12 @@ class Rig:
         does after mapping (``raw`` then only supplies the controls the GUI does not drive),
         e.g. ``evaluate(gui=g, raw=rig.rest_raw)`` for the rest pose of those inputs."""
         program = self.program
-        if (gui is None and program is not None and type(raw) is np.ndarray and raw.dtype == F32
+        if (gui is None and program is not None and type(raw) is np.ndarray and raw.dtype is _F32
                 and raw.shape == program.one_frame and raw.flags.c_contiguous):  # one frame: one compiled call
             state = np.empty((1, program.width), F32)
-            run_program(state, raw, True, self._lod(lod), program.ints, program.floats, program.values)
+            clamped = program.lod_of.get(lod)
+            run_program(state, raw, True, self._lod(lod) if clamped is None else clamped, program.ints,
+                        program.floats, program.values)
             return Outputs.of_row(state[0], program)
         if raw is None and gui is None:
             raise ValueError("give raw=, gui=, or gui= with raw= for the controls the GUI does not drive")
