@@ -12,6 +12,11 @@ of change: one slider dragged (jaw), 10-control expressions, every control rando
 playback of a keyed 10-control take with ``scene.frame_set``. Prints updates/s (wall clock,
 total time over all updates), the process's CPU time per update (user + system, all
 threads: on a shared machine the steadier figure) and the share spent in the add-on's handler.
+
+Each is measured twice, in interleaved rounds: as the add-on runs (the rig evaluated in
+``depsgraph_update_pre`` / ``frame_change_pre``: one scene evaluation per update) and, as the
+baseline, with those two handlers removed, so the rig runs in the ``_post`` handlers as the
+first add-on did and Blender evaluates the scene twice per update.
 """
 
 from __future__ import annotations
@@ -58,10 +63,10 @@ def _time_updates(rig_ob, names, frames, state) -> tuple[float, float, float]:
     handler = 0.0
     sync = state.sync
 
-    def timed(ob, force=False):
+    def timed(ob, force=False, frame=None):
         nonlocal handler
         t = time.perf_counter()
-        wrote = sync(ob, force)
+        wrote = sync(ob, force, frame)
         handler += time.perf_counter() - t
         return wrote
 
@@ -82,6 +87,7 @@ def main() -> int:
     ap.add_argument("zip")
     ap.add_argument("--dna", help="the head (default: synthesize metahuman-head seed 0)")
     ap.add_argument("--updates", type=int, default=30)
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds per scenario (median)")
     args = ap.parse_args()
     _install(os.path.abspath(args.zip))
     import dnarig
@@ -92,7 +98,19 @@ def main() -> int:
         path = os.path.join(tempfile.mkdtemp(), "metahuman_head.dna")
         dnarig.write(synthesize("metahuman-head", seed=0, geometry=True), path)
     rng = np.random.default_rng(0)
-    print(f"bpy {bpy.app.version_string}, {os.cpu_count()} CPUs; updates/s at LOD 0, {args.updates} updates each")
+    print(f"bpy {bpy.app.version_string}, {os.cpu_count()} CPUs; updates/s at LOD 0, {args.updates} updates each, "
+          f"{args.rounds} interleaved rounds; 'one pass': rig evaluated before the scene (the add-on), "
+          f"'two passes': after it (the baseline)")
+    pre = ((bpy.app.handlers.depsgraph_update_pre, live.before_depsgraph_update),
+           (bpy.app.handlers.frame_change_pre, live.before_frame_change))
+
+    def one_pass(on: bool) -> None:
+        for handlers, fn in pre:
+            if on and fn not in handlers:
+                handlers.append(fn)
+            elif not on and fn in handlers:
+                handlers.remove(fn)
+
     for normals in (False, True):
         data = bpy.data
         data.batch_remove([*data.objects, *data.meshes, *data.armatures, *data.actions])
@@ -105,10 +123,20 @@ def main() -> int:
         scenarios = _scenarios(state.rig, args.updates, rng)
         _time_updates(rig_ob, names, scenarios["one slider (jaw)"][:3], state)  # warm-up
         for label, frames in scenarios.items():
-            rate, share, cpu_ms = _time_updates(rig_ob, names, frames, state)
+            got: dict = {True: [], False: []}
+            for _ in range(args.rounds):
+                for on in (True, False):
+                    one_pass(on)
+                    got[on].append(_time_updates(rig_ob, names, frames, state))
+            one_pass(True)
             active = int(np.mean((state.binding.evaluate(frames).blend_shapes != 0).sum(1)))
-            print(f"  {label:26s} {rate:6.1f} updates/s  {cpu_ms:6.1f} CPU ms/update  (handler {share:4.0%} "
-                  f"of the wall time, ~{active} shape keys active)")
+            line = f"  {label:26s}"
+            for on in (True, False):
+                rate, share, cpu_ms = (float(np.median([r[i] for r in got[on]])) for i in range(3))
+                line += (f"  {'one pass' if on else 'two passes'}: {rate:5.1f} updates/s {cpu_ms:6.1f} CPU ms "
+                         f"(handler {share:4.0%})")
+            cpu = [float(np.median([r[2] for r in got[on]])) for on in (True, False)]
+            print(f"{line}  CPU ratio {cpu[1] / cpu[0]:.2f}x, ~{active} shape keys active")
         # playback: a keyed take, frame by frame
         take = scenarios["10-control expressions"]
         for f, row in enumerate(take, start=1):
@@ -116,11 +144,18 @@ def main() -> int:
                 rig_ob[n] = v
                 rig_ob.keyframe_insert(f'["{n}"]', frame=f)
         scene = bpy.context.scene
-        scene.frame_set(1)
-        t = time.perf_counter()
-        for f in range(1, len(take) + 1):
-            scene.frame_set(f)
-        print(f"  {'playback (frame_set)':26s} {len(take) / (time.perf_counter() - t):6.1f} frames/s")
+        line = f"  {'playback (frame_set)':26s}"
+        for on in (True, False):
+            one_pass(on)
+            scene.frame_set(len(take))
+            t, c = time.perf_counter(), _cpu()
+            for f in range(1, len(take) + 1):
+                scene.frame_set(f)
+            wall, cpu = time.perf_counter() - t, _cpu() - c
+            line += (f"  {'one pass' if on else 'two passes'}: {len(take) / wall:5.1f} frames/s "
+                     f"{cpu / len(take) * 1000:6.1f} CPU ms")
+        one_pass(True)
+        print(line)
     return 0
 
 

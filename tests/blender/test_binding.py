@@ -24,6 +24,24 @@ def _trs(loc, quat_wxyz, scale) -> np.ndarray:
     return m
 
 
+def _blender_skin(binding, order, loc, quat, scale) -> np.ndarray:
+    """``(J, 4, 4)`` Blender's skin matrices ``P_j @ B_j^-1`` of an armature with a bone for each
+    joint in ``order`` (parented as in the DNA; NaN for the joints left out), posed with the
+    channels ``(len(order), ...)``."""
+    rig = binding.rig
+    n = rig.skeleton.joint_count
+    basis = np.full((n, 4, 4), np.nan)
+    basis[order] = _trs(loc, quat, scale)
+    rest, parents = binding.rest, rig.skeleton.parents
+    pose = np.full((n, 4, 4), np.nan)
+    for level in rig.skeleton.levels:
+        for j in level:
+            p = parents[j]
+            rel = rest[j] if p < 0 else np.linalg.inv(rest[p]) @ rest[j]
+            pose[j] = (rel if p < 0 else pose[p] @ rel) @ basis[j]
+    return pose @ np.linalg.inv(rest)
+
+
 @pytest.fixture(scope="module")
 def head():
     dna = demo_head()
@@ -40,16 +58,7 @@ def test_blender_pose_reproduces_the_skin_matrices(head):
     out = binding.evaluate(gui)
     loc, quat, scale = binding.pose(out.joints)
     np.testing.assert_allclose(np.linalg.norm(quat, axis=-1), 1, atol=1e-12)
-    basis = np.empty((n, 4, 4))
-    basis[order] = _trs(loc, quat, scale)
-    rest, parents = binding.rest, rig.skeleton.parents
-    pose = np.empty((n, 4, 4))
-    for level in rig.skeleton.levels:
-        for j in level:
-            p = parents[j]
-            rel = rest[j] if p < 0 else np.linalg.inv(rest[p]) @ rest[j]
-            pose[j] = (rel if p < 0 else pose[p] @ rel) @ basis[j]
-    skin = pose @ np.linalg.inv(rest)
+    skin = _blender_skin(binding, order, loc, quat, scale)
     np.testing.assert_allclose(skin, rig.skeleton.skin_matrices(out.joints), atol=1e-9)
     assert np.abs(out.joints).max() > 0.1  # the pose is not the rest pose
     # bones the rig does not drive at this LOD stay exactly at rest
@@ -92,3 +101,24 @@ def test_rest_matrices_give_the_neutral_joints_back(head):
     np.testing.assert_allclose(t2[3] - t[3], np.linalg.inv(world[parent][:3, :3]) @ [1.0, 2.0, 3.0], atol=1e-4)
     children = np.flatnonzero(sk.parents == 3)
     assert len(children) and not np.allclose(t2[children], t[children], atol=1e-3)  # they keep their world place
+
+
+def test_a_lods_bone_subset_skins_as_the_rig(head):
+    """The armature of a LOD has only the joints the glTF export keeps; a joint left out skins
+    with its nearest kept ancestor, and the skin matrices are still the rig's at that LOD."""
+    from dnarig.exchange.gltf import kept_joints
+    from dnarig.mesh.meshes import lod_meshes
+    dna, rig = head
+    lod = 2
+    kept, target = kept_joints(dna, rig.skeleton, lod, lod_meshes(dna, lod))
+    assert len(kept) < rig.skeleton.joint_count and (target[kept] == kept).all()
+    binding = BlenderRig(rig, lod, kept)
+    lo, hi = rig.gui_ranges()
+    out = binding.evaluate((lo + (hi - lo) * np.random.default_rng(2).random(len(lo))).astype(np.float32))
+    full = binding.pose(out.joints)
+    some = np.array([0, len(kept) - 1])
+    for a, b in zip(full, binding.pose(out.joints, some)):  # a subset of the bones: those rows
+        np.testing.assert_array_equal(a[some], b)
+    skin = _blender_skin(binding, kept, *full)
+    np.testing.assert_allclose(skin[target], rig.skeleton.skin_matrices(out.joints), atol=1e-9)
+    assert np.abs(out.joints).max() > 0.1

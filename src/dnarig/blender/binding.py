@@ -86,11 +86,13 @@ class BlenderRig:
         """Rig outputs for GUI values ``(..., G)``: ``rig.evaluate(gui=, raw=rig.rest_raw, lod=)``."""
         return self.rig.evaluate(gui=np.asarray(gui, np.float32), raw=self.rig.rest_raw, lod=self.lod)
 
-    def pose(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def pose(self, joints: np.ndarray, bones: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pose-bone channels for joint deltas ``(..., J, 9 or 10)`` (:attr:`Outputs.joints`), in
-        Blender's bone order: ``location (..., J, 3)``, ``rotation_quaternion (..., J, 4)``
-        (``w x y z``) and ``scale (..., J, 3)``, float64."""
-        basis = self._pre @ self.skeleton.local_matrices(joints)[..., self.bone_order, :, :] @ _C4
+        Blender's bone order (``bones``: only those positions in it, ``(K,)``): ``location (...,
+        J|K, 3)``, ``rotation_quaternion (..., J|K, 4)`` (``w x y z``) and ``scale (..., J|K, 3)``,
+        float64."""
+        order, pre = (self.bone_order, self._pre) if bones is None else (self.bone_order[bones], self._pre[bones])
+        basis = pre @ self.skeleton.local_matrices(joints, order) @ _C4
         m = basis[..., :3, :3]
         scale = np.linalg.norm(m, axis=-2)
         q = matrix_to_quaternion(m / scale[..., None, :])

@@ -4,7 +4,7 @@ writes.
 The zip holds the add-on's Blender-side code (``dnarig/blender/data/addon/``: it imports
 ``bpy``, so it is package data, never imported outside Blender), a ``blender_manifest.toml``
 and, under ``wheels/``, a wheel of this dnarig and wheels of its runtime dependencies (numba,
-llvmlite, pygltflib, tqdm, and scipy and fast-simplification for ``dnarig.edit``, with theirs) for each Python version Blender uses: 3.11 (Blender
+llvmlite, pygltflib, tqdm, zstandard, and scipy and fast-simplification for ``dnarig.edit``, with theirs) for each Python version Blender uses: 3.11 (Blender
 4.2 to 4.5) and 3.13 (Blender 5). numpy is left out: Blender ships it. Blender installs the
 wheels that match its Python and platform when the zip is installed, with no network
 (``bpy.ops.extensions.package_install_files`` or Edit > Preferences > Get Extensions >
@@ -43,6 +43,8 @@ EXTENSION_ID = "dnarig_blender"
 BLENDER_PYTHONS = ("3.11", "3.13")
 #: distributions Blender already has, never bundled
 _BUILT_IN = {"numpy"}
+#: dnarig's requirements the add-on never imports (those of :mod:`dnarig.bake`, Dask and Zarr), left out
+_NOT_IN_BLENDER = {"dask", "zarr", "fsspec"}
 #: sysconfig platform -> Blender's platform name
 _BLENDER_PLATFORMS = {"linux-x86_64": "linux-x64", "linux-aarch64": "linux-arm64", "win-amd64": "windows-x64",
                       "win-arm64": "windows-arm64"}
@@ -104,14 +106,14 @@ _EXTRAS = ("edit",)
 
 def _requirements() -> list[str]:
     """dnarig's runtime requirements and those of :data:`_EXTRAS`, pinned to the installed
-    versions (numpy left out)."""
+    versions (numpy and :data:`_NOT_IN_BLENDER` left out)."""
     out = []
     for req in importlib.metadata.requires("dnarig") or []:
         extra = re.search(r"extra\s*==\s*['\"]([^'\"]+)", req)
         if extra is not None and extra.group(1) not in _EXTRAS:
             continue
         name = re.split(r"[\s<>=!~;\[]", req, maxsplit=1)[0]
-        if name.lower() in _BUILT_IN:
+        if name.lower() in _BUILT_IN | _NOT_IN_BLENDER:
             continue
         out.append(f"{name}=={importlib.metadata.version(name)}")
     return out

@@ -67,7 +67,7 @@ from dnarig.mesh.meshes import RenderMesh, lod_meshes
 from dnarig.dna.model import DNA, Mesh
 from dnarig.rig.skeleton import Skeleton
 
-__all__ = ["export_glb", "matrix_to_quaternion", "basis_transform"]
+__all__ = ["export_glb", "matrix_to_quaternion", "basis_transform", "kept_joints"]
 
 PathLike = Union[str, os.PathLike]
 
@@ -318,7 +318,7 @@ def _floats(values: np.ndarray) -> list[float]:
     return [float(v) for v in values]
 
 
-def _kept_joints(dna: DNA, skeleton: Skeleton, lod: int, mesh_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
+def kept_joints(dna: DNA, skeleton: Skeleton, lod: int, mesh_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """The joints a glTF of ``lod`` keeps, ascending (those the LOD uses, those twist/swing
     set-ups drive at every LOD, the skeleton's root and every ancestor of them), and for every DNA joint the kept joint its skin influences go
     to: itself, or its nearest kept ancestor. A joint the LOD does not use has zero deltas at
@@ -475,7 +475,7 @@ def export_glb(dna: DNA, path: PathLike, lod: int = 0, clip: Optional[Clip] = No
     binary = _Binary(gltf)
     nodes = gltf.nodes
     kept, target = ((np.arange(skeleton.joint_count),) * 2 if all_joints or not skeleton.joint_count
-                    else _kept_joints(dna, skeleton, lod, mesh_indices))
+                    else kept_joints(dna, skeleton, lod, mesh_indices))
     node_of = np.zeros(skeleton.joint_count, np.int64)
     node_of[kept] = np.arange(len(kept))
     node_of = node_of[target]  # a joint left out skins with its nearest kept ancestor

@@ -147,22 +147,25 @@ class Skeleton:
     def _neutral_rotation_matrices(self) -> np.ndarray:
         return self.rotation_matrices(self.neutral_rotations.astype(np.float64))
 
-    def local_matrices(self, joint_deltas=None) -> np.ndarray:
+    def local_matrices(self, joint_deltas=None, joints=None) -> np.ndarray:
         """Local joint matrices ``(..., J, 4, 4)`` from RigLogic joint deltas (as
         :attr:`dnarig.Outputs.joints`): Euler mode ``(..., J, 9)`` ``tx ty tz rx ry rz sx sy
         sz`` or quaternion mode ``(..., J, 10)`` ``tx ty tz qx qy qz qw sx sy sz`` (composed as
-        in the module docstring); ``None`` gives the neutral pose ``(J, 4, 4)``."""
+        in the module docstring); ``None`` gives the neutral pose ``(J, 4, 4)``. ``joints``
+        (an index array ``(K,)``) gives only those joints' matrices ``(..., K, 4, 4)``."""
         n = self.joint_count
         if joint_deltas is None:
             joint_deltas = np.zeros((n, 9), np.float64)
         d = np.asarray(joint_deltas, np.float64)
         if d.ndim < 2 or d.shape[-2] != n or d.shape[-1] not in (9, 10):
             raise ValueError(f"joint deltas must have shape (..., {n}, 9) or (..., {n}, 10), got {d.shape}")
-        t = self.neutral_translations.astype(np.float64) + d[..., 0:3]
+        pick = slice(None) if joints is None else np.asarray(joints, np.intp)
+        d = d[..., pick, :]
+        t = self.neutral_translations[pick].astype(np.float64) + d[..., 0:3]
         if d.shape[-1] == 9:
-            rot = self.rotation_matrices(self.neutral_rotations.astype(np.float64) + d[..., 3:6])
+            rot = self.rotation_matrices(self.neutral_rotations[pick].astype(np.float64) + d[..., 3:6])
         else:
-            rot = self._neutral_rotation_matrices @ quaternion_matrices(d[..., 3:7])
+            rot = self._neutral_rotation_matrices[pick] @ quaternion_matrices(d[..., 3:7])
         s = 1.0 + d[..., -3:]
         m = np.zeros(d.shape[:-1] + (4, 4), np.float64)
         m[..., :3, :3] = rot * s[..., None, :]        # R @ diag(s): scale column k by s_k

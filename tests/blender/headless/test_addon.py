@@ -101,8 +101,9 @@ def test_demo_head_import_counts_and_board(extension, data, empty_scene):
     assert sorted(n for names in regions.values() for n in names) == sorted(d.gui_control_names)
 
 
-def _check_live(dna, rig, rig_ob, scene) -> None:
-    """Board values set from Python, then keyed and played: Blender's meshes equal rig.deform."""
+def _check_live(dna, rig, rig_ob, scene, lod: int = 0) -> None:
+    """Board values set from Python, then keyed and played: Blender's meshes equal rig.deform
+    (at ``lod``)."""
     meshes = [o for o in scene.objects if o.type == "MESH"]
     lo, hi = rig.gui_ranges()
     rng = np.random.default_rng(7)
@@ -110,9 +111,9 @@ def _check_live(dna, rig, rig_ob, scene) -> None:
     gui = {rig.gui_names[i]: float(lo[i] + (hi[i] - lo[i]) * rng.random()) for i in picks}
     _set_board(rig_ob, gui)
     bpy.context.view_layer.update()
-    expected = _expected(dna, rig, gui, 0)
+    expected = _expected(dna, rig, gui, lod)
     err, diagonal = _max_error(meshes, expected)
-    rest = _expected(dna, rig, {}, 0)
+    rest = _expected(dna, rig, {}, lod)
     moved = max(float(np.abs(expected[k] - rest[k]).max()) for k in rest)
     assert moved > 1e-3 * diagonal  # the controls really move the face
     assert err <= 1e-5 * diagonal, (err, diagonal)
@@ -122,7 +123,7 @@ def _check_live(dna, rig, rig_ob, scene) -> None:
         rig_ob[control] = value * 0.5
         rig_ob.keyframe_insert(f'["{control}"]', frame=3)
     scene.frame_set(3)
-    err, diagonal = _max_error(meshes, _expected(dna, rig, {c: v * 0.5 for c, v in gui.items()}, 0))
+    err, diagonal = _max_error(meshes, _expected(dna, rig, {c: v * 0.5 for c, v in gui.items()}, lod))
     assert err <= 1e-5 * diagonal, (err, diagonal)
 
 
@@ -130,6 +131,25 @@ def test_demo_head_live_evaluation_matches_rig_deform(extension, data, empty_sce
     import dnarig
     dna = dnarig.read(data / "demo_head.dna")
     _check_live(dna, dnarig.Rig(dna), _import(data / "demo_head.dna"), empty_scene)
+
+
+def test_a_lod_imports_its_bones_and_evaluates_there(extension, data, empty_scene):
+    import dnarig
+    dna = dnarig.read(data / "demo_head.dna")
+    d = dna.definition
+    lod = 2
+    rig_ob = _import(data / "demo_head.dna", lod=lod)
+    bones = set(rig_ob.data.bones.keys())
+    used = {d.joint_names[j] for j in d.lod_joint_mapping.for_lod(lod)}
+    assert used <= bones < set(d.joint_names)  # the joints the LOD uses, not all
+    parents = list(d.joint_hierarchy)  # a root is its own parent
+    for b in bones:  # with their ancestors, parented as in the DNA
+        j = d.joint_names.index(b)
+        parent = rig_ob.data.bones[b].parent
+        assert (parent.name if parent else None) == (d.joint_names[parents[j]] if parents[j] != j else None)
+    meshes = [o for o in empty_scene.objects if o.type == "MESH"]
+    assert all(set(o.vertex_groups.keys()) <= bones for o in meshes)
+    _check_live(dna, dnarig.Rig(dna), rig_ob, empty_scene, lod)
 
 
 def test_metahuman_head_names_and_live_evaluation(extension, data, empty_scene):

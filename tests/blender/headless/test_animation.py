@@ -13,10 +13,29 @@ def _activate(ob) -> None:
     bpy.context.view_layer.objects.active = ob
 
 
+def _world_by_name(scene, names: list) -> dict:
+    """DNA mesh index -> evaluated world vertices of the scene's mesh named after it (a glTF
+    import may add ".001": an earlier mesh had the name)."""
+    from test_addon import _world
+    return {names.index(o.name.split(".")[0]): _world(o) for o in scene.objects
+            if o.type == "MESH" and o.name.split(".")[0] in names}
+
+
+def _near(got: dict, want: dict, diagonal: float) -> None:
+    """Every vertex of each mesh in ``got`` sits on a vertex of the same mesh in ``want`` (glTF
+    splits vertices at UV seams), within 1e-5 of the diagonal."""
+    from scipy.spatial import cKDTree
+    assert sorted(got) == sorted(want)
+    for k, points in got.items():
+        distance, _ = cKDTree(want[k]).query(points)
+        assert distance.max() <= 1e-5 * diagonal, (k, distance.max(), diagonal)
+
+
 def test_key_clip_bake_and_gltf_round_trip(extension, data, empty_scene, tmp_path):
     import dnarig
     from dnarig.anim.clip import Clip
     from dnarig.exchange.clip_files import write_clip
+    from mathutils import Quaternion
     dna = dnarig.read(data / "demo_head.dna")
     rig = dnarig.Rig(dna)
     rig_ob = _import(data / "demo_head.dna")
@@ -31,48 +50,47 @@ def test_key_clip_bake_and_gltf_round_trip(extension, data, empty_scene, tmp_pat
         empty_scene.frame_set(int(frame), subframe=frame % 1)
         k = (frame - 1) * 30 / 24
         for c, n in enumerate(names):
-            assert rig_ob[n] == np.float32(np.interp(k, np.arange(5), values[:, c])) or \
-                abs(rig_ob[n] - np.interp(k, np.arange(5), values[:, c])) < 1e-6
+            assert abs(rig_ob[n] - np.interp(k, np.arange(5), values[:, c])) < 1e-6
+    # the animator turns the head (a bone the face rig does not drive) from frame 3 to 5
+    head = rig_ob.pose.bones["head"]
+    for frame, angle in ((1, 0.0), (3, 0.0), (5, 0.5)):
+        head.rotation_quaternion = Quaternion((1.0, 0.0, 0.0), angle)
+        head.keyframe_insert("rotation_quaternion", frame=frame)
     assert bpy.ops.dnarig.bake(frame_start=1, frame_end=5) == {"FINISHED"}
     assert rig_ob["dnarig_baked"]
     meshes = [o for o in empty_scene.objects if o.type == "MESH"]
     assert all(o.data.shape_keys is None or o.data.shape_keys.animation_data.drivers.__len__() == 0 for o in meshes)
-    board = {n: float(np.interp((4 - 1) * 30 / 24, np.arange(5), values[:, c])) for c, n in enumerate(names)}
-    empty_scene.frame_set(4)
-    err, diagonal = _max_error(meshes, _expected(dna, rig, board, 0))  # the baked keys alone pose it now
+    board = {f: {n: float(np.interp((f - 1) * 30 / 24, np.arange(5), values[:, c])) for c, n in enumerate(names)}
+             for f in (3, 4)}
+    empty_scene.frame_set(3)  # head at rest: the baked keys alone pose it as rig.deform does
+    err, diagonal = _max_error(meshes, _expected(dna, rig, board[3], 0))
     assert err <= 1e-5 * diagonal, (err, diagonal)
-    # glTF out of Blender and back in: skin, morph targets and the baked animation survive
+    mesh_names = dna.definition.mesh_names
+    empty_scene.frame_set(4)  # the head's turn is kept in the bake
+    turned = _world_by_name(empty_scene, mesh_names)
+    untouched = _expected(dna, rig, board[4], 0)
+    assert max(float(np.abs(turned[k] - untouched[k]).max()) for k in turned) > 1e-2 * diagonal
+    # glTF out of Blender (its default Actions mode) and back in: skin, morph targets and the
+    # baked animation, bones and shape keys, survive
     glb = tmp_path / "baked.glb"
     empty_scene.frame_start, empty_scene.frame_end = 1, 5
     assert bpy.ops.export_scene.gltf(filepath=str(glb), export_format="GLB", export_animations=True,
                                      export_morph=True, export_skins=True, export_all_influences=True,
-                                     export_force_sampling=True, export_anim_single_armature=True) == {"FINISHED"}
+                                     export_force_sampling=True) == {"FINISHED"}
     data_ = bpy.data
     data_.batch_remove([*data_.objects, *data_.meshes, *data_.armatures, *data_.actions])
     assert bpy.ops.import_scene.gltf(filepath=str(glb)) == {"FINISHED"}
-    heads = [o for o in empty_scene.objects if o.type == "MESH" and o.data.shape_keys is not None]
-    assert heads and all(len(o.data.shape_keys.key_blocks) > 1 for o in heads)
+    keyed = [o for o in empty_scene.objects if o.type == "MESH" and o.data.shape_keys is not None]
+    assert keyed and all(len(o.data.shape_keys.key_blocks) > 1 for o in keyed)
+    assert all(o.data.shape_keys.animation_data and o.data.shape_keys.animation_data.action for o in keyed)
     arm = next(o for o in empty_scene.objects if o.type == "ARMATURE")
     assert len(arm.data.bones) == len(dna.definition.joint_names)
+    assert [o for o in empty_scene.objects if o.type == "MESH" and o.data.shape_keys is None
+            and o.name.split(".")[0] in mesh_names]  # the skinned-only meshes (eyes) are checked too
+    empty_scene.frame_set(3)
+    _near(_world_by_name(empty_scene, mesh_names), _expected(dna, rig, board[3], 0), diagonal)
     empty_scene.frame_set(4)
-    expected = _expected(dna, rig, board, 0)
-    every = np.concatenate(list(expected.values()))
-    diagonal = float(np.linalg.norm(every.max(0) - every.min(0)))
-    from scipy.spatial import cKDTree
-
-    from test_addon import _world
-    names = dna.definition.mesh_names
-    # skinned meshes only (the importer adds a bone-shape sphere); ".001": an earlier mesh had the name
-    meshes = [o for o in empty_scene.objects if o.type == "MESH" and o.name.split(".")[0] in names]
-    assert sorted(o.name.split(".")[0] for o in meshes) == sorted(names[k] for k in expected)
-    assert [o for o in meshes if o.data.shape_keys is None]  # the skinned-only meshes (eyes) are checked
-    # Only meshes without shape keys are compared: the morph-target animation of the bake does not
-    # come back through Blender 5.3's glTF export + import yet (the re-imported Key has no action).
-    for ob in (o for o in meshes if o.data.shape_keys is None):
-        want = expected[names.index(ob.name.split(".")[0])]
-        # glTF splits vertices at UV seams: every imported vertex sits on a posed DNA vertex
-        distance, _ = cKDTree(want).query(_world(ob))
-        assert distance.max() <= 1e-5 * diagonal, (ob.name, distance.max(), diagonal)
+    _near(_world_by_name(empty_scene, mesh_names), turned, diagonal)
 
 
 def test_write_back_moved_vertices_and_joint(extension, data, empty_scene, tmp_path):

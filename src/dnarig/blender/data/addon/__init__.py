@@ -3,8 +3,11 @@
 File > Import > MetaHuman DNA (``bpy.ops.import_scene.metahuman_dna(filepath=..., lod=0)``)
 builds the armature, the meshes of the LOD with their shape keys and a face board of custom
 properties on the armature (one per GUI control, sidebar tab "DNA"); changing a control or the
-frame evaluates the rig (see ``live``). ``bpy.ops.dnarig.key_clip`` keys a clip onto the board,
-``bpy.ops.dnarig.bake`` bakes it to bone and shape-key keys, ``bpy.ops.export_scene.metahuman_dna``
+frame evaluates the rig (see ``live``). ``bpy.ops.dnarig.key_clip`` keys a clip onto the board (``key_take``: a
+performance take mapped to the DNA, ``key_timeline``: a mixed timeline, ``key_lipsync``: lip
+sync of phone or viseme timings),
+``bpy.ops.dnarig.bake`` bakes it to bone and shape-key keys (``bake_raw``: to a
+raw-control clip; a raw clip keys back onto the board through the DNA's raw-to-GUI mapping), ``bpy.ops.export_scene.metahuman_dna``
 writes the edited neutral mesh and joints back to a DNA.
 """
 
@@ -37,6 +40,8 @@ class IMPORT_SCENE_OT_metahuman_dna(bpy.types.Operator, ImportHelper):
     lod: IntProperty(name="LOD", description="Level of detail to import", default=0, min=0)
     custom_normals: BoolProperty(name="DNA normals", default=True,
                                  description="Use the DNA's normals as custom normals (slower live updates)")
+    all_joints: BoolProperty(name="All joints", default=False,
+                             description="One bone per DNA joint (else only the joints the LOD needs)")
 
     def execute(self, context):
         import warnings
@@ -49,7 +54,7 @@ class IMPORT_SCENE_OT_metahuman_dna(bpy.types.Operator, ImportHelper):
                 dna = dnarig.read(self.filepath)
                 rig = dnarig.Rig(dna)
                 lod = min(self.lod, max(rig.layout.lod_count - 1, 0))
-                ob = import_dna(dna, rig, self.filepath, lod, self.custom_normals)
+                ob = import_dna(dna, rig, self.filepath, lod, self.custom_normals, all_joints=self.all_joints)
         except (OSError, DNAError) as e:
             self.report({"ERROR"}, f"{self.filepath}: {e}")
             return {"CANCELLED"}
@@ -60,12 +65,10 @@ class IMPORT_SCENE_OT_metahuman_dna(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-class DNARIG_OT_key_clip(bpy.types.Operator, ImportHelper):
-    """Key a clip (CSV or JSON of GUI controls) onto the face board"""
-    bl_idname = "dnarig.key_clip"
-    bl_label = "Key Clip on Face Board"
+class _KeyOnBoard(ImportHelper):
+    """What the operators that key animation onto the face board share: a file, where its time
+    0 lands (``frame_start``) and an offset in seconds (a timecode offset)."""
     bl_options = {"REGISTER", "UNDO"}
-    filter_glob: StringProperty(default="*.csv;*.json", options={"HIDDEN"})
     frame_start: FloatProperty(name="Start frame", default=1.0, description="Scene frame of the clip's time 0")
     offset: FloatProperty(name="Timecode offset (s)", default=0.0, description="Seconds added to the clip's times")
 
@@ -73,16 +76,83 @@ class DNARIG_OT_key_clip(bpy.types.Operator, ImportHelper):
     def poll(cls, context):
         return _rig_of(context) is not None
 
+    def clip(self, ob):
+        """The GUI clip to key for armature ``ob`` and the seconds to add to its times."""
+        raise NotImplementedError
+
     def execute(self, context):
         from dnarig.errors import DNAError
-        from dnarig.exchange.clip_files import read_clip
+        ob = _rig_of(context)
         try:
-            first, last = animation.key_clip(_rig_of(context), read_clip(self.filepath), self.frame_start, self.offset)
+            clip, shift = self.clip(ob)
+            first, last = animation.key_clip(ob, clip, self.frame_start, self.offset + shift)
         except (OSError, DNAError, KeyError, ValueError) as e:
             self.report({"ERROR"}, f"{self.filepath}: {e}")
             return {"CANCELLED"}
         self.report({"INFO"}, f"keyed frames {first:g} to {last:g}")
         return {"FINISHED"}
+
+
+class DNARIG_OT_key_clip(_KeyOnBoard, bpy.types.Operator):
+    """Key a clip (CSV or JSON of GUI controls, e.g. what dnarig lipsync or dnarig mix write) onto the face board"""
+    bl_idname = "dnarig.key_clip"
+    bl_label = "Key Clip on Face Board"
+    filter_glob: StringProperty(default="*.csv;*.json", options={"HIDDEN"})
+
+    def clip(self, ob):
+        from dnarig.exchange.clip_files import read_clip
+        return read_clip(self.filepath), 0.0
+
+
+class DNARIG_OT_key_take(_KeyOnBoard, bpy.types.Operator):
+    """Key a performance take (Live Link Face, ARKit, Audio2Face, OpenFace, py-feat: what dnarig take reads),
+mapped to this DNA's controls, onto the face board"""
+    bl_idname = "dnarig.key_take"
+    bl_label = "Key Take on Face Board"
+    filter_glob: StringProperty(default="*.csv;*.json;*.gz;*.gesichter", options={"HIDDEN"})
+    format: StringProperty(name="Format", default="auto", description="Take format (auto: sniffed)")
+    use_timecode: BoolProperty(name="Use the take's timecode", default=False,
+                               description="Place the take at its own start timecode (seconds) plus the offset")
+    neutral: StringProperty(name="Neutral", default="auto", description="auto, none or a frame number")
+    filter: StringProperty(name="Filter", default="one-euro", description="one-euro, savgol or none")
+
+    def clip(self, ob):
+        from dnarig.anim.mapping import map_take
+        from dnarig.exchange.takes import read_take
+        take = read_take(self.filepath, self.format)
+        neutral = int(self.neutral) if self.neutral.isdigit() else self.neutral
+        clip = map_take(take, live.live(ob).rig, neutral=neutral, filter=self.filter)
+        return clip, float(take.meta.get("timecode_start", 0.0)) if self.use_timecode else 0.0
+
+
+class DNARIG_OT_key_timeline(_KeyOnBoard, bpy.types.Operator):
+    """Mix a timeline (JSON of clip, procedural and reaction layers: what dnarig mix reads) on this rig and key it
+onto the face board"""
+    bl_idname = "dnarig.key_timeline"
+    bl_label = "Key Timeline on Face Board"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def clip(self, ob):
+        from dnarig.anim.mix import Timeline
+        from dnarig.exchange.timeline_files import read_timeline
+        return Timeline(live.live(ob).rig, read_timeline(self.filepath), lod=int(ob[LOD])).bake(), 0.0
+
+
+class DNARIG_OT_key_lipsync(_KeyOnBoard, bpy.types.Operator):
+    """Lip-sync phone or viseme timings (JSON, what a TTS engine or dnarig lipsync --visemes-out give) and key the
+result onto the face board"""
+    bl_idname = "dnarig.key_lipsync"
+    bl_label = "Key Lip Sync on Face Board"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+    fps: FloatProperty(name="Clip fps", default=60.0, min=1.0, description="Frame rate of the lip-sync clip")
+
+    def clip(self, ob):
+        from dnarig.anim.lipsync import lipsync_from_timings
+        from dnarig.exchange.timing_files import read_timings
+        timings, kind = read_timings(self.filepath)
+        result = lipsync_from_timings(timings, controls=live.live(ob).gui_names, fps=self.fps,
+                                      visemes=kind == "visemes")
+        return result.clip, 0.0
 
 
 class DNARIG_OT_bake(bpy.types.Operator):
@@ -103,6 +173,36 @@ class DNARIG_OT_bake(bpy.types.Operator):
         end = scene.frame_end if self.frame_end < 0 else self.frame_end
         n = animation.bake(_rig_of(context), start, end)
         self.report({"INFO"}, f"baked {n} frames")
+        return {"FINISHED"}
+
+
+class DNARIG_OT_bake_raw(bpy.types.Operator, ExportHelper):
+    """Bake the face board over a frame range to a clip of the raw controls it drives (GUI to raw; a raw clip keys
+back onto the board through raw to GUI with Key Clip)"""
+    bl_idname = "dnarig.bake_raw"
+    bl_label = "Bake Face Board to Raw Clip"
+    filename_ext = ".csv"
+    filter_glob: StringProperty(default="*.csv;*.json", options={"HIDDEN"})
+    frame_start: IntProperty(name="Start", default=-1, description="First frame (-1: the scene's)")
+    frame_end: IntProperty(name="End", default=-1, description="Last frame (-1: the scene's)")
+
+    @classmethod
+    def poll(cls, context):
+        return _rig_of(context) is not None
+
+    def execute(self, context):
+        from dnarig.errors import DNAError
+        from dnarig.exchange.clip_files import write_clip
+        scene = context.scene
+        start = scene.frame_start if self.frame_start < 0 else self.frame_start
+        end = scene.frame_end if self.frame_end < 0 else self.frame_end
+        try:
+            clip = animation.raw_of_board(_rig_of(context), start, end)
+            write_clip(clip, self.filepath)
+        except (OSError, DNAError) as e:
+            self.report({"ERROR"}, f"{self.filepath}: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {clip.frame_count} frames of {len(clip.names)} raw controls")
         return {"FINISHED"}
 
 
@@ -168,7 +268,8 @@ def _menu_export(self, context):
     self.layout.operator(EXPORT_SCENE_OT_metahuman_dna.bl_idname, text="MetaHuman DNA (.dna)")
 
 
-CLASSES = (IMPORT_SCENE_OT_metahuman_dna, DNARIG_OT_key_clip, DNARIG_OT_bake, EXPORT_SCENE_OT_metahuman_dna,
+CLASSES = (IMPORT_SCENE_OT_metahuman_dna, DNARIG_OT_key_clip, DNARIG_OT_key_take, DNARIG_OT_key_timeline,
+           DNARIG_OT_key_lipsync, DNARIG_OT_bake, DNARIG_OT_bake_raw, EXPORT_SCENE_OT_metahuman_dna,
            DNARIG_PT_board)
 
 

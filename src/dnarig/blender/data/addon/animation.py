@@ -7,14 +7,18 @@ import bpy
 import numpy as np
 
 from .build import ANIMATED_MAPS, BLEND_SHAPES
-from .live import live
+from .live import board_curves, live
 
 _LINEAR = 1  # KeyframePoint.interpolation "LINEAR" (its enum value, for foreach_set)
 
 
-def _action(owner, name: str):
+def _action(owner, name: str, shared=None):
+    """The action of ``owner`` (made as ``name`` when it has none). With ``shared`` and slotted
+    actions (Blender 4.4+), ``owner`` gets that action instead, in a slot of its own."""
     owner.animation_data_create()
-    if owner.animation_data.action is None:
+    if shared is not None and hasattr(shared, "slots"):
+        owner.animation_data.action = shared
+    elif owner.animation_data.action is None:
         owner.animation_data.action = bpy.data.actions.new(name)
     return owner.animation_data.action
 
@@ -39,13 +43,55 @@ def scene_fps(scene) -> float:
     return scene.render.fps / scene.render.fps_base
 
 
+#: a raw value the GUI reproduces within this is reached (float32 rounding of the mapping)
+RAW_TOLERANCE = 1e-5
+
+
+def gui_of_raw(rig, clip):
+    """A raw clip as GUI controls, where the DNA allows: the GUI values that reproduce it
+    (:meth:`dnarig.Rig.raw_to_gui`, the raw controls the clip does not name at rest), keeping the
+    controls that drive one of the clip's raw controls. Returns ``(gui clip, names of the
+    clip's raw controls the GUI does not reproduce within RAW_TOLERANCE at some frame)``."""
+    from dnarig.anim.clip import Clip
+    index = {n: i for i, n in enumerate(rig.raw_names)}
+    unknown = [n for n in clip.names if n not in index]
+    if unknown:
+        raise KeyError(f"{len(unknown)} raw control(s) the DNA does not have: {', '.join(unknown[:5])}")
+    columns = np.array([index[n] for n in clip.names], np.intp)
+    raw = np.tile(rig.rest_raw, (clip.frame_count, 1))
+    raw[:, columns] = clip.values
+    gui = rig.raw_to_gui(raw)
+    table = rig.gui_to_raw_table
+    driving = np.unique(np.asarray(table.inputs)[np.isin(np.asarray(table.outputs), columns)])
+    back = rig.gui_to_raw(gui)[:, columns]
+    missed = [clip.names[k] for k in np.flatnonzero(np.abs(back - clip.values).max(axis=0) > RAW_TOLERANCE)]
+    if not len(driving):
+        raise ValueError("no GUI control of this DNA drives the clip's raw controls")
+    return Clip(clip.fps, [rig.gui_names[g] for g in driving], gui[:, driving], kind="gui"), missed
+
+
+def raw_of_board(ob, frame_start: int, frame_end: int):
+    """The board of armature ``ob`` over ``frame_start..frame_end`` as a raw clip at the scene's
+    frame rate: every raw control the GUI drives (:meth:`dnarig.Rig.gui_to_raw`)."""
+    from dnarig.anim.clip import Clip
+    rig = live(ob).rig
+    frames = np.arange(frame_start, frame_end + 1, dtype=np.float64)
+    raw = rig.gui_to_raw(board_over(ob, frames))
+    driven = np.unique(np.asarray(rig.gui_to_raw_table.outputs))
+    return Clip(scene_fps(bpy.context.scene), [rig.raw_names[r] for r in driven], raw[:, driven], kind="raw")
+
+
 def key_clip(ob, clip, frame_start: float, offset: float = 0.0) -> tuple[float, float]:
-    """Key ``clip`` (GUI controls) onto the board of armature ``ob``: clip time ``t`` lands on
-    scene frame ``frame_start + (t + offset) * fps`` (the scene's frame rate); returns the
-    first and last frame keyed."""
-    if clip.kind != "gui":
-        raise ValueError("only GUI clips go on the board (a raw clip has no board controls)")
+    """Key ``clip`` onto the board of armature ``ob``: clip time ``t`` lands on scene frame
+    ``frame_start + (t + offset) * fps`` (the scene's frame rate); returns the first and last
+    frame keyed. A raw clip goes through :func:`gui_of_raw` (ValueError when the GUI does not
+    reproduce all of it)."""
     state = live(ob)
+    if clip.kind != "gui":
+        clip, missed = gui_of_raw(state.rig, clip)
+        if missed:
+            raise ValueError(f"the GUI of this DNA does not reproduce {len(missed)} of the clip's raw controls: "
+                             f"{', '.join(missed[:5])}")
     unknown = [n for n in clip.names if n not in ob or n not in state.gui_names]
     if unknown:
         raise KeyError(f"{len(unknown)} clip control(s) the board does not have: {', '.join(unknown[:5])}")
@@ -60,39 +106,17 @@ def board_over(ob, frames: np.ndarray) -> np.ndarray:
     """The board's values ``(F, G)`` at ``frames``, from its F-curves (else its current values)."""
     state = live(ob)
     gui = np.tile(state.board(ob), (len(frames), 1))
-    action = ob.animation_data.action if ob.animation_data else None
-    if action is not None:
-        for g, name in enumerate(state.gui_names):
-            fc = _find(action, ob, f'["{name}"]')
-            if fc is not None:
-                gui[:, g] = [fc.evaluate(float(f)) for f in frames]
+    for g, fc in board_curves(ob, state.column):
+        gui[:, g] = [fc.evaluate(float(f)) for f in frames]
     return gui
-
-
-def _find(action, owner, path: str):
-    if hasattr(action, "fcurve_ensure_for_datablock"):
-        for slot_bag in _channelbags(action, owner):
-            fc = slot_bag.fcurves.find(path)
-            if fc is not None:
-                return fc
-        return None
-    return action.fcurves.find(path)
-
-
-def _channelbags(action, owner):
-    slot = owner.animation_data.action_slot if owner.animation_data else None
-    for layer in action.layers:
-        for strip in layer.strips:
-            bag = strip.channelbag(slot) if slot is not None else None
-            if bag is not None:
-                yield bag
 
 
 def bake(ob, frame_start: int, frame_end: int) -> int:
     """Bake the board of armature ``ob`` over ``frame_start..frame_end`` into keys on the bones
     the rig drives (location, quaternion, scale; other bones such as the head and neck keep
-    their own keys) and on every shape key, then drop the live link (drivers and updates) so
-    the result plays and exports on its own. Returns the number of frames."""
+    their own keys) and on every shape key (in the same action: one glTF animation), then drop
+    the live link (drivers and updates) so the result plays and exports on its own. Returns
+    the number of frames."""
     state = live(ob)
     frames = np.arange(frame_start, frame_end + 1, dtype=np.float64)
     out = state.binding.evaluate(board_over(ob, frames))
@@ -115,7 +139,9 @@ def bake(ob, frame_start: int, frame_end: int) -> int:
         channels = [_driver_channel(key, fc) for fc in key.animation_data.drivers] if key.animation_data else []
         for fc in list(key.animation_data.drivers) if key.animation_data else []:
             key.driver_remove(fc.data_path)
-        key_action = _action(key, f"{child.name} shape keys")
+        # in the bones' action (a slot per Key): Blender's glTF export (Actions mode) writes
+        # one action as one animation, and its import makes only the first animation active
+        key_action = _action(key, f"{child.name} shape keys", shared=action)
         for path, c in channels:
             _key(_fcurve(key_action, key, path), frames, weights[:, c])
     ob["dnarig_baked"] = True
@@ -131,4 +157,4 @@ def _driver_channel(key, fc) -> tuple[str, int]:
     return f'key_blocks["{block.name}"].value', int(path.rsplit("[", 1)[1].rstrip("]"))
 
 
-__all__ = ["key_clip", "bake", "board_over", "scene_fps", "ANIMATED_MAPS"]
+__all__ = ["key_clip", "bake", "board_over", "scene_fps", "gui_of_raw", "raw_of_board", "ANIMATED_MAPS"]

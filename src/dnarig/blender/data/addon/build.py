@@ -13,6 +13,7 @@ from mathutils import Matrix
 from dnarig.blender.binding import BlenderRig, blender_world, bone_lengths
 from dnarig.blender.names import NameMap
 from dnarig.dna.regions import control_region
+from dnarig.exchange.gltf import kept_joints
 from dnarig.mesh.meshes import lod_meshes
 
 #: custom properties of the armature object that are not board controls
@@ -59,14 +60,17 @@ def _custom_normals(me, m, layouts) -> None:
     me.normals_split_custom_set(nrm)
 
 
-def _vertex_groups(ob, m, bone_names: list) -> None:
+def _vertex_groups(ob, m, bone_names: list, target: np.ndarray) -> None:
+    """One vertex group per bone that skins the mesh; DNA joint ``j`` skins as bone
+    ``target[j]`` (itself, or its nearest imported ancestor), repeats summed."""
     sw = m.skin_weights
     offsets = np.asarray(sw.weights.offsets, np.int64)
-    weights = np.asarray(sw.weights.values, np.float32)
-    joints = np.asarray(sw.joint_indices.values, np.int64)
     vertex = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
-    order = np.lexsort((vertex, joints))
-    joints, vertex, weights = joints[order], vertex[order], weights[order]
+    weights = np.asarray(sw.weights.values, np.float64)[:len(vertex)]
+    joints = target[np.asarray(sw.joint_indices.values, np.int64)[:len(vertex)]]
+    keys, inverse = np.unique(joints * len(offsets) + vertex, return_inverse=True)
+    weights = np.bincount(inverse, weights=weights, minlength=len(keys)).astype(np.float32)
+    joints, vertex = keys // len(offsets), keys % len(offsets)
     cuts = np.flatnonzero(np.diff(joints)) + 1
     for js, vs, ws in zip(np.split(joints, cuts), np.split(vertex, cuts), np.split(weights, cuts)):
         if not len(js):
@@ -104,7 +108,10 @@ def _sum_driver(driver, target, path: str) -> None:
     var.targets[0].data_path = path
 
 
-def _armature(name: str, skeleton, bone_names: list, rest: np.ndarray, world: np.ndarray, collection):
+def _armature(name: str, skeleton, bone_names: list, rest: np.ndarray, world: np.ndarray, collection,
+              kept: np.ndarray):
+    """The armature object ``name`` with a bone for each joint in ``kept`` (ascending, closed
+    under parents), in its rest pose ``rest`` (armature space)."""
     arm = bpy.data.armatures.new(name)
     ob = bpy.data.objects.new(name, arm)
     collection.objects.link(ob)
@@ -114,12 +121,13 @@ def _armature(name: str, skeleton, bone_names: list, rest: np.ndarray, world: np
     view_layer.objects.active = ob
     bpy.ops.object.mode_set(mode="EDIT")
     lengths = bone_lengths(skeleton)
-    bones = [arm.edit_bones.new(n) for n in bone_names]
-    for j, bone in enumerate(bones):
+    bones = {}
+    for j in kept.tolist():
+        bone = bones[j] = arm.edit_bones.new(bone_names[j])
         bone.head, bone.tail = (0.0, 0.0, 0.0), (0.0, float(lengths[j]), 0.0)
         bone.matrix = Matrix(rest[j].tolist())
         if skeleton.parents[j] >= 0:
-            bone.parent = bones[skeleton.parents[j]]
+            bone.parent = bones[int(skeleton.parents[j])]
     bpy.ops.object.mode_set(mode="OBJECT")
     view_layer.objects.active = previous if previous is not None else ob
     return ob
@@ -135,23 +143,30 @@ def _board(ob, rig) -> None:
     ob[REGIONS] = json.dumps(regions)
 
 
-def import_dna(dna, rig, source: str, lod: int = 0, custom_normals: bool = True, collection=None):
+def import_dna(dna, rig, source: str, lod: int = 0, custom_normals: bool = True, collection=None,
+               all_joints: bool = False):
     """Build the objects of ``dna`` (``rig``: its :class:`dnarig.Rig`) at ``lod`` in ``collection``
-    (default: the scene's); returns the armature object."""
+    (default: the scene's); returns the armature object. The armature has the joints the LOD
+    needs, as the glTF export keeps them (:func:`dnarig.exchange.gltf.kept_joints`), or every
+    DNA joint (``all_joints``)."""
     collection = collection or bpy.context.scene.collection
     d = dna.definition
     joints = NameMap(d.joint_names, "joint")
     channels = NameMap(d.blend_shape_channel_names, "blend shape")
     binding = BlenderRig(rig, lod)
+    meshes = lod_meshes(dna, lod)
+    count = rig.skeleton.joint_count
+    kept, target = ((np.arange(count),) * 2 if all_joints or not count
+                    else kept_joints(dna, rig.skeleton, lod, meshes))
     name = (dna.descriptor.name if dna.descriptor is not None else "") or "DNA"
-    rig_ob = _armature(name, rig.skeleton, joints.blender, binding.rest, blender_world(dna), collection)
+    rig_ob = _armature(name, rig.skeleton, joints.blender, binding.rest, blender_world(dna), collection, kept)
     rig_ob[SOURCE], rig_ob[LOD] = source, int(lod)
     rig_ob[NAME_MAP] = json.dumps({**joints.shortened, **channels.shortened})
     _board(rig_ob, rig)
     rig_ob[BLEND_SHAPES] = np.zeros(max(len(d.blend_shape_channel_names), 1), np.float32)
     rig_ob[ANIMATED_MAPS] = np.zeros(max(len(d.animated_map_names), 1), np.float32)
     maps = NameMap(d.animated_map_names, "animated map", warn=False)
-    for index in lod_meshes(dna, lod):
+    for index in meshes:
         me, m, pos, layouts = _mesh(dna, index, d.mesh_names[index])
         if custom_normals:
             _custom_normals(me, m, layouts)
@@ -160,7 +175,7 @@ def import_dna(dna, rig, source: str, lod: int = 0, custom_normals: bool = True,
         ob.parent = rig_ob
         ob["dnarig_mesh"] = int(index)
         ob.modifiers.new("Armature", "ARMATURE").object = rig_ob
-        _vertex_groups(ob, m, joints.blender)
+        _vertex_groups(ob, m, joints.blender, target)
         _shape_keys(ob, m, pos, channels, rig_ob)
         if m.blend_shape_targets:  # the animated maps, for a material's Attribute node
             for k, map_name in enumerate(maps.blender):

@@ -1,20 +1,31 @@
 """Live evaluation: when the board or the frame changes, run the rig and write its outputs.
 
-Two handlers run it, both of which Blender also runs headless: ``frame_change_post`` (after
-the board's animation is evaluated: ``scene.frame_set()``, playback, scrubbing) and
-``depsgraph_update_post`` (after any update: a slider dragged in the UI, or from Python a
-property set followed by ``update_tag()`` and ``view_layer.update()``, since Blender does not
-tag an object when a custom property is assigned from Python). Each compares the board with
-the values it last evaluated and, when they differ, evaluates the rig once, writes the pose
-of the bones the rig drives (``foreach_set``, all bones in one call per channel), the
-blend-shape weights and animated maps as two array properties of the armature, and tags the
-armature; drivers carry the arrays to the shape keys and map properties in the same update
-(Blender evaluates again what a handler tags), so no Key is ever copied.
+The rig is evaluated *before* Blender evaluates the scene, so one depsgraph evaluation shows
+the new pose (a handler that writes after the evaluation, in a ``_post`` handler, makes Blender
+evaluate everything it tagged a second time). Handlers that Blender also runs headless:
+
+* ``depsgraph_update_pre``: something was tagged (a slider dragged in the UI, or from Python a
+  property set followed by ``update_tag()`` and ``view_layer.update()``, since Blender does not
+  tag an object when a custom property is assigned from Python); the board is read as it is.
+* ``frame_change_pre``: the frame changed (``scene.frame_set()``, playback, scrubbing); Blender
+  has not evaluated the board's animation yet, so the board is read from its own F-curves at
+  the new frame.
+* ``frame_change_post`` and ``depsgraph_update_post``: a check that the board Blender evaluated
+  is the one written (it differs only when something the F-curves do not say drives the
+  board, e.g. drivers or NLA strips on it); if not, it is written again, and Blender
+  evaluates once more.
+
+Each compares the board with the values it last evaluated and, when they differ, evaluates the
+rig once, writes the pose of the bones the rig drives (``foreach_set``, all bones in one call
+per channel), the blend-shape weights and animated maps as two array properties of the
+armature, and tags the armature; drivers carry the arrays to the shape keys and map properties
+in the same evaluation, so no Key is ever copied.
 """
 
 from __future__ import annotations
 
 import json
+from typing import Optional
 
 import bpy
 import numpy as np
@@ -41,23 +52,41 @@ class LiveRig:
         order = [index[pb.name] for pb in ob.pose.bones]
         self.binding = BlenderRig(self.rig, int(ob[LOD]), order)
         self.gui_names = list(self.rig.gui_names)
+        #: the board F-curve data path of each control -> its column
+        self.column = {f'["{n}"]': g for g, n in enumerate(self.gui_names)}
         self.last = None
         self.pointer = ob.as_pointer()
-        n = len(order)
-        self.loc, self.quat, self.scale = (np.zeros(n * 3, np.float32), np.zeros(n * 4, np.float32),
-                                           np.zeros(n * 3, np.float32))
+        #: the driven bones' channels last written (Blender's bone order) and the joint deltas
+        #: they came from; an update recomputes only the bones whose deltas changed
+        self.pose = PoseBuffers(len(order))
+        self.joints: Optional[np.ndarray] = None
 
-    def board(self, ob) -> np.ndarray:
-        return np.array([ob[n] for n in self.gui_names], np.float32)
+    def board(self, ob, frame: Optional[float] = None) -> np.ndarray:
+        """``(G,)`` float32: the board as it is, or (``frame``) with every control that has an
+        F-curve in the armature's action evaluated at that frame."""
+        gui = np.array([ob[n] for n in self.gui_names], np.float32)
+        if frame is not None:
+            for g, fc in board_curves(ob, self.column):
+                gui[g] = fc.evaluate(frame)
+        return gui
 
-    def sync(self, ob, force: bool = False) -> bool:
-        """Evaluate and write when the board changed (or ``force``); returns whether it wrote."""
-        gui = self.board(ob)
+    def sync(self, ob, force: bool = False, frame: Optional[float] = None) -> bool:
+        """Evaluate and write when the board (at ``frame``: see :meth:`board`) changed from the
+        last one written (or ``force``); returns whether it wrote."""
+        gui = self.board(ob, frame)
         if not force and self.last is not None and np.array_equal(gui, self.last):
             return False
         self.last = gui
         out = self.binding.evaluate(gui)
-        write_pose(ob, self.binding, out.joints, self)
+        joints = np.array(out.joints)
+        order = self.binding.bone_order
+        moved = self.binding.driven.copy()
+        if self.joints is not None and not force:
+            moved &= np.any(joints[order] != self.joints[order], axis=-1)
+        self.joints = joints
+        if moved.any():
+            self.pose.update(self.binding, joints, np.flatnonzero(moved))
+        self.pose.write(ob, self.binding.driven)
         ob[BLEND_SHAPES] = _finite(out.blend_shapes)
         ob[ANIMATED_MAPS] = _finite(out.animated_maps)
         ob.update_tag()
@@ -70,17 +99,47 @@ def _finite(values: np.ndarray) -> np.ndarray:
     return v if v.size else np.zeros(1, np.float32)
 
 
-def write_pose(ob, binding: BlenderRig, joints: np.ndarray, buffers) -> None:
-    """Set the pose bones the rig drives from joint deltas ``(J, 9|10)``, keeping the others."""
-    loc, quat, scale = binding.pose(joints)
-    bones = ob.pose.bones
-    driven = binding.driven
-    for attr, value, buf, width in (("location", loc, buffers.loc, 3), ("rotation_quaternion", quat, buffers.quat, 4),
-                                    ("scale", scale, buffers.scale, 3)):
-        bones.foreach_get(attr, buf)
-        view = buf.reshape(-1, width)
-        view[driven] = value[driven]
-        bones.foreach_set(attr, buf)
+class PoseBuffers:
+    """Pose-bone channels of ``n`` bones (Blender's bone order) as flat float32 arrays for
+    ``foreach_get``/``foreach_set``: the rig's values of the driven bones (``loc``, ``quat``,
+    ``scale``) and scratch buffers for the whole armature."""
+
+    def __init__(self, n: int) -> None:
+        self.values = {"location": np.zeros((n, 3), np.float32), "rotation_quaternion": np.zeros((n, 4), np.float32),
+                       "scale": np.ones((n, 3), np.float32)}
+        self.scratch = {attr: np.zeros(v.size, np.float32) for attr, v in self.values.items()}
+
+    def update(self, binding: BlenderRig, joints: np.ndarray, bones: np.ndarray) -> None:
+        """Recompute the channels of ``bones`` (positions in Blender's order) from joint deltas
+        ``(J, 9|10)``."""
+        for values, new in zip(self.values.values(), binding.pose(joints, bones)):
+            values[bones] = new
+
+    def write(self, ob, driven: np.ndarray) -> None:
+        """Set the ``driven`` bones of armature ``ob`` to the buffered channels, keeping the others
+        (one ``foreach_get`` and one ``foreach_set`` per channel for all bones)."""
+        bones = ob.pose.bones
+        for attr, values in self.values.items():
+            buf = self.scratch[attr]
+            bones.foreach_get(attr, buf)
+            buf.reshape(values.shape)[driven] = values[driven]
+            bones.foreach_set(attr, buf)
+
+
+def board_curves(ob, column: dict):
+    """``[(control column, F-curve), ...]`` of the board controls keyed in the action of ``ob``
+    (``column``: F-curve data path -> column); muted curves left out."""
+    ad = ob.animation_data
+    action = ad.action if ad is not None else None
+    if action is None:
+        return []
+    if hasattr(action, "layers"):  # Blender 4.4+: slotted actions
+        slot = ad.action_slot
+        bags = [strip.channelbag(slot) for layer in action.layers for strip in layer.strips] if slot else []
+        curves = [fc for bag in bags if bag is not None for fc in bag.fcurves]
+    else:
+        curves = list(action.fcurves)
+    return [(column[fc.data_path], fc) for fc in curves if fc.data_path in column and not fc.mute]
 
 
 def live(ob, dna=None, rig=None):
@@ -99,24 +158,29 @@ def _rigs(scene):
 _FAILED: set = set()
 
 
-def _sync_scene(scene) -> None:
+def _sync_scene(scene, frame: Optional[float] = None) -> None:
     for ob in _rigs(scene):
         if ob.name in _FAILED or ob.get("dnarig_baked"):
             continue
         try:
-            live(ob).sync(ob)
+            live(ob).sync(ob, frame=frame)
         except (OSError, dnarig.DNAError) as e:  # the DNA moved or broke: say it once, keep Blender going
             _FAILED.add(ob.name)
             print(f"dnarig: {ob.name}: cannot evaluate: {e}")
 
 
 @persistent
-def on_frame_change(scene, depsgraph=None) -> None:
+def before_frame_change(scene, depsgraph=None) -> None:
+    _sync_scene(scene, frame=scene.frame_current + scene.frame_subframe)
+
+
+@persistent
+def before_depsgraph_update(scene, depsgraph=None) -> None:
     _sync_scene(scene)
 
 
 @persistent
-def on_depsgraph_update(scene, depsgraph=None) -> None:
+def after_update(scene, depsgraph=None) -> None:
     _sync_scene(scene)
 
 
@@ -126,8 +190,10 @@ def on_load(*_args) -> None:
     _FAILED.clear()
 
 
-HANDLERS = ((bpy.app.handlers.frame_change_post, on_frame_change),
-            (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
+HANDLERS = ((bpy.app.handlers.frame_change_pre, before_frame_change),
+            (bpy.app.handlers.depsgraph_update_pre, before_depsgraph_update),
+            (bpy.app.handlers.frame_change_post, after_update),
+            (bpy.app.handlers.depsgraph_update_post, after_update),
             (bpy.app.handlers.load_post, on_load))
 
 

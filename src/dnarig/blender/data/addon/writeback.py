@@ -45,8 +45,10 @@ def commands(rig_ob, dna, rig, calibrate: bool = False) -> list:
                         "positions": positions})
     names = NameMap(d.joint_names, "joint", warn=False)
     bones = rig_ob.data.bones
-    rest = np.array([np.array(bones[b].matrix_local, np.float64) for b in names.blender])
-    if np.abs(rest - BlenderRig(rig, 0).rest).max() > TRANSLATION_NOISE:
+    source = BlenderRig(rig, 0).rest  # a joint the armature left out (a LOD's subset) keeps its rest
+    rest = np.array([np.array(bones[b].matrix_local, np.float64) if b in bones else r
+                     for b, r in zip(names.blender, source)])
+    if np.abs(rest - source).max() > TRANSLATION_NOISE:
         t, r = neutral_joints(rig.skeleton, rest)
         t0 = np.asarray(d.neutral_joint_translations, np.float32)
         r0 = np.asarray(d.neutral_joint_rotations, np.float32)
