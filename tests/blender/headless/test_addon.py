@@ -156,7 +156,7 @@ def test_metahuman_head_names_and_live_evaluation(extension, data, empty_scene):
     import dnarig
     dna = dnarig.read(data / "metahuman_head.dna")
     d = dna.definition
-    rig_ob = _import(data / "metahuman_head.dna")
+    rig_ob = _import(data / "metahuman_head.dna", all_joints=True)
     assert len(rig_ob.data.bones) == len(d.joint_names) == 870
     head = next(o for o in empty_scene.objects if o.type == "MESH" and o["dnarig_mesh"] == 0)
     keys = head.data.shape_keys.key_blocks.keys()[1:]

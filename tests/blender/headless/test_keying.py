@@ -87,8 +87,8 @@ def test_key_timeline_and_lipsync(board):
     assert np.diff(frames) == pytest.approx(FPS / 30)
     t = (frames - 1) / FPS - 0.5
     first = t <= 1.0
-    np.testing.assert_allclose(jaw[first], np.interp(t[first], np.arange(11) / 10, [0, .2, .4, .6, .4, .2, 0, .2, .4, .2, 0]),
-                               atol=0.05)  # override layer, plus the smile's jaw 0.3 only after 1 s
+    talk = np.interp(t[first], np.arange(11) / 10, [0, .2, .4, .6, .4, .2, 0, .2, .4, .2, 0])
+    np.testing.assert_allclose(jaw[first], talk, atol=1e-6)  # the override layer alone: the smile starts at 1 s
     assert any("blink" in n for n in keys)  # the procedural blink layer
     board.animation_data.action = None
     phones = DATA / "speech" / "librivox_0880.phone.json"
