@@ -21,7 +21,7 @@ from dnarig.rigs.synth import synthesize
 ROOT = Path(__file__).resolve().parents[2]
 HEADLESS = Path(__file__).with_name("headless")
 #: the in-Blender tests that must run (and pass): a run that collects fewer has lost some
-EXPECTED_TESTS = 6
+EXPECTED_TESTS = 10
 
 
 def _blender_python() -> Path:

@@ -100,9 +100,9 @@ def _finite(values: np.ndarray) -> np.ndarray:
 
 
 class PoseBuffers:
-    """Pose-bone channels of ``n`` bones (Blender's bone order) as flat float32 arrays for
-    ``foreach_get``/``foreach_set``: the rig's values of the driven bones (``loc``, ``quat``,
-    ``scale``) and scratch buffers for the whole armature."""
+    """Pose-bone channels of ``n`` bones in Blender's bone order: ``values`` (channel name ->
+    ``(n, 3|4)`` float32, the rig's last values of the driven bones) and flat scratch buffers
+    for ``foreach_get``/``foreach_set`` of the whole armature."""
 
     def __init__(self, n: int) -> None:
         self.values = {"location": np.zeros((n, 3), np.float32), "rotation_quaternion": np.zeros((n, 4), np.float32),
