@@ -84,7 +84,7 @@ def test_key_timeline_and_lipsync(board):
     # 4 s at 30 fps, moved by the 0.5 s offset
     frames, jaw = keys["CTRL_C_jaw.ty"]
     assert frames[0] == pytest.approx(1 + 0.5 * FPS) and frames[-1] == pytest.approx(1 + 4.5 * FPS, abs=FPS / 30)
-    assert np.diff(frames) == pytest.approx(FPS / 30)
+    assert np.diff(frames) == pytest.approx(FPS / 30, abs=1e-4)  # float32 keyframe times
     t = (frames - 1) / FPS - 0.5
     first = t <= 1.0
     talk = np.interp(t[first], np.arange(11) / 10, [0, .2, .4, .6, .4, .2, 0, .2, .4, .2, 0])
@@ -94,7 +94,7 @@ def test_key_timeline_and_lipsync(board):
     phones = DATA / "speech" / "librivox_0880.phone.json"
     assert bpy.ops.dnarig.key_lipsync(filepath=str(phones), frame_start=1.0, fps=60.0) == {"FINISHED"}
     frames, jaw = _keys(board)["CTRL_C_jaw.ty"]
-    assert frames[0] == pytest.approx(1.0) and np.diff(frames) == pytest.approx(FPS / 60)
+    assert frames[0] == pytest.approx(1.0) and np.diff(frames) == pytest.approx(FPS / 60, abs=1e-4)
     assert frames[-1] == pytest.approx(1 + 2.99 * FPS, abs=2 * FPS / 60)  # the utterance ends at 2.99 s
     assert jaw.max() > 0.1  # "he was not an ill disposed young man" opens the jaw
 
