@@ -12,9 +12,18 @@ for those the GUI drives, ``[-1, 1]`` for quaternion inputs), per frame; all fra
 in one batch. The objective is the mean squared error of each target section, plus
 ``smooth`` times the mean squared frame-to-frame change of the controls (temporal smoothness)
 and ``sparsity`` times their mean absolute value (a prior towards few active controls).
-``method="lbfgs"`` uses SciPy's L-BFGS-B (bounds enforced exactly), ``"adam"`` torch's Adam with
-the controls projected onto their bounds after every step. ``init`` warm-starts from given
-controls (a previous fit, the previous frames), else the rest pose.
+``method="lbfgs"`` uses SciPy's L-BFGS-B (bounds enforced exactly, projected gradients: no
+clamp in the graph), ``"adam"`` torch's Adam with the controls projected onto their bounds
+after every step. ``init`` warm-starts from given controls (a previous fit, the previous
+frames), else the rest pose.
+
+A GUI fit by L-BFGS without ``init`` starts where a raw fit points: GUI -> raw is piecewise
+linear with flat, saturated segments (a slider's far end often holds its raw control at 1),
+where the GUI-space gradient is 0 and a descent from rest stalls on a plateau. So the raw
+controls the GUI drives are fitted first (bounded by ``[0, 1]``, the others at rest: smooth
+and well conditioned), each GUI control is set to the value on a grid over its range whose
+mapped raw controls come closest to that fit, and the GUI fit starts from there. Controls on
+a flat segment at the truth cannot be recovered (every value of the segment fits).
 """
 
 from __future__ import annotations
@@ -204,6 +213,8 @@ def fit(rig, targets: Targets, *, lod: int = 0, space: str = "gui", smooth: floa
     start = np.zeros((frames, n)) if space == "gui" else np.broadcast_to(rig.rest_raw, (frames, n)).copy()
     if init is not None:
         start = np.broadcast_to(np.asarray(init, np.float64), (frames, n)).copy()
+    elif space == "gui" and method == "lbfgs":
+        start = _gui_start(rig, model, targets, dna, weights, iterations)
     start = np.clip(start, lo, hi)
     if method == "lbfgs":
         controls, loss, steps = _lbfgs(objective, model, start, lo, hi, iterations)
@@ -213,6 +224,29 @@ def fit(rig, targets: Targets, *, lod: int = 0, space: str = "gui", smooth: floa
         raise ValueError(f"method must be 'lbfgs' or 'adam', got {method!r}")
     names = list(rig.gui_names if space == "gui" else rig.raw_names)
     return FitResult(np.asarray(controls, np.float32), names, space, float(loss), steps)
+
+
+def _gui_start(rig, model: TorchRig, targets: Targets, dna, weights: Optional[dict], iterations: int,
+               grid: int = 2001) -> np.ndarray:
+    """GUI controls ``(F, G)`` float64 whose mapped raw controls best match a raw-space fit of
+    ``targets`` (the module doc): per control the closest of ``grid`` values over its range."""
+    objective = _Objective(rig, model, targets, "raw", dna, 0.0, 0.0, weights)
+    lo, hi = control_bounds(rig, "raw")
+    rest = np.asarray(rig.rest_raw, np.float64)
+    lo[rig._undriven] = hi[rig._undriven] = rest[rig._undriven]  # as a GUI evaluation holds them
+    start = np.broadcast_to(rest, (objective.frames, len(rest))).copy()
+    raw, _, _ = _lbfgs(objective, model, start, lo, hi, iterations)
+    table = rig.gui_to_raw_table
+    g_lo, g_hi = control_bounds(rig, "gui")
+    values = g_lo + (g_hi - g_lo) * np.linspace(0.0, 1.0, grid)[:, None]  # (grid, G)
+    mapped = rig.gui_to_raw(values.astype(np.float32)).astype(np.float64)  # (grid, R)
+    gui = np.zeros((len(raw), len(g_lo)))
+    for g in range(len(g_lo)):
+        outputs = np.unique(table.outputs[table.inputs == g])
+        if len(outputs):  # mapped[:, outputs] depends on control g alone unless outputs are shared
+            cost = ((mapped[None, :, outputs] - raw[:, None, outputs]) ** 2).sum(-1)  # (F, grid)
+            gui[:, g] = values[np.argmin(cost, axis=1), g]
+    return gui
 
 
 def _lbfgs(objective, model, start, lo, hi, iterations):

@@ -3,6 +3,11 @@ product per group, the quaternion-represented joints as blended quaternion produ
 
 Both read the compiled numpy parts of a :class:`dnarig.Rig` (already pruned and with the
 LOD's rows and columns as prefixes) and write into the flat joint outputs ``(N, J * A)``.
+The linear parts of all groups are one dense ``(T, C)`` matrix over the whole control vector
+(each group's block in its input columns, its other columns zero): one product forward and
+two backward instead of a gather and a product per group. The joint matrices of a face rig
+are dense over the controls they read (the MetaHuman-scale head: 3,086 rows x 826 controls,
+78% non-zero), so the padding costs little.
 
 Gradients: the linear parts are linear (exact gradients everywhere). Quaternion joints are
 smooth except where a column's lerp passes through the zero quaternion (not reachable with
@@ -43,29 +48,28 @@ class LinearGroups(nn.Module):
                                       "(the reference re-converts it) is not supported by dnarig.torch")
         self.quaternion, self.degrees = layout.quaternion, layout.degrees
         self.sequence, self.signs = layout.rotation_sequence, layout.rotation_sign
-        targets, self.shapes = [], []
-        for k, part in enumerate(stage.parts):
+        blocks, targets = [], []
+        for part in stage.parts:
             rows, cols = int(part.rows[lod]), int(part.cols[lod])
             if rows == 0:
                 continue
-            self.register_buffer(f"matrix{len(self.shapes)}", torch.from_numpy(np.array(part.matrix[:rows, :cols])))
-            self.register_buffer(f"inputs{len(self.shapes)}", index_buffer(part.inputs[:cols]))
-            self.shapes.append((rows, cols))
+            block = np.zeros((rows, layout.controls), np.float32)
+            np.add.at(block.T, np.asarray(part.inputs[:cols], np.int64), part.matrix[:rows, :cols].T)
+            blocks.append(block)
             targets.append(layout.output_attribute(part.outputs[:rows]))
         targets = np.concatenate(targets) if targets else np.zeros(0, np.int64)
-        keep = last_wins(targets)
-        self.register_buffer("keep", index_buffer(keep))
+        keep = last_wins(targets)  # a later group wins a shared output
+        matrix = np.concatenate(blocks)[keep] if blocks else np.zeros((0, layout.controls), np.float32)
+        self.register_buffer("matrix", torch.from_numpy(np.ascontiguousarray(matrix.T)))  # (C, T)
         self.register_buffer("targets", index_buffer(targets[keep]))
         convert = stage.convert_at_lod[lod] if layout.quaternion else np.zeros(0, np.int64)
         self.register_buffer("euler_slots", index_buffer(convert[:, None] * 10 + np.arange(3, 6)))
         self.register_buffer("quaternion_slots", index_buffer(convert[:, None] * 10 + np.arange(3, 7)))
 
     def forward(self, v: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
-        if not self.shapes:
+        if not self.targets.numel():
             return joints
-        parts = [v[..., getattr(self, f"inputs{k}")] @ getattr(self, f"matrix{k}").T for k in range(len(self.shapes))]
-        values = torch.cat(parts, -1)[..., self.keep]
-        joints = assign(joints, self.targets, values)
+        joints = assign(joints, self.targets, v @ self.matrix)
         if self.quaternion and self.euler_slots.numel():
             euler = joints[..., self.euler_slots]
             q = euler_to_quaternion(deg2rad(euler) if self.degrees else euler, self.sequence, self.signs)
