@@ -47,28 +47,34 @@ def _output_targets(rig, gui: np.ndarray, sections=("joints", "blend_shapes", "a
     return Targets(sections=dict(result_table(rig, out, sections)))
 
 
-def test_recovers_gui_controls_from_outputs() -> None:
-    _, rig = _rig("demo")
-    truth = _truth(rig, 2)
-    result = fit(rig, _output_targets(rig, truth))
+@pytest.mark.parametrize("name", ["demo", "metahuman"])
+def test_recovers_gui_controls_from_outputs(name: str) -> None:
+    """GUI controls from joints, blend shapes and animated maps. On the MetaHuman-scale head
+    (174 GUI controls, 444 GUI -> raw rows with flat, saturated segments) a GUI descent from
+    rest stalls; the fit starts from a raw fit mapped back (7.5e-7 measured)."""
+    _, rig = _rig(name)
+    truth = _truth(rig, 1 if name == "metahuman" else 2)
+    sections = ("joints", "blend_shapes", "animated_maps")
+    result = fit(rig, _output_targets(rig, truth, sections))
     assert result.names == rig.gui_names and result.controls.shape == truth.shape
-    assert np.abs(result.controls - truth).max() <= 1e-3
+    known = _identifiable(truth, lambda c: np.concatenate(
+        [getattr(rig.evaluate(gui=c, raw=rig.rest_raw), s).reshape(len(c), -1) for s in sections], 1))
+    assert known.sum() >= 0.9 * truth.size  # a control on a flat segment at its truth fits anywhere there
+    assert np.abs(result.controls - truth)[known].max() <= 1e-3
 
 
 @pytest.mark.parametrize("name", ["demo", "metahuman"])
 def test_recovers_raw_controls_from_blend_shapes(name: str) -> None:
     """Raw controls of a GUI pose (on the MetaHuman-scale head: 263 raw controls, 545 PSDs,
-    782 channels) from the blend-shape channel weights."""
+    782 channels) from the blend-shape channel weights; the quaternion inputs the GUI does not
+    drive are at rest, a unit quaternion (6e-8 measured on the MetaHuman-scale head)."""
     _, rig = _rig(name)
-    raw = rig.gui_to_raw(_truth(rig, 2 if name == "demo" else 1, seed=1))
-    out = rig.evaluate(raw=raw)
-    targets = Targets(sections=dict(result_table(rig, out, ["blend_shapes"])))
+    raw = rig.evaluate(gui=_truth(rig, 2 if name == "demo" else 1, seed=1), raw=rig.rest_raw).raw
+    targets = Targets(sections=dict(result_table(rig, rig.evaluate(raw=raw), ["blend_shapes"])))
     result = fit(rig, targets, space="raw")
     known = _identifiable(raw, lambda c: rig.evaluate(raw=c).blend_shapes)
     assert known.sum() >= raw.size // 2
-    # MetaHuman-scale: its RBF solver's float32 (numpy, targets) and float64 (fit) values differ
-    # by ~3e-4, which biases the optimum: 2.4e-3 measured, above the issue's 1e-3 (demo: 1e-7)
-    assert np.abs(result.controls - raw)[known].max() <= (1e-3 if name == "demo" else 3e-3)
+    assert np.abs(result.controls - raw)[known].max() <= 1e-3
 
 
 def test_recovers_controls_from_vertices_and_landmarks() -> None:
