@@ -17,6 +17,11 @@ the input shape and handles zeros (with their sign), subnormals, infinities and 
 C functions do. They are vectorised, but each is a few dozen numpy passes, so they are
 tens of times slower than the numpy ufuncs (some 15-30 ns against under 1 ns per value); use
 them where agreement with the reference to the bit matters.
+
+For other array backends (:mod:`dnarig.torch`) the pieces of ``sinf``/``cosf`` are public too:
+the reduction constants ``SC_HPI`` (pi/2) and ``SC_HPI_INV_2P24`` (2/pi * 2^24) and the
+double-precision polynomials :func:`sin_poly` / :func:`cos_poly`, written with operators
+only so that they run on any float64 array type, in glibc's order.
 """
 
 from __future__ import annotations
@@ -26,7 +31,8 @@ from typing import Optional
 
 import numpy as np
 
-__all__ = ["sinf", "cosf", "sincosf", "atanf", "atan2f", "asinf", "acosf"]
+__all__ = ["sinf", "cosf", "sincosf", "atanf", "atan2f", "asinf", "acosf", "sin_poly", "cos_poly", "SC_HPI",
+           "SC_HPI_INV_2P24"]
 
 F32 = np.float32
 F64 = np.float64
@@ -57,8 +63,8 @@ def _chunked(fn, *arrays: np.ndarray) -> np.ndarray:
 
 # ============================================================================ sinf / cosf
 
-_SC_HPI_INV_2P24 = float.fromhex("0x1.45f306dc9c883p+23")  # 2/pi * 2^24
-_SC_HPI = float.fromhex("0x1.921fb54442d18p+0")            # pi/2
+SC_HPI_INV_2P24 = float.fromhex("0x1.45f306dc9c883p+23")  # 2/pi * 2^24
+SC_HPI = float.fromhex("0x1.921fb54442d18p+0")            # pi/2
 _SC_C0, _SC_C1, _SC_C2, _SC_C3, _SC_C4 = (float.fromhex(h) for h in (
     "0x1p0", "-0x1.ffffffd0c621cp-2", "0x1.55553e1068f19p-5", "-0x1.6c087e89a359dp-10",
     "0x1.99343027bf8c3p-16"))
@@ -73,7 +79,7 @@ _SC_INV_PIO4 = np.array([
 ], _U64)
 
 
-def _sin_poly(x: np.ndarray, x2: np.ndarray) -> np.ndarray:
+def sin_poly(x: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """sin(x) for |x| <= pi/4 in double: ``(x + x^3 s1) + x^5 (s2 + x^2 s3)``, glibc's order.
 
     An odd function to the bit (negating x negates every intermediate)."""
@@ -88,7 +94,7 @@ def _sin_poly(x: np.ndarray, x2: np.ndarray) -> np.ndarray:
     return tail
 
 
-def _cos_poly(x2: np.ndarray) -> np.ndarray:
+def cos_poly(x2: np.ndarray) -> np.ndarray:
     """cos(x) for |x| <= pi/4 in double, from x^2: ``((c0 + x^2 c1) + x^4 c2) + x^6 (c3 + x^2 c4)``."""
     x4 = x2 * x2
     head = x2 * _SC_C1
@@ -144,14 +150,14 @@ def _sincos_part(y: np.ndarray, sin: Optional[np.ndarray], cos: Optional[np.ndar
         # |y| < 120: n = nearest multiple of pi/2 (0 below pi/4, so that range needs no
         # branch); larger and non-finite inputs give garbage here and are redone below
         x = y.astype(F64)
-        n = np.trunc(x * _SC_HPI_INV_2P24).astype(np.int64)
+        n = np.trunc(x * SC_HPI_INV_2P24).astype(np.int64)
         n += 0x800000
         n >>= 24
-        r = n * _SC_HPI
+        r = n * SC_HPI
         np.subtract(x, r, out=r)
         r2 = r * r
-        s_poly = _sin_poly(r, r2).astype(F32)
-        c_poly = _cos_poly(r2).astype(F32)
+        s_poly = sin_poly(r, r2).astype(F32)
+        c_poly = cos_poly(r2).astype(F32)
         q = n & 3
         odd = (q & 1).astype(bool)
         if sin is not None:
@@ -172,8 +178,8 @@ def _sincos_part(y: np.ndarray, sin: Optional[np.ndarray], cos: Optional[np.ndar
             # the input's sign enters the quadrant of the signs, not the choice of polynomial
             t = (nf + (bits >> 31).astype(np.int64)) & 3
             rf2 = rf * rf
-            sf = _sin_poly(rf, rf2).astype(F32) * _GLIBC_SIGN[t]
-            cf = _cos_poly(rf2).astype(F32) * _GLIBC_COS_NEG[t]
+            sf = sin_poly(rf, rf2).astype(F32) * _GLIBC_SIGN[t]
+            cf = cos_poly(rf2).astype(F32) * _GLIBC_COS_NEG[t]
             oddf = (nf & 1).astype(bool)
             sf, cf = np.where(oddf, cf, sf), np.where(oddf, sf, cf)
             for out, value in ((sin, sf), (cos, cf)):

@@ -21,7 +21,7 @@ import numpy as np
 
 from dnarig.dna.libm32 import acosf, asinf, atan2f, sincosf, sinf
 
-__all__ = ["DEG2RAD", "RAD2DEG", "EPS32", "euler_to_quaternion", "quaternion_to_euler", "fastasin",
+__all__ = ["DEG2RAD", "RAD2DEG", "EPS32", "SEQUENCE_NAMES", "E2Q_SIGNS", "Q2E_TERMS", "euler_to_quaternion", "quaternion_to_euler", "fastasin",
            "euler_to_matrix", "matrix_to_euler", "matmul3", "quaternion_multiply", "quaternion_normalize",
            "quaternion_inverse", "slerp"]
 
@@ -33,10 +33,12 @@ EPS32 = F32(2.0 ** -23)
 _HALF_PI = F32(0.5) * F32(math.pi)
 _ONE = F32(1)
 
-_SEQUENCE_NAMES = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
+# The per-sequence tables below are public so that other backends (dnarig.torch) build the
+# same formulas from them: sequence names by index, the e2q signs and the q2e terms.
+SEQUENCE_NAMES = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
 
 # e2q: each component is  a  +/-  b ; the sign of b per sequence, for x, y, z, w
-_E2Q_SIGNS = (
+E2Q_SIGNS = (
     (-1, +1, -1, +1),  # xyz
     (+1, +1, -1, -1),  # xzy
     (-1, +1, +1, -1),  # yxz
@@ -50,7 +52,7 @@ _E2Q_SIGNS = (
 # whether it is fastasin(-s) rather than fastasin(s), and for each outer axis the atan2
 # arguments ``(num, den)`` with num = p1 +/- p2 and den = 1 - (p3 + p4), once for
 # abs(s) < 1 and once for gimbal lock (None: the angle is 0 there).
-_Q2E = (
+Q2E_TERMS = (
     (("xz", -1, "wy"), 1, True,
      {0: (("yz", +1, "wx"), ("xx", "yy")), 2: (("xy", +1, "wz"), ("yy", "zz"))},
      {0: None, 2: (("wz", -1, "xy"), ("xx", "zz"))}),
@@ -107,7 +109,7 @@ def euler_to_quaternion(euler, sequence: int = 0, signs: Sequence[float] = (1, 1
     a = (sxcy * cz, cxsy * cz, cxcy * sz, cxcy * cz)
     b = (cxsy * sz, sxcy * sz, sxsy * cz, sxsy * sz)
     out = np.empty(half.shape[:-1] + (4,), F32)
-    for i, sign in enumerate(_E2Q_SIGNS[seq]):
+    for i, sign in enumerate(E2Q_SIGNS[seq]):
         (np.add if sign > 0 else np.subtract)(a[i], b[i], out=out[..., i])
     return out
 
@@ -145,7 +147,7 @@ def quaternion_to_euler(q, sequence: int = 0, signs: Sequence[float] = (1, 1, 1)
     def den(pair) -> np.ndarray:
         return _ONE - (p[pair[0]] + p[pair[1]])
 
-    pivot_term, middle, negate, normal, locked = _Q2E[seq]
+    pivot_term, middle, negate, normal, locked = Q2E_TERMS[seq]
     pivot = num(pivot_term)
     out = np.empty(q.shape[:-1] + (3,), F32)
     out[..., middle] = fastasin(-pivot if negate else pivot)
@@ -194,7 +196,7 @@ def euler_to_matrix(euler, sequence: int = 0, signs: Sequence[float] = (1, 1, 1)
     e = _f32(euler)
     sg = [float(v) for v in _signs(signs)]
     r = [_elementary(k, e[..., k], sg[k]) for k in range(3)]
-    first, second, third = (r["xyz".index(ch)] for ch in _SEQUENCE_NAMES[seq])
+    first, second, third = (r["xyz".index(ch)] for ch in SEQUENCE_NAMES[seq])
     return matmul3(matmul3(first, second), third)
 
 

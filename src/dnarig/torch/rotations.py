@@ -18,7 +18,7 @@ import math
 import torch
 
 from dnarig.dna import libm32
-from dnarig.dna.rotations import _E2Q_SIGNS, _Q2E, _SEQUENCE_NAMES, DEG2RAD, EPS32, RAD2DEG
+from dnarig.dna.rotations import DEG2RAD, E2Q_SIGNS, EPS32, Q2E_TERMS, RAD2DEG, SEQUENCE_NAMES
 
 from .base import safe_sqrt
 
@@ -39,16 +39,6 @@ def rad2deg(x: torch.Tensor) -> torch.Tensor:
     return x * (float(RAD2DEG) if x.dtype == torch.float32 else 180.0 / math.pi)
 
 
-def _sin_poly(x: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:
-    return ((x2 * libm32._SC_S3 + libm32._SC_S2) * (x * x2 * x2)) + (x * x2 * libm32._SC_S1 + x)
-
-
-def _cos_poly(x2: torch.Tensor) -> torch.Tensor:
-    x4 = x2 * x2
-    head = (x2 * libm32._SC_C1 + libm32._SC_C0) + x4 * libm32._SC_C2
-    return (x2 * libm32._SC_C4 + libm32._SC_C3) * (x4 * x2) + head
-
-
 def sincos(x: torch.Tensor) -> tuple:
     """``(sin(x), cos(x))``. In float32 the values are those of the C library's ``sinf`` /
     ``cosf`` that the numpy backend reproduces (:mod:`dnarig.dna.libm32`: reduction by pi/2 and
@@ -59,10 +49,10 @@ def sincos(x: torch.Tensor) -> tuple:
         return s, c
     with torch.no_grad():
         d = x.to(torch.float64)
-        n = (torch.trunc(d * libm32._SC_HPI_INV_2P24).to(torch.int64) + 0x800000) >> 24
-        r = d - n.to(torch.float64) * libm32._SC_HPI
+        n = (torch.trunc(d * libm32.SC_HPI_INV_2P24).to(torch.int64) + 0x800000) >> 24
+        r = d - n.to(torch.float64) * libm32.SC_HPI
         r2 = r * r
-        sp, cp = _sin_poly(r, r2).to(torch.float32), _cos_poly(r2).to(torch.float32)
+        sp, cp = libm32.sin_poly(r, r2).to(torch.float32), libm32.cos_poly(r2).to(torch.float32)
         q = n & 3
         odd = (q & 1).bool()
         sin = torch.where(odd, cp, sp) * torch.where(q >= 2, -1.0, 1.0)
@@ -84,7 +74,7 @@ def euler_to_quaternion(euler: torch.Tensor, sequence: int = 0, signs=(1, 1, 1))
     sxcy, cxsy, cxcy, sxsy = sx * cy, cx * sy, cx * cy, sx * sy
     a = (sxcy * cz, cxsy * cz, cxcy * sz, cxcy * cz)
     b = (cxsy * sz, sxcy * sz, sxsy * cz, sxsy * sz)
-    return torch.stack([a[i] + b[i] if sign > 0 else a[i] - b[i] for i, sign in enumerate(_E2Q_SIGNS[sequence])], -1)
+    return torch.stack([a[i] + b[i] if sign > 0 else a[i] - b[i] for i, sign in enumerate(E2Q_SIGNS[sequence])], -1)
 
 
 def fastasin(u: torch.Tensor) -> torch.Tensor:
@@ -114,7 +104,7 @@ def quaternion_to_euler(q: torch.Tensor, sequence: int = 0, signs=(1, 1, 1)) -> 
     def den(pair):
         return 1.0 - (p[pair[0]] + p[pair[1]])
 
-    pivot_term, middle, negate, normal, locked = _Q2E[sequence]
+    pivot_term, middle, negate, normal, locked = Q2E_TERMS[sequence]
     pivot = num(pivot_term)
     lock = ~(torch.abs(pivot) < 1.0)
     out = [None, None, None]
@@ -194,7 +184,7 @@ def euler_to_matrix(euler: torch.Tensor, sequence: int = 0, signs=(1, 1, 1)) -> 
     """Radians ``(..., 3)`` -> row-vector rotation matrices ``(..., 3, 3)`` (xyz: ``Rx Ry Rz``),
     as :func:`dnarig.dna.rotations.euler_to_matrix`."""
     r = [_elementary(k, euler[..., k], float(signs[k])) for k in range(3)]
-    first, second, third = (r["xyz".index(ch)] for ch in _SEQUENCE_NAMES[sequence])
+    first, second, third = (r["xyz".index(ch)] for ch in SEQUENCE_NAMES[sequence])
     return matmul3(matmul3(first, second), third)
 
 
