@@ -98,8 +98,20 @@ def test_skeleton_and_deformation(rotation: str) -> None:
     mesh = model.mesh(DeformableMesh.from_dna(dna_of("small"), 0))
     weights = (out.blend_shapes.detach() + 0.1).requires_grad_(True)
     skin = model.skeleton.skin_matrices(out.joints).detach().requires_grad_(True)
-    assert gradcheck(lambda w, s: mesh(w, s)[0], (weights, skin))
-    assert gradcheck(lambda w, s: mesh(w, s)[1], (weights, skin), fast_mode=True)
+    # the full Jacobian over the skin matrices of the joints that influence the mesh (the
+    # others, and every matrix's bottom row, get exactly zero gradient: asserted once)
+    mesh(weights, skin)[0].sum().backward()
+    used = torch.unique(mesh.skin_joints[mesh.skin_weights != 0])
+    unused = torch.ones(skin.shape[-3], dtype=torch.bool)
+    unused[used] = False
+    assert not skin.grad[:, unused].any() and not skin.grad[..., 3, :].any() and skin.grad[:, used].any()
+    top = skin.detach()[:, used, :3].clone().requires_grad_(True)
+
+    def posed(w, t, k):
+        return mesh(w, skin.detach().index_copy(-3, used, torch.cat([t, skin.detach()[:, used, 3:]], -2)))[k]
+
+    assert gradcheck(lambda w, t: posed(w, t, 0), (weights, top))
+    assert gradcheck(lambda w, t: posed(w, t, 1), (weights, top), fast_mode=True)
 
 
 @pytest.mark.parametrize("sequence", range(6))

@@ -29,8 +29,9 @@ class PSD(nn.Module):
         self.width = int(width)
         columns = psds.columns[computed] if psds is not None else np.zeros((0, 0), np.int64)
         arity = psds.arity[computed] if psds is not None else np.zeros(0, np.int64)
-        self.register_buffer("columns", index_buffer(columns))
-        self.register_buffer("used", torch.from_numpy(np.arange(self.width)[None, :] < arity[:, None]))
+        # unused column slots read an appended constant 1 (the control vector's width)
+        used = np.arange(self.width)[None, :] < arity[:, None]
+        self.register_buffer("columns", index_buffer(np.where(used, columns, rig.layout.controls)))
         self.register_buffer("weights", torch.from_numpy(np.array(psds.weights[computed] if psds is not None
                                                                   else np.zeros(0, np.float32))))
         self.register_buffer("targets", index_buffer(computed + (psds.offset if psds is not None else 0)))
@@ -38,8 +39,9 @@ class PSD(nn.Module):
     def forward(self, v: torch.Tensor) -> torch.Tensor:
         if not self.targets.numel():
             return v
-        x = torch.clamp(v[..., self.columns], 0.0, 1.0)  # (N, P, W)
-        y = self.weights.expand(x.shape[:-1])
-        for k in range(self.width):  # the reference's order: weight, then each column
-            y = y * torch.where(self.used[:, k], x[..., k], torch.ones_like(x[..., k]))
+        ones = torch.ones((), dtype=v.dtype, device=v.device).expand(v.shape[:-1] + (1,))
+        x = torch.cat([torch.clamp(v, 0.0, 1.0), ones], -1)[..., self.columns]  # (N, P, W)
+        y = self.weights * x[..., 0]
+        for k in range(1, self.width):  # the reference's order: weight, then each column
+            y = y * x[..., k]
         return assign(v, self.targets, torch.clamp(y, max=1.0))
