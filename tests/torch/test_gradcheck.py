@@ -95,13 +95,14 @@ def test_skeleton_and_deformation(rotation: str) -> None:
     out = model(raw=torch.tensor(golden("small")[0]["raw/inputs"][:1], dtype=F64))
     joints = out.joints.detach().clone().requires_grad_(True)
     assert gradcheck(model.skeleton.skin_matrices, (joints,), fast_mode=True)
-    mesh = model.mesh(DeformableMesh.from_dna(dna_of("small"), 0))
+    arrays = DeformableMesh.from_dna(dna_of("small"), 0)
+    mesh = model.mesh(arrays)
     weights = (out.blend_shapes.detach() + 0.1).requires_grad_(True)
     skin = model.skeleton.skin_matrices(out.joints).detach().requires_grad_(True)
     # the full Jacobian over the skin matrices of the joints that influence the mesh (the
     # others, and every matrix's bottom row, get exactly zero gradient: asserted once)
     mesh(weights, skin)[0].sum().backward()
-    used = torch.unique(mesh.skin_joints[mesh.skin_weights != 0])
+    used = torch.from_numpy(np.unique(arrays.skin_joints[arrays.skin_weights != 0]).astype(np.int64))
     unused = torch.ones(skin.shape[-3], dtype=torch.bool)
     unused[used] = False
     assert not skin.grad[:, unused].any() and not skin.grad[..., 3, :].any() and skin.grad[:, used].any()

@@ -3,12 +3,14 @@ the safe forms of ``sqrt``/``acos``/division whose gradients stay finite at thei
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Optional
 
 import numpy as np
 import torch
 
-__all__ = ["as_tensor", "index_buffer", "last_wins", "assign", "safe_sqrt", "safe_divide", "to_numpy"]
+__all__ = ["as_tensor", "index_buffer", "last_wins", "assign", "safe_sqrt", "safe_divide", "to_numpy",
+           "SparseMatrix"]
 
 
 def as_tensor(x: Any, dtype: Optional[torch.dtype] = None, device: Optional[torch.device] = None) -> torch.Tensor:
@@ -68,3 +70,40 @@ def safe_divide(a: torch.Tensor, b: torch.Tensor, where_zero: float = 0.0) -> to
     """``a / b``, and ``where_zero`` (with a zero gradient) where ``b == 0``."""
     zero = b == 0
     return torch.where(zero, torch.full_like(a, where_zero), a / torch.where(zero, torch.ones_like(b), b))
+
+
+class _SparseProduct(torch.autograd.Function):
+    """``a @ x`` for a constant CSR matrix ``a``; the backward multiplies by its stored transpose
+    (autograd's own rule for a sparse product transposes and coalesces ``a`` on every call)."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, a: torch.Tensor, a_t: torch.Tensor) -> torch.Tensor:
+        ctx.a_t = a_t
+        return a @ x
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        return ctx.a_t @ grad, None, None
+
+
+class SparseMatrix(torch.nn.Module):
+    """A constant sparse ``(rows, cols)`` matrix (CSR, with its transpose for the backward);
+    ``forward(x (..., cols, k)) -> (..., rows, k)``, differentiable in ``x``. Duplicate
+    entries add up."""
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray, shape: tuple) -> None:
+        super().__init__()
+        index = torch.from_numpy(np.stack([np.asarray(rows, np.int64), np.asarray(cols, np.int64)]))
+        coo = torch.sparse_coo_tensor(index, torch.from_numpy(np.asarray(values, np.float32).copy()), shape,
+                                      check_invariants=True).coalesce()
+        self.shape = tuple(shape)
+        with warnings.catch_warnings():  # torch flags its CSR layout "beta" on first use
+            warnings.filterwarnings("ignore", "Sparse CSR tensor support is in beta", UserWarning)
+            self.register_buffer("matrix", coo.to_sparse_csr())
+            self.register_buffer("transposed", coo.t().coalesce().to_sparse_csr())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        lead, k = x.shape[:-2], x.shape[-1]
+        flat = x.reshape((-1,) + x.shape[-2:]).permute(1, 0, 2).reshape(self.shape[1], -1)  # (cols, N*k)
+        out = _SparseProduct.apply(flat, self.matrix, self.transposed)
+        return out.reshape(self.shape[0], -1, k).permute(1, 0, 2).reshape(lead + (self.shape[0], k))

@@ -1,10 +1,12 @@
 """Mesh deformation in torch: blend shapes, linear blend skinning and normals (as
 :mod:`dnarig.mesh.deform`), batched over frames.
 
-Blend-shape deltas are a sparse ``(3V, C)`` matrix, so the blend costs one sparse product
-(``torch.sparse.mm``, differentiable in the dense argument); skinning runs influence by
-influence over the padded ``(V, I)`` skin weights, in the numpy kernel's order. Vertices
-without influences keep their blended position.
+Every stage is a product by a constant sparse matrix (:class:`.base.SparseMatrix`: CSR, its
+transpose kept for the backward): blend-shape deltas ``(V, C)`` per coordinate, skin weights
+``(V, J)`` blending the joints' 3x4 skin matrices per vertex (``sum_i w_i M_i``, then applied
+once: the numpy kernel sums ``w_i (M_i p)`` influence by influence, a rounding apart), and the
+triangle corners' gathers and scatters for the normals. Vertices without influences keep their
+blended position.
 
 Gradients: linear in the blend weights and skin matrices; normals are smooth except for a
 vertex whose normal sum is zero (its normal is 0, with a zero gradient).
@@ -18,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .base import index_buffer, safe_divide, safe_sqrt
+from .base import SparseMatrix, safe_divide, safe_sqrt
 
 __all__ = ["TorchMesh"]
 
@@ -35,45 +37,43 @@ class TorchMesh(nn.Module):
         chans = np.asarray(mesh.delta_channels, np.int64)
         c = int(channels) if channels is not None else (int(chans.max()) + 1 if len(chans) else 0)
         self.channels = c
-        rows = (np.asarray(mesh.delta_vertices, np.int64)[:, None] * 3 + np.arange(3)).reshape(-1)
-        cols = np.repeat(chans, 3)
-        blend = torch.sparse_coo_tensor(torch.from_numpy(np.stack([rows, cols])),
-                                        torch.from_numpy(np.asarray(mesh.delta_values, np.float32).reshape(-1)),
-                                        (3 * v, c), check_invariants=True).coalesce()
-        self.register_buffer("blend", blend)
+        dv = np.asarray(mesh.delta_vertices, np.int64)
+        delta = np.asarray(mesh.delta_values, np.float32).reshape(len(dv), 3)
+        self.blend = SparseMatrix(np.repeat(dv, 3) * 3 + np.tile(np.arange(3), len(dv)), np.repeat(chans, 3),
+                                  delta.reshape(-1), (3 * v, c))
         sj, sw = np.asarray(mesh.skin_joints, np.int64), np.asarray(mesh.skin_weights, np.float32)
-        self.register_buffer("skin_joints", index_buffer(sj))
-        self.register_buffer("skin_weights", torch.from_numpy(sw.copy()))
-        self.register_buffer("skinned", torch.from_numpy((sw != 0).any(axis=1)))
+        j = int(joints) if joints is not None else (int(sj.max()) + 1 if sj.size else 0)
+        used = sw != 0
+        self.skin = SparseMatrix(np.nonzero(used)[0], sj[used], sw[used], (v, j))
+        self.register_buffer("skinned", torch.from_numpy(used.any(axis=1)))
         self.register_buffer("positions", torch.from_numpy(pos.copy()))
-        self.register_buffer("triangles", index_buffer(mesh.triangles))
+        tri = np.asarray(mesh.triangles, np.int64)
+        t = len(tri)
+        self.triangle_count = t
+        self.corners = nn.ModuleList(SparseMatrix(np.arange(t), tri[:, k], np.ones(t), (t, v)) for k in range(3))
+        self.fans = SparseMatrix(tri.T.reshape(-1), np.tile(np.arange(t), 3), np.ones(3 * t), (v, t))
 
     def blend_shapes(self, weights: torch.Tensor) -> torch.Tensor:
         """Neutral positions plus the weighted deltas: ``(N, C) -> (N, V, 3)``."""
-        delta = torch.sparse.mm(self.blend, weights.reshape(-1, weights.shape[-1]).T)  # (3V, N)
-        return self.positions + delta.T.reshape(weights.shape[:-1] + (self.vertex_count, 3))
+        delta = self.blend(weights[..., :, None])  # (..., 3V, 1)
+        return self.positions + delta.reshape(weights.shape[:-1] + (self.vertex_count, 3))
 
     def skinning(self, positions: torch.Tensor, skin_matrices: torch.Tensor) -> torch.Tensor:
-        """LBS of ``positions (N, V, 3)`` by ``skin_matrices (N, J, 4, 4)``, influence by
-        influence as the numpy kernel sums them (``w * (M[0] . p + M[3])``)."""
-        x, y, z = positions.unbind(-1)
-        acc = torch.zeros_like(positions)
-        for i in range(self.skin_joints.shape[1]):
-            m = skin_matrices[..., self.skin_joints[:, i], :3, :]  # (N, V, 3, 4)
-            moved = m[..., 0] * x[..., None] + m[..., 1] * y[..., None] + m[..., 2] * z[..., None] + m[..., 3]
-            acc = acc + self.skin_weights[:, i, None] * moved
-        return torch.where(self.skinned[:, None], acc, positions)
+        """LBS of ``positions (N, V, 3)`` by ``skin_matrices (N, J, 4, 4)``: each vertex's
+        weighted sum of its joints' matrices applied to it."""
+        m = self.skin(skin_matrices[..., :3, :].reshape(skin_matrices.shape[:-2] + (12,)))  # (N, V, 12)
+        m = m.reshape(m.shape[:-1] + (3, 4))
+        moved = (m[..., :3] @ positions[..., None])[..., 0] + m[..., 3]
+        return torch.where(self.skinned[:, None], moved, positions)
 
     def normals(self, positions: torch.Tensor) -> torch.Tensor:
         """Area-weighted vertex normals ``(N, V, 3)`` over the fan triangles (0 where none)."""
-        p0, p1, p2 = (positions[..., self.triangles[:, k], :] for k in range(3))
+        p0, p1, p2 = (corner(positions) for corner in self.corners)
         u, w = p1 - p0, p2 - p0
         ux, uy, uz = u.unbind(-1)
         vx, vy, vz = w.unbind(-1)
         n = torch.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], -1)
-        out = torch.zeros_like(positions)
-        for k in range(3):
-            out = out.index_add(-2, self.triangles[:, k], n)
+        out = self.fans(n)
         x, y, z = out.unbind(-1)
         length = safe_sqrt(x * x + y * y + z * z)
         return out * safe_divide(torch.ones_like(length), length)[..., None]  # 1/length once, as numpy
