@@ -1,6 +1,6 @@
 """Speed of the differentiable rig (:mod:`dnarig.torch`) against the numpy backend.
 
-    .venv/bin/python benchmarks/bench_torch.py [--repeat 5] [--threads 1]
+    .venv/bin/python benchmarks/bench_torch.py [--repeat 5] [--threads 1] [--clock wall|cpu]
 
 CPU: frames/s of ``TorchRig`` forward and forward + backward (the gradient of a loss on joints
 and blend shapes with respect to the raw controls) beside the numpy backend's forward
@@ -8,18 +8,39 @@ and blend shapes with respect to the raw controls) beside the numpy backend's fo
 545 PSDs, 870 joints, 782 channels), LOD 0, float32; then forward + backward with the
 deformation of the 24,049-vertex head mesh. GPU: the same with deformation for batches 1 to
 4096 where CUDA is available; otherwise the section says so. Medians of ``--repeat`` runs,
-all timed in one process.
+all timed in one process, interleaved per batch; ``--clock cpu`` times CPU seconds of the
+process (honest on a shared machine for one-thread runs; it counts every thread of the numpy
+backend's kernels), ``wall`` (default) elapsed seconds.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import time
 import warnings
 
 import numpy as np
 import torch
 
-from harness import median_seconds
+from harness import median_seconds as wall_median
+
+CLOCK = {"wall": wall_median}
+
+
+def median_seconds(fn, repeat: int) -> float:
+    return CLOCK["use"](fn, repeat)
+
+
+def cpu_median(fn, repeat: int) -> float:
+    """Median CPU seconds of the process over ``repeat`` calls after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(max(repeat, 1)):
+        start = time.process_time()
+        fn()
+        times.append(time.process_time() - start)
+    return statistics.median(times)
 from dnarig.mesh.deform import DeformableMesh
 from dnarig.rig.rig import Rig
 from dnarig.rigs.demo_head import demo_head
@@ -86,10 +107,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1)")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="elapsed or process CPU seconds")
     args = parser.parse_args()
+    CLOCK["use"] = cpu_median if args.clock == "cpu" else wall_median
     warnings.simplefilter("ignore")
     torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {args.threads} intra-op thread(s); numpy backend: numba kernels")
+    print(f"torch {torch.__version__}, {args.threads} intra-op thread(s), {args.clock} clock; numpy backend: "
+          "numba kernels")
     head = synthesize("metahuman-head", seed=0, geometry=True)
     cpu("demo head", demo_head(), (1, 256), args.repeat)
     cpu("MetaHuman-scale head", head, (1, 256), args.repeat)
