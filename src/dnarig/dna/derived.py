@@ -95,12 +95,19 @@ def joint_variable_attribute_indices(dna: DNA) -> list[np.ndarray]:
             common.append((j[:, None] * 9 + np.array([3, 4, 5])).reshape(-1) & 0xFFFF)
     groups = dna.behavior.joint_groups if dna.behavior is not None else []
     joint_lists = lod_indices(dna.definition.lod_joint_mapping if dna.definition else None, lod_count)
+    # every group's output rows at once: row ``i`` of its group is used at LOD ``l`` when i < lods[l]
+    outputs = np.concatenate([np.asarray(g.output_indices, np.int64) for g in groups] or [np.zeros(0, np.int64)])
+    sizes = np.array([len(g.output_indices) for g in groups], np.int64)
+    group_of = np.repeat(np.arange(len(groups)), sizes)
+    position = np.arange(len(outputs)) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    rows_per_lod = np.zeros((len(groups), lod_count), np.int64)
+    for k, g in enumerate(groups):
+        given = np.asarray(g.lods, np.int64)[:lod_count]
+        rows_per_lod[k, :len(given)] = given
     result = []
     for lod in range(lod_count):
         parts = list(common)
-        for g in groups:
-            rows = int(g.lods[lod]) if lod < len(g.lods) else 0
-            parts.append(np.asarray(g.output_indices[:rows], np.int64))
+        parts.append(outputs[position < rows_per_lod[group_of, lod]])
         parts.append(_ml_joint_attributes(dna, joint_lists[lod]).astype(np.int64))
         merged = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
         result.append(merged.astype(np.uint16))

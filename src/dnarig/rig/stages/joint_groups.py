@@ -17,6 +17,7 @@ import numpy as np
 from dnarig.rig import joint_kernels, kernels
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
+from dnarig.rig.stages import compile_kernels
 from dnarig.rig.stages.base import F32, Frame, Layout
 
 
@@ -52,36 +53,63 @@ def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
     """The (linear, quaternion) parts of a group, pruned by ``thresholds`` (translation,
     rotation, scale) and with columns reordered (7.2, 7.3). Only the rows and columns that
     LODs ``>= first_lod`` use are kept (they are prefixes)."""
-    lods = np.asarray(group.lods, np.intp)
-    lods = np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count]
-    n_rows = int(lods[0]) if len(lods) else 0
-    n_cols = len(group.input_indices)
-    matrix = np.asarray(group.values, F32).reshape(len(group.output_indices), n_cols)[:n_rows]
-    outputs = np.asarray(group.output_indices, np.intp)[:n_rows]
-    attribute = outputs % 9
-    is_quat = quaternion_joint[outputs // 9] & (attribute >= 3) & (attribute < 6)
-    thr = np.asarray(thresholds, F32)[attribute // 3]
-    parts = []
-    for mask in (~is_quat, is_quat):
-        idx = np.nonzero(mask)[0]
-        if not len(idx):  # nothing of this kind: an empty part, without touching the matrix
-            empty = np.zeros(0, np.intp)
-            zeros = np.zeros(len(lods), np.intp)
-            parts.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
-            continue
-        rows_of = matrix if len(idx) == len(matrix) else matrix[idx]  # all rows: no copy
-        nz = np.abs(rows_of) > thr[idx, None]
-        keep = nz.any(axis=1)
-        rows = np.array([np.count_nonzero(keep[idx < n]) for n in lods], np.intp)
-        idx, nz = idx[keep], nz[keep]
-        used = nz.any(axis=0)
-        col_idx = np.nonzero(used)[0]
-        order, cols = lod_column_order(nz[:, col_idx], rows)
-        rows, cols = np.minimum(rows, rows[first_lod]), np.minimum(cols, cols[first_lod])
-        idx, col_idx = idx[:rows[first_lod]], col_idx[order][:cols[first_lod]]
-        parts.append(GroupPart(np.ascontiguousarray(matrix[np.ix_(idx, col_idx)]),
-                               np.asarray(group.input_indices, np.intp)[col_idx], outputs[idx], rows, cols))
-    return parts[0], parts[1]
+    return split_groups([group], quaternion_joint, lod_count, thresholds, first_lod)[0]
+
+
+def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod_count: int,
+                 thresholds: Sequence[float], first_lod: int = 0) -> list[tuple[GroupPart, GroupPart]]:
+    """:func:`split_group` of every group, in one compiled pass (:func:`compile_kernels.split_groups`).
+    A group's rows are its first ``lods[0]`` (LOD 0's); a rotation row is a quaternion row when
+    ``quaternion_joint[joint]``. The parts' arrays are views of a few flat arrays."""
+    groups = list(groups)
+    n = len(groups)
+    n_out = np.array([len(g.output_indices) for g in groups], np.int64)
+    n_in = np.array([len(g.input_indices) for g in groups], np.int64)
+    sizes = np.array([np.size(g.values) for g in groups], np.int64)
+    wrong = np.flatnonzero(sizes != n_out * n_in)
+    if len(wrong):
+        k = int(wrong[0])
+        raise ValueError(f"cannot reshape array of size {sizes[k]} into shape ({n_out[k]},{n_in[k]})")
+
+    def flat(arrays: list, dtype) -> np.ndarray:
+        return np.concatenate(arrays, dtype=dtype) if arrays else np.zeros(0, dtype)
+
+    def starts(counts: np.ndarray) -> np.ndarray:
+        return np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+
+    given = [np.asarray(g.lods, np.int64)[:lod_count] for g in groups]
+    lods = np.zeros((n, lod_count), np.int64)
+    n_lods = np.array([len(x) for x in given], np.int64)
+    lods[np.repeat(np.arange(n), n_lods), np.arange(int(n_lods.sum())) - np.repeat(starts(n_lods)[:-1], n_lods)] = \
+        flat(given, np.int64)
+    if lod_count and not 0 <= first_lod < lod_count and (np.minimum(lods[:, 0], n_out) > 0).any():
+        raise IndexError(f"first LOD {first_lod} out of range for {lod_count} LODs")
+    quaternion_joint = np.asarray(quaternion_joint, np.bool_)
+    (values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
+        flat([np.asarray(g.values).reshape(-1) for g in groups], F32), starts(sizes), n_out,
+        flat([g.input_indices for g in groups], np.int64), starts(n_in),
+        flat([g.output_indices for g in groups], np.int64), starts(n_out), lods, quaternion_joint,
+        np.asarray(thresholds, F32), first_lod)
+    if bad >= 0:
+        joints = np.asarray(groups[bad].output_indices, np.int64)[:lods[bad, 0]] // 9
+        raise IndexError(f"index {int(joints.max())} is out of bounds for axis 0 with size {len(quaternion_joint)}")
+    out = []
+    at_v = at_i = at_o = 0
+    shape_l, present_l = shape.tolist(), present.tolist()
+    for g in range(n):
+        pair = []
+        for part in (0, 1):
+            if not present_l[g][part]:  # nothing of this kind: an empty part
+                empty = np.zeros(0, np.intp)
+                zeros = np.zeros(lod_count, np.intp)
+                pair.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
+                continue
+            r, c = shape_l[g][part]
+            pair.append(GroupPart(values[at_v:at_v + r * c].reshape(r, c), inputs[at_i:at_i + c],
+                                  outputs[at_o:at_o + r], rows[g, part], cols[g, part]))
+            at_v, at_i, at_o = at_v + r * c, at_i + c, at_o + r
+        out.append((pair[0], pair[1]))
+    return out
 
 
 def _first_appearance(joints: np.ndarray) -> np.ndarray:
@@ -251,9 +279,7 @@ def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], fi
     """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
     jbmd = dna.joint_behavior_metadata
     quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
-    linear, quaternion = [], []
-    for g in (dna.behavior.joint_groups if dna.behavior else []):
-        lin, qua = split_group(g, quat, layout.lod_count, thresholds, first_lod)
-        linear.append(lin)
-        quaternion.append(qua)
+    parts = split_groups(dna.behavior.joint_groups if dna.behavior else [], quat, layout.lod_count, thresholds,
+                         first_lod)
+    linear, quaternion = [p[0] for p in parts], [p[1] for p in parts]
     return LinearGroups(linear, layout, parallel, storage), QuaternionGroups(quaternion, layout)

@@ -12,6 +12,7 @@ import numpy as np
 
 from dnarig.dna.model import Behavior
 from dnarig.rig.kernels import psd_products
+from dnarig.rig.stages.compile_kernels import psd_table
 from dnarig.rig.stages.base import F32, Frame, Layout
 
 
@@ -20,28 +21,20 @@ class PSDs:
         """``registered[l]``: the control indices read at LOD ``l`` by joints, blend shapes,
         animated maps and ML joints (6.2)."""
         r, p = layout.raw, layout.psd
-        rows = np.asarray(behavior.psd_rows, np.intp) - r
-        cols = np.asarray(behavior.psd_columns, np.intp)
+        rows = np.asarray(behavior.psd_rows, np.int64) - r
+        cols = np.asarray(behavior.psd_columns, np.int64)
         vals = np.asarray(behavior.psd_values, F32)
-        weights = np.zeros(p, F32)
-        arity = np.zeros(p, np.intp)
-        inside = (rows >= 0) & (rows < p)
-        members: list[list[int]] = [[] for _ in range(p)]
-        for k, c, w in zip(rows[inside], cols[inside], vals[inside]):
-            weights[k] = (weights[k] if members[k] else F32(1)) * w  # entry order, from 1.0
-            members[k].append(c)
-            arity[k] += 1
-        width = int(arity.max()) if p else 0
-        self.columns = np.zeros((p, width), np.int64)
-        for k, m in enumerate(members):
-            self.columns[k, :len(m)] = m
-        self.arity = arity.astype(np.int64)
-        self.weights = weights
+        if not len(rows) == len(cols) == len(vals):
+            raise IndexError(f"PSD matrix: {len(rows)} rows, {len(cols)} columns and {len(vals)} values")
+        self.columns, self.arity, self.weights = psd_table(rows, cols, vals, p)
         self.offset = r
         self.computed = []
+        read = np.zeros(r + p, bool)
         for regs in registered:
-            idx = np.unique(np.concatenate([np.asarray(x, np.intp) for x in regs] or [np.zeros(0, np.intp)]))
-            self.computed.append((idx[(idx >= r) & (idx < r + p)] - r).astype(np.int64))
+            idx = np.concatenate([np.asarray(x, np.intp) for x in regs] or [np.zeros(0, np.intp)])
+            read[:] = False
+            read[idx[(idx >= r) & (idx < r + p)]] = True
+            self.computed.append(np.flatnonzero(read[r:]).astype(np.int64))
 
     def computed_at(self, lod: int) -> np.ndarray:
         """PSD indices (0-based within the PSD block) evaluated at ``lod``."""

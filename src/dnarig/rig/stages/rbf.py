@@ -58,6 +58,7 @@ from dnarig.rig import kernels as K
 from dnarig.dna.model import DNA, RBFBehavior, RBFSolver
 from dnarig.dna.rotations import DEG2RAD
 from dnarig.rig.stages.base import F32, Frame, Layout
+from dnarig.rig.stages.compile_kernels import lu_inverse_f32
 
 __all__ = ["RBFSolvers", "CompiledSolver", "RBFConditioningWarning", "lu_inverse", "convert_input",
            "distances", "kernel", "pack_solvers"]
@@ -121,57 +122,16 @@ def lu_inverse(matrix: np.ndarray) -> tuple[np.ndarray, bool]:
     """9.6: the reference's float32 inverse (Crout LU with row-scaled partial pivoting, then
     one solve per unit vector). Returns ``(inverse, singular)``; ``singular`` is True when a
     zero pivot was replaced by ``1e-20`` or a zero row made the decomposition fail, in which
-    case (as in the reference) the matrix itself is returned un-inverted."""
+    case (as in the reference) the matrix itself is returned un-inverted.
+
+    The pivot is the last row of largest ``|a[i, j]| / max|row i|`` (NaN never wins; row 0
+    when every candidate is NaN); the solves skip the leading zeros of each unit vector, as
+    the reference's ``ii`` does. Compiled (:func:`~dnarig.rig.stages.compile_kernels.lu_inverse_f32`)."""
     a = np.array(matrix, F32)
-    k = a.shape[0]
-    if k == 0:
+    if a.shape[0] == 0:
         return a, False
-    with np.errstate(all="ignore"):
-        big = np.fmax.reduce(np.abs(a), axis=1, initial=_ZERO)  # NaN never wins a '>' test
-        if (big == 0).any():
-            return np.array(matrix, F32), True
-        scale = _ONE / big
-        perm = np.zeros(k, np.intp)
-        singular = False
-        for j in range(k):
-            # a[i][j] -= a[i][m] * a[m][j] for m < min(i, j), m ascending; a[m][j] is final when used
-            for m in range(j):
-                a[m + 1:, j] = a[m + 1:, j] - a[m + 1:, m] * a[m, j]
-            dum = scale[j:] * np.abs(a[j:, j])
-            finite = ~np.isnan(dum)
-            if finite.any():
-                best = dum[finite].max()
-                imax = j + int(np.nonzero(finite & (dum == best))[0][-1])  # '>=': the last maximum
-            else:
-                imax = 0
-            if imax != j:
-                a[[imax, j]] = a[[j, imax]]
-                scale[imax] = scale[j]
-            perm[j] = imax
-            if a[j, j] == 0:
-                a[j, j] = _TINY
-                singular = True
-            if j != k - 1:
-                a[j + 1:, j] = a[j + 1:, j] * (_ONE / a[j, j])
-        # back-substitution for all unit vectors at once (one column each)
-        b = np.eye(k, dtype=F32)
-        first = np.zeros(k, np.intp)  # 'ii' of the reference, per column
-        for i in range(k):
-            p = perm[i]
-            s = b[p].copy()
-            b[p] = b[i]
-            started = first != 0
-            for jj in range(i):
-                use = started & (jj >= first - 1)
-                s = np.where(use, s - a[i, jj] * b[jj], s)
-            first = np.where(~started & (s != 0), i + 1, first)
-            b[i] = s
-        for i in range(k - 1, -1, -1):
-            s = b[i].copy()
-            for jj in range(i + 1, k):
-                s = s - a[i, jj] * b[jj]
-            b[i] = s / a[i, i]
-    return b, singular
+    inverse, singular = lu_inverse_f32(a)
+    return inverse, bool(singular)
 
 
 # ------------------------------------------------------------------------------ compiled solver

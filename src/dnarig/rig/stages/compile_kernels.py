@@ -1,0 +1,231 @@
+"""Numba kernels that build a rig's stages (run once per :class:`~dnarig.rig.rig.Rig`, never
+per frame): joint-group pruning and column ordering, and the RBF kernel-matrix inverse.
+
+They replace per-row and per-column numpy expressions whose Python cost, over the ~120 groups
+and ~3,000 rows of a MetaHuman-scale rig, dominated building it. Each is a plain loop in the
+order of the numpy code it replaces, in float32, so the results are bit for bit the same.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from dnarig.rig import kernels
+
+__all__ = ["split_groups", "lu_inverse_f32", "psd_table"]
+
+
+@njit(cache=True, nogil=True)
+def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, out, at):  # pragma: no cover - compiled
+    """One part of a joint group (7.2, 7.3): the rows of ``matrix (rows, cols)`` float32 whose
+    ``is_quat`` equals ``want``, pruned where no ``|value| > thr[row]``, and the columns they use,
+    reordered so that every LOD uses a prefix (:func:`dnarig.rig.kernels.lod_column_order`).
+    ``lods (L,)``: rows per LOD. Only what LODs ``>= first_lod`` use is kept.
+
+    Appends to the flat arrays of ``out`` (values, input controls, output slots) at positions
+    ``at`` (advanced in place) and returns ``(R, C, rows (L,), cols (L,))``."""
+    n_rows, n_cols = matrix.shape
+    n_lods = len(lods)
+    idx = np.empty(n_rows, np.int64)
+    first = np.full(n_cols, -1, np.int64)  # position (among kept rows) of each column's first value
+    kept = 0
+    for r in range(n_rows):
+        if is_quat[r] != want:
+            continue
+        t = thr[r]
+        row = matrix[r]
+        hit = 0
+        for c in range(n_cols):  # branch-free, so that it vectorises
+            nz = abs(row[c]) > t
+            hit |= nz
+            f = first[c]
+            first[c] = kept if (f < 0) & nz else f
+        if hit:
+            idx[kept] = r
+            kept += 1
+    rows = np.zeros(n_lods, np.int64)
+    for lod in range(n_lods):
+        n = 0
+        while n < kept and idx[n] < lods[lod]:
+            n += 1
+        rows[lod] = n
+    n_used = 0
+    for c in range(n_cols):
+        if first[c] >= 0:
+            n_used += 1
+    col_idx = np.empty(n_used, np.int64)
+    used_by = np.zeros(n_used, np.int64)
+    k = 0
+    for c in range(n_cols):
+        if first[c] >= 0:
+            col_idx[k] = c
+            for lod in range(n_lods):
+                if rows[lod] > first[c]:
+                    used_by[k] += 1
+            k += 1
+    order, cols = kernels.lod_column_order(used_by, n_lods)
+    r_keep, c_keep = rows[first_lod], cols[first_lod]
+    for lod in range(n_lods):
+        rows[lod] = min(rows[lod], r_keep)
+        cols[lod] = min(cols[lod], c_keep)
+    values, ins, outs = out
+    v0, i0, o0 = at[0], at[1], at[2]
+    ordered = np.empty(c_keep, np.int64)
+    for j in range(c_keep):
+        ordered[j] = col_idx[order[j]]
+        ins[i0 + j] = inputs[ordered[j]]
+    for i in range(r_keep):
+        outs[o0 + i] = outputs[idx[i]]
+        src = matrix[idx[i]]
+        base = v0 + i * c_keep
+        for j in range(c_keep):
+            values[base + j] = src[ordered[j]]
+    at[0] += r_keep * c_keep
+    at[1] += c_keep
+    at[2] += r_keep
+    return r_keep, c_keep, rows, cols
+
+
+@njit(cache=True, nogil=True)
+def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, lods, quaternion_joint, thresholds,
+                 first_lod):  # pragma: no cover - compiled
+    """Split every joint group into its linear and quaternion parts (``_split_part``), in one call.
+
+    Group ``g``: ``values[value_at[g]:value_at[g + 1]]`` row-major ``(n_out[g], inputs)``, its
+    input controls ``inputs[input_at[g]:...]``, output slots (``joint * 9 + attribute``)
+    ``outputs[output_at[g]:...]``, rows per LOD ``lods[g]``. A row's rotation is a quaternion
+    part row when ``quaternion_joint[joint]``; ``thresholds`` (translation, rotation, scale).
+
+    Returns the parts' flat ``values`` (float32), ``inputs`` and ``outputs``, and per group and
+    part (linear 0, quaternion 1) ``shape (G, 2, 2)``, ``rows``/``cols (G, 2, L)`` and
+    ``present (G, 2)`` (the group has rows of that kind); ``bad >= 0``: a group whose output
+    joint is past ``quaternion_joint`` (nothing else is valid then)."""
+    n_groups, n_lods = lods.shape
+    out = (np.empty(len(values), np.float32), np.empty(2 * len(inputs), np.int64), np.empty(len(outputs), np.int64))
+    at = np.zeros(3, np.int64)
+    shape = np.zeros((n_groups, 2, 2), np.int64)
+    rows = np.zeros((n_groups, 2, n_lods), np.int64)
+    cols = np.zeros((n_groups, 2, n_lods), np.int64)
+    present = np.zeros((n_groups, 2), np.bool_)
+    for g in range(n_groups):
+        n_cols = input_at[g + 1] - input_at[g]
+        n_rows = min(lods[g, 0], n_out[g]) if n_lods else 0
+        matrix = values[value_at[g]:value_at[g] + n_rows * n_cols].reshape((n_rows, n_cols))
+        outs = outputs[output_at[g]:output_at[g] + n_rows]
+        is_quat = np.empty(n_rows, np.bool_)
+        thr = np.empty(n_rows, np.float32)
+        for r in range(n_rows):
+            joint, attribute = outs[r] // 9, outs[r] % 9
+            if joint >= len(quaternion_joint):
+                return out, shape, rows, cols, present, g
+            is_quat[r] = quaternion_joint[joint] and 3 <= attribute < 6
+            thr[r] = thresholds[attribute // 3]
+            present[g, 1 if is_quat[r] else 0] = True
+        for part in range(2):
+            if present[g, part]:
+                r_keep, c_keep, part_rows, part_cols = _split_part(
+                    matrix, thr, is_quat, part == 1, lods[g], first_lod, inputs[input_at[g]:input_at[g + 1]],
+                    outs, out, at)
+                shape[g, part, 0] = r_keep
+                shape[g, part, 1] = c_keep
+                rows[g, part] = part_rows
+                cols[g, part] = part_cols
+    return (out[0][:at[0]], out[1][:at[1]], out[2][:at[2]]), shape, rows, cols, present, -1
+
+
+@njit(cache=True, nogil=True)
+def lu_inverse_f32(matrix):  # pragma: no cover - compiled
+    """The reference's float32 inverse (``riglogic-eval.md`` 9.6; :func:`dnarig.rig.stages.rbf.lu_inverse`
+    documents it). ``matrix (k, k)`` float32, ``k >= 1``. Returns ``(inverse, singular)``."""
+    a = matrix.copy()
+    k = a.shape[0]
+    one = np.float32(1)
+    scale = np.empty(k, np.float32)
+    for i in range(k):
+        big = np.float32(0)
+        for j in range(k):
+            v = abs(a[i, j])
+            if v > big:  # NaN never wins
+                big = v
+        if big == 0:
+            return matrix.copy(), True
+        scale[i] = one / big
+    perm = np.zeros(k, np.int64)
+    singular = False
+    for j in range(k):
+        for m in range(j):
+            amj = a[m, j]
+            for i in range(m + 1, k):
+                a[i, j] = a[i, j] - a[i, m] * amj
+        imax = -1
+        best = np.float32(0)
+        for i in range(j, k):
+            dum = scale[i] * abs(a[i, j])
+            if dum == dum and (imax < 0 or dum >= best):  # the last maximum of the finite ones
+                best = dum
+                imax = i
+        if imax < 0:
+            imax = 0
+        if imax != j:
+            for c in range(k):
+                tmp = a[imax, c]
+                a[imax, c] = a[j, c]
+                a[j, c] = tmp
+            scale[imax] = scale[j]
+        perm[j] = imax
+        if a[j, j] == 0:
+            a[j, j] = np.float32(1e-20)
+            singular = True
+        if j != k - 1:
+            inv = one / a[j, j]
+            for i in range(j + 1, k):
+                a[i, j] = a[i, j] * inv
+    b = np.eye(k, dtype=np.float32)
+    first = np.zeros(k, np.int64)  # the reference's 'ii', per right-hand side (column)
+    s = np.empty(k, np.float32)
+    for i in range(k):
+        p = perm[i]
+        for c in range(k):
+            s[c] = b[p, c]
+        for c in range(k):
+            b[p, c] = b[i, c]
+        for c in range(k):
+            v = s[c]
+            if first[c] != 0:
+                for jj in range(first[c] - 1, i):
+                    v = v - a[i, jj] * b[jj, c]
+            elif v != 0:
+                first[c] = i + 1
+            b[i, c] = v
+    for i in range(k - 1, -1, -1):
+        for c in range(k):
+            v = b[i, c]
+            for jj in range(i + 1, k):
+                v = v - a[i, jj] * b[jj, c]
+            b[i, c] = v / a[i, i]
+    return b, singular
+
+
+@njit(cache=True, nogil=True)
+def psd_table(rows, cols, values, n_psd):  # pragma: no cover - compiled
+    """The PSD matrix (6.1) by PSD: entry ``e`` puts column ``cols[e]`` into PSD ``rows[e]``
+    (0-based in the PSD block; others ignored) and multiplies its weight (from 1.0, in entry
+    order) by ``values[e]``. Returns ``(columns (P, width) int64, arity (P,), weights (P,) float32)``."""
+    arity = np.zeros(n_psd, np.int64)
+    for e in range(len(rows)):
+        if 0 <= rows[e] < n_psd:
+            arity[rows[e]] += 1
+    width = 0
+    for k in range(n_psd):
+        width = max(width, arity[k])
+    columns = np.zeros((n_psd, width), np.int64)
+    weights = np.zeros(n_psd, np.float32)
+    filled = np.zeros(n_psd, np.int64)
+    for e in range(len(rows)):
+        k = rows[e]
+        if 0 <= k < n_psd:
+            weights[k] = (weights[k] if filled[k] else np.float32(1)) * values[e]
+            columns[k, filled[k]] = cols[e]
+            filled[k] += 1
+    return columns, arity, weights
