@@ -23,27 +23,30 @@ def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, ou
     reordered so that every LOD uses a prefix (:func:`dnarig.rig.kernels.lod_column_order`).
     ``lods (L,)``: rows per LOD. Only what LODs ``>= first_lod`` use is kept.
 
-    Appends to the flat arrays of ``out`` (values, input controls, output slots) at positions
-    ``at`` (advanced in place) and returns ``(R, C, rows (L,), cols (L,))``."""
+    Appends to the flat arrays of ``out`` (linear and quaternion values, input controls, output
+    slots) at positions ``at`` (advanced in place) and returns ``(R, C, rows (L,), cols (L,))``."""
     n_rows, n_cols = matrix.shape
     n_lods = len(lods)
     idx = np.empty(n_rows, np.int64)
-    first = np.full(n_cols, -1, np.int64)  # position (among kept rows) of each column's first value
+    position = np.full(n_rows, -1, np.int64)  # among the kept rows
     kept = 0
-    for r in range(n_rows):
+    for r in range(n_rows):  # a row is kept when it has a value: stop at the first
         if is_quat[r] != want:
             continue
         t = thr[r]
-        row = matrix[r]
-        hit = 0
-        for c in range(n_cols):  # branch-free, so that it vectorises
-            nz = abs(row[c]) > t
-            hit |= nz
-            f = first[c]
-            first[c] = kept if (f < 0) & nz else f
-        if hit:
-            idx[kept] = r
-            kept += 1
+        for c in range(n_cols):
+            if abs(matrix[r, c]) > t:
+                idx[kept] = r
+                position[r] = kept
+                kept += 1
+                break
+    first = np.full(n_cols, -1, np.int64)  # position of each column's first row with a value
+    for c in range(n_cols):
+        for k in range(kept):
+            r = idx[k]
+            if abs(matrix[r, c]) > thr[r]:
+                first[c] = k
+                break
     rows = np.zeros(n_lods, np.int64)
     for lod in range(n_lods):
         n = 0
@@ -69,8 +72,9 @@ def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, ou
     for lod in range(n_lods):
         rows[lod] = min(rows[lod], r_keep)
         cols[lod] = min(cols[lod], c_keep)
-    values, ins, outs = out
-    v0, i0, o0 = at[0], at[1], at[2]
+    values = out[1] if want else out[0]
+    ins, outs = out[2], out[3]
+    v0, i0, o0 = at[1 if want else 0], at[2], at[3]
     ordered = np.empty(c_keep, np.int64)
     for j in range(c_keep):
         ordered[j] = col_idx[order[j]]
@@ -81,15 +85,15 @@ def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, ou
         base = v0 + i * c_keep
         for j in range(c_keep):
             values[base + j] = src[ordered[j]]
-    at[0] += r_keep * c_keep
-    at[1] += c_keep
-    at[2] += r_keep
+    at[1 if want else 0] += r_keep * c_keep
+    at[2] += c_keep
+    at[3] += r_keep
     return r_keep, c_keep, rows, cols
 
 
 @njit(cache=True, nogil=True)
 def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, lods, quaternion_joint, thresholds,
-                 first_lod):  # pragma: no cover - compiled
+                 first_lod, padding):  # pragma: no cover - compiled
     """Split every joint group into its linear and quaternion parts (``_split_part``), in one call.
 
     Group ``g``: ``values[value_at[g]:value_at[g + 1]]`` row-major ``(n_out[g], inputs)``, its
@@ -97,13 +101,15 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
     ``outputs[output_at[g]:...]``, rows per LOD ``lods[g]``. A row's rotation is a quaternion
     part row when ``quaternion_joint[joint]``; ``thresholds`` (translation, rotation, scale).
 
-    Returns the parts' flat ``values`` (float32), ``inputs`` and ``outputs``, and per group and
+    Returns the parts' flat values (float32: the linear parts', then ``padding`` zeros, and the
+    quaternion parts'), ``inputs`` and ``outputs``, and per group and
     part (linear 0, quaternion 1) ``shape (G, 2, 2)``, ``rows``/``cols (G, 2, L)`` and
     ``present (G, 2)`` (the group has rows of that kind); ``bad >= 0``: a group whose output
     joint is past ``quaternion_joint`` (nothing else is valid then)."""
     n_groups, n_lods = lods.shape
-    out = (np.empty(len(values), np.float32), np.empty(2 * len(inputs), np.int64), np.empty(len(outputs), np.int64))
-    at = np.zeros(3, np.int64)
+    out = (np.empty(len(values) + padding, np.float32), np.empty(len(values), np.float32),
+           np.empty(2 * len(inputs), np.int64), np.empty(len(outputs), np.int64))
+    at = np.zeros(4, np.int64)
     shape = np.zeros((n_groups, 2, 2), np.int64)
     rows = np.zeros((n_groups, 2, n_lods), np.int64)
     cols = np.zeros((n_groups, 2, n_lods), np.int64)
@@ -131,7 +137,8 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
                 shape[g, part, 1] = c_keep
                 rows[g, part] = part_rows
                 cols[g, part] = part_cols
-    return (out[0][:at[0]], out[1][:at[1]], out[2][:at[2]]), shape, rows, cols, present, -1
+    out[0][at[0]:at[0] + padding] = 0
+    return (out[0][:at[0] + padding], out[1][:at[1]], out[2][:at[2]], out[3][:at[3]]), shape, rows, cols, present, -1
 
 
 @njit(cache=True, nogil=True)

@@ -10,7 +10,7 @@ that every LOD uses a prefix of rows and columns: switching LOD only changes two
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -57,10 +57,13 @@ def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
 
 
 def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod_count: int,
-                 thresholds: Sequence[float], first_lod: int = 0) -> list[tuple[GroupPart, GroupPart]]:
+                 thresholds: Sequence[float], first_lod: int = 0,
+                 packed: Optional[list] = None) -> list[tuple[GroupPart, GroupPart]]:
     """:func:`split_group` of every group, in one compiled pass (:func:`compile_kernels.split_groups`).
     A group's rows are its first ``lods[0]`` (LOD 0's); a rotation row is a quaternion row when
-    ``quaternion_joint[joint]``. The parts' arrays are views of a few flat arrays."""
+    ``quaternion_joint[joint]``. The parts' arrays are views of a few flat arrays; ``packed``, if
+    given, receives the linear parts' matrices one after another, padded as
+    :class:`LinearGroups` keeps them (its ``values``)."""
     groups = list(groups)
     n = len(groups)
     n_out = np.array([len(g.output_indices) for g in groups], np.int64)
@@ -85,16 +88,19 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
     if lod_count and not 0 <= first_lod < lod_count and (np.minimum(lods[:, 0], n_out) > 0).any():
         raise IndexError(f"first LOD {first_lod} out of range for {lod_count} LODs")
     quaternion_joint = np.asarray(quaternion_joint, np.bool_)
-    (values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
+    (*values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
         flat([np.asarray(g.values).reshape(-1) for g in groups], F32), starts(sizes), n_out,
         flat([g.input_indices for g in groups], np.int64), starts(n_in),
         flat([g.output_indices for g in groups], np.int64), starts(n_out), lods, quaternion_joint,
-        np.asarray(thresholds, F32), first_lod)
+        np.asarray(thresholds, F32), first_lod, joint_kernels.JOINT_VALUE_PADDING)
+    linear_values, quaternion_values = values
+    if packed is not None:
+        packed.append(linear_values)
     if bad >= 0:
         joints = np.asarray(groups[bad].output_indices, np.int64)[:lods[bad, 0]] // 9
         raise IndexError(f"index {int(joints.max())} is out of bounds for axis 0 with size {len(quaternion_joint)}")
     out = []
-    at_v = at_i = at_o = 0
+    at_v, at_i, at_o = [0, 0], 0, 0
     shape_l, present_l = shape.tolist(), present.tolist()
     for g in range(n):
         pair = []
@@ -105,9 +111,10 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
                 pair.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
                 continue
             r, c = shape_l[g][part]
-            pair.append(GroupPart(values[at_v:at_v + r * c].reshape(r, c), inputs[at_i:at_i + c],
+            v = at_v[part]
+            pair.append(GroupPart(values[part][v:v + r * c].reshape(r, c), inputs[at_i:at_i + c],
                                   outputs[at_o:at_o + r], rows[g, part], cols[g, part]))
-            at_v, at_i, at_o = at_v + r * c, at_i + c, at_o + r
+            at_v[part], at_i, at_o = v + r * c, at_i + c, at_o + r
         out.append((pair[0], pair[1]))
     return out
 
@@ -140,7 +147,9 @@ class LinearGroups:
     """
 
     def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True,
-                 storage: str = "float32") -> None:
+                 storage: str = "float32", packed: Optional[np.ndarray] = None) -> None:
+        """``packed``: the parts' matrices already laid out as :attr:`values` are (float32),
+        as :func:`split_groups` gives them, so that they are not copied again."""
         self.layout = layout
         self.storage = storage
         self.parts = [p for p in parts if len(p.outputs)]
@@ -151,8 +160,10 @@ class LinearGroups:
 
         ps = self.parts
         # row-major parts, then the zeros that the kernel's vector loads may read past the last row
-        self.values = joint_kernels.encode_values(np.concatenate(
-            [p.matrix.reshape(-1) for p in ps] + [np.zeros(joint_kernels.JOINT_VALUE_PADDING, F32)]), storage)
+        values = packed if packed is not None else np.concatenate(
+            [p.matrix.reshape(-1) for p in ps] + [np.zeros(joint_kernels.JOINT_VALUE_PADDING, F32)], dtype=F32)
+        # float32 is kept as it is (encoding would only check a range that float32 always has)
+        self.values = values if storage == "float32" else joint_kernels.encode_values(values, storage)
         self.value_offsets = offsets([p.matrix.size for p in ps])
         self.n_cols = np.array([p.matrix.shape[1] for p in ps], np.int64)
         self.inputs = np.concatenate([p.inputs for p in ps]).astype(np.int64) if ps else np.zeros(0, np.int64)
@@ -163,6 +174,10 @@ class LinearGroups:
         self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
         self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
         self.lods = lods
+        # part of every input, and its position in the part (LOD l registers those < cols[part, l])
+        n_in = np.diff(self.input_offsets)
+        self._input_part = np.repeat(np.arange(len(ps)), n_in)
+        self._input_position = np.arange(len(self.inputs)) - np.repeat(self.input_offsets[:-1], n_in)
         # spread the parts over threads where a LOD has enough work, if outputs are disjoint
         # (else "the later group wins" needs the serial order) and the machine allows it
         disjoint = len(np.unique(self.targets)) == len(self.targets)
@@ -183,7 +198,8 @@ class LinearGroups:
                                for lod in range(lods)]
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
-        return [p.registered_inputs(lod) for p in self.parts]
+        """The controls the parts read at ``lod`` (one array; they count for the PSDs, 6.2)."""
+        return [self.inputs[self._input_position < self.cols[self._input_part, lod]]]
 
     def kernel_arguments(self) -> tuple:
         """The packed arrays the kernel takes after ``(controls, out, out_offset, lod, lods, begin, end)``."""
@@ -279,7 +295,8 @@ def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], fi
     """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
     jbmd = dna.joint_behavior_metadata
     quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
+    packed: list = []
     parts = split_groups(dna.behavior.joint_groups if dna.behavior else [], quat, layout.lod_count, thresholds,
-                         first_lod)
+                         first_lod, packed)
     linear, quaternion = [p[0] for p in parts], [p[1] for p in parts]
-    return LinearGroups(linear, layout, parallel, storage), QuaternionGroups(quaternion, layout)
+    return LinearGroups(linear, layout, parallel, storage, packed[0]), QuaternionGroups(quaternion, layout)
