@@ -259,8 +259,16 @@ class NumArray(Codec):
 ARR_U16, ARR_U32, ARR_F32 = NumArray("u2"), NumArray("u4"), NumArray("f4")
 
 
+#: lists at least this long are decoded in bulk (:func:`read_bulk`); shorter ones element by element
+BULK_MIN = 8
+
+
 class ListOf(Codec):
-    """``T[]`` of non-numeric elements (strings, records, nested arrays)."""
+    """``T[]`` of non-numeric elements (strings, records, nested arrays).
+
+    Long lists of strings, of numeric arrays, or of records made only of numeric arrays are
+    decoded in bulk (:func:`read_bulk`); malformed ones are read again element by element, so
+    that the error names the exact element and field."""
 
     min_size = 4
 
@@ -268,7 +276,13 @@ class ListOf(Codec):
         self.elem = elem
 
     def read(self, cur: Cursor) -> list:
+        start = cur.pos
         n = cur.count(self.elem.min_size)
+        if n >= BULK_MIN:
+            items = read_bulk(cur, self.elem, n)
+            if items is not None:
+                return items
+            cur.pos = start + 4
         read = self.elem.read
         return [read(cur) for _ in range(n)]
 
@@ -490,6 +504,64 @@ def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype
     raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
     gather(data, starts, counts, dtype.itemsize, raw)
     return raw.view(dtype)
+
+
+def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
+    """The count-prefixed columns of ``elem`` as ``(name, big-endian dtype)`` (name ``None`` for
+    a string or a bare array), or None when it is not made of them alone."""
+    if isinstance(elem, Str):
+        return [(None, np.dtype("u1"))]
+    if type(elem) is NumArray:
+        return [(None, elem.be)]
+    if type(elem) is Record and not elem.sized:
+        specs = [f for f in elem.specs if f.since <= layout]
+        if specs and all(type(f.codec) is NumArray and f.skip is None for f in specs):
+            return [(f.name, f.codec.be) for f in specs]
+    return None
+
+
+def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
+    """``n`` elements of ``elem`` from the cursor, decoded at once, or None (cursor unmoved past
+    the count) when ``elem`` is not made of count-prefixed arrays alone or the data is malformed.
+
+    One compiled walk finds (and bounds-checks) every array; each is then copied out,
+    native-endian, in one numpy call (an array of its own, as the element-wise reader gives)."""
+    columns = _bulk_columns(elem, cur.ctx.layout)
+    if columns is None:
+        return None
+    try:
+        data, starts, counts, end = walk_ragged(cur, n, [d.itemsize for _, d in columns])
+    except DNAFormatError:
+        return None
+    if columns[0][0] is None and columns[0][1].itemsize == 1 and isinstance(elem, Str):
+        buf = cur.buf
+        cur.pos = end
+        return [_decode(bytes(buf[a:a + m])) for a, m in zip(starts[0].tolist(), counts[0].tolist())]
+    split = []
+    frombuffer, buf = np.frombuffer, cur.buf
+    for c, (_, dtype) in enumerate(columns):
+        native = dtype.newbyteorder("=")
+        split.append([frombuffer(buf, dtype, m, a).astype(native)
+                      for a, m in zip(starts[c].tolist(), counts[c].tolist())])
+    cur.pos = end
+    if columns[0][0] is None:
+        return split[0]
+    return make_records(elem.cls, [name for name, _ in columns], split)
+
+
+def make_records(cls: type, names: Sequence[str], columns: Sequence[Sequence[Any]]) -> list:
+    """``cls`` instances (model dataclasses) whose fields ``names`` take the values of
+    ``columns`` (one sequence per name, element ``i`` for instance ``i``); fields not named
+    keep their defaults."""
+    if tuple(names) == tuple(f.name for f in dataclasses.fields(cls)):
+        return [cls(*fields) for fields in zip(*columns)]
+    out = []
+    for fields in zip(*columns):
+        obj = cls()
+        for name, value in zip(names, fields):
+            setattr(obj, name, value)
+        out.append(obj)
+    return out
 
 
 def as_stored(a: Any, dtype: np.dtype) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from dnarig.dna.codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
-                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
+                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, make_records, StrPair, StructArray, Tuple, Wrapped,
                      gather_items, pack_ragged, spec, walk_ragged)
 from dnarig.errors import DNAFormatError
 
@@ -236,8 +236,9 @@ class _TargetList(ListOf):
         d_off = np.concatenate(([0], np.cumsum(k))).tolist()
         v_off = np.concatenate(([0], np.cumsum(counts[3]))).tolist()
         cur.pos = pos
-        return [BlendShapeTarget(deltas[d_off[t]:d_off[t + 1]], vertices[v_off[t]:v_off[t + 1]], channels[t])
-                for t in range(n)]
+        return make_records(BlendShapeTarget, ("deltas", "vertex_indices", "blend_shape_channel_index"),
+                            ([deltas[d_off[t]:d_off[t + 1]] for t in range(n)],
+                             [vertices[v_off[t]:v_off[t + 1]] for t in range(n)], channels))
 
     def write(self, out: bytearray, value: list) -> None:
         channels = np.array([int(t.blend_shape_channel_index) for t in value], np.int64)

@@ -76,13 +76,17 @@ def hierarchy_levels(parents: np.ndarray) -> list[np.ndarray]:
         raise ValueError("joint parent index out of range")
     depth = np.full(n, -1, np.int64)
     current = np.flatnonzero(parents < 0)
+    parent_slot = np.where(parents < 0, n, parents)  # roots look at slot n, never in a level
+    in_level = np.zeros(n + 1, bool)
     levels: list[np.ndarray] = []
     d = 0
     while current.size:
         depth[current] = d
         levels.append(current)
         d += 1
-        current = np.flatnonzero(np.isin(parents, current) & (depth < 0))
+        in_level[:] = False
+        in_level[current] = True
+        current = np.flatnonzero(in_level[parent_slot] & (depth < 0))
     if np.any(depth < 0):
         raise ValueError("joint hierarchy has a cycle (or joints unreachable from a root)")
     return levels

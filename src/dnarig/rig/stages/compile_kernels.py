@@ -17,15 +17,15 @@ __all__ = ["split_groups", "lu_inverse_f32", "psd_table"]
 
 
 @njit(cache=True, nogil=True)
-def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, out, at):  # pragma: no cover - compiled
-    """One part of a joint group (7.2, 7.3): the rows of ``matrix (rows, cols)`` float32 whose
+def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod, inputs, outputs, out, at):  # pragma: no cover - compiled
+    """One part of a joint group (7.2, 7.3): the rows of the row-major ``(n_rows, n_cols)``
+    float32 matrix at ``flat[base:]`` whose
     ``is_quat`` equals ``want``, pruned where no ``|value| > thr[row]``, and the columns they use,
     reordered so that every LOD uses a prefix (:func:`dnarig.rig.kernels.lod_column_order`).
     ``lods (L,)``: rows per LOD. Only what LODs ``>= first_lod`` use is kept.
 
     Appends to the flat arrays of ``out`` (linear and quaternion values, input controls, output
     slots) at positions ``at`` (advanced in place) and returns ``(R, C, rows (L,), cols (L,))``."""
-    n_rows, n_cols = matrix.shape
     n_lods = len(lods)
     idx = np.empty(n_rows, np.int64)
     position = np.full(n_rows, -1, np.int64)  # among the kept rows
@@ -34,8 +34,9 @@ def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, ou
         if is_quat[r] != want:
             continue
         t = thr[r]
+        row = base + r * n_cols
         for c in range(n_cols):
-            if abs(matrix[r, c]) > t:
+            if abs(flat[row + c]) > t:
                 idx[kept] = r
                 position[r] = kept
                 kept += 1
@@ -44,7 +45,7 @@ def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, ou
     for c in range(n_cols):
         for k in range(kept):
             r = idx[k]
-            if abs(matrix[r, c]) > thr[r]:
+            if abs(flat[base + r * n_cols + c]) > thr[r]:
                 first[c] = k
                 break
     rows = np.zeros(n_lods, np.int64)
@@ -81,10 +82,10 @@ def _split_part(matrix, thr, is_quat, want, lods, first_lod, inputs, outputs, ou
         ins[i0 + j] = inputs[ordered[j]]
     for i in range(r_keep):
         outs[o0 + i] = outputs[idx[i]]
-        src = matrix[idx[i]]
-        base = v0 + i * c_keep
+        src = base + idx[i] * n_cols
+        dst = v0 + i * c_keep
         for j in range(c_keep):
-            values[base + j] = src[ordered[j]]
+            values[dst + j] = flat[src + ordered[j]]
     at[1 if want else 0] += r_keep * c_keep
     at[2] += c_keep
     at[3] += r_keep
@@ -117,7 +118,6 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
     for g in range(n_groups):
         n_cols = input_at[g + 1] - input_at[g]
         n_rows = min(lods[g, 0], n_out[g]) if n_lods else 0
-        matrix = values[value_at[g]:value_at[g] + n_rows * n_cols].reshape((n_rows, n_cols))
         outs = outputs[output_at[g]:output_at[g] + n_rows]
         is_quat = np.empty(n_rows, np.bool_)
         thr = np.empty(n_rows, np.float32)
@@ -131,7 +131,7 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
         for part in range(2):
             if present[g, part]:
                 r_keep, c_keep, part_rows, part_cols = _split_part(
-                    matrix, thr, is_quat, part == 1, lods[g], first_lod, inputs[input_at[g]:input_at[g + 1]],
+                    values, value_at[g], n_rows, n_cols, thr, is_quat, part == 1, lods[g], first_lod, inputs[input_at[g]:input_at[g + 1]],
                     outs, out, at)
                 shape[g, part, 0] = r_keep
                 shape[g, part, 1] = c_keep
