@@ -520,6 +520,19 @@ def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
     return None
 
 
+def _strings(data: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> list:
+    """The strings at ``data[starts[i]:starts[i] + counts[i]]``: ASCII ones (the usual case)
+    decoded in one go and sliced, others one by one as :class:`Str` does."""
+    blob = gather_items(data, starts, counts, np.dtype("u1"))
+    if not (blob >= 0x80).any():
+        text = blob.tobytes().decode("ascii")
+        at = np.zeros(len(counts) + 1, np.int64)
+        np.cumsum(counts, out=at[1:])
+        at = at.tolist()
+        return [text[at[i]:at[i + 1]] for i in range(len(counts))]
+    return [_decode(data[a:a + m].tobytes()) for a, m in zip(starts.tolist(), counts.tolist())]
+
+
 def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     """``n`` elements of ``elem`` from the cursor, decoded at once, or None (cursor unmoved past
     the count) when ``elem`` is not made of count-prefixed arrays alone or the data is malformed.
@@ -533,10 +546,9 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
         data, starts, counts, end = walk_ragged(cur, n, [d.itemsize for _, d in columns])
     except DNAFormatError:
         return None
-    if columns[0][0] is None and columns[0][1].itemsize == 1 and isinstance(elem, Str):
-        buf = cur.buf
+    if isinstance(elem, Str):
         cur.pos = end
-        return [_decode(bytes(buf[a:a + m])) for a, m in zip(starts[0].tolist(), counts[0].tolist())]
+        return _strings(data, starts[0], counts[0])
     split = []
     frombuffer, buf = np.frombuffer, cur.buf
     for c, (_, dtype) in enumerate(columns):

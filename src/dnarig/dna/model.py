@@ -203,10 +203,37 @@ class BlendShapeTarget:
     blend_shape_channel_index: int = spec("blendShapeChannelIndex", U16)
 
 
+class PendingTargets:
+    """A mesh's blend shape targets as read: every delta ``(D, 3)`` float32, vertex index
+    ``(V,)`` uint32 and channel ``(T,)`` uint16 in one array each, with the per-target counts.
+    :class:`Mesh` turns it into its ``BlendShapeTarget`` list the first time
+    ``blend_shape_targets`` is used; each target then holds (writable, disjoint) views of
+    these arrays."""
+
+    __slots__ = ("deltas", "vertices", "channels", "delta_counts", "vertex_counts")
+
+    def __init__(self, deltas: np.ndarray, vertices: np.ndarray, channels: np.ndarray,
+                 delta_counts: np.ndarray, vertex_counts: np.ndarray) -> None:
+        self.deltas, self.vertices, self.channels = deltas, vertices, channels
+        self.delta_counts, self.vertex_counts = delta_counts, vertex_counts
+
+    def __len__(self) -> int:
+        return len(self.channels)
+
+    def targets(self) -> list:
+        d_off = np.concatenate(([0], np.cumsum(self.delta_counts))).tolist()
+        v_off = np.concatenate(([0], np.cumsum(self.vertex_counts))).tolist()
+        deltas, vertices, n = self.deltas, self.vertices, len(self.channels)
+        return make_records(BlendShapeTarget, ("deltas", "vertex_indices", "blend_shape_channel_index"),
+                            ([deltas[d_off[t]:d_off[t + 1]] for t in range(n)],
+                             [vertices[v_off[t]:v_off[t + 1]] for t in range(n)], self.channels.tolist()))
+
+
 class _TargetList(ListOf):
     """``BlendShapeTarget[]`` in one compiled pass each way. Reading walks every target's
-    counts, decodes all deltas and vertex indices at once and gives each target views of
-    them; writing encodes all targets into one buffer. Malformed data is left to the generic
+    counts and decodes all deltas, vertex indices and channels at once (a
+    :class:`PendingTargets`, which the mesh turns into targets when they are first used);
+    writing encodes all targets into one buffer. Malformed data is left to the generic
     reader, which names the exact field."""
 
     #: deltas xs, ys, zs (f32) and vertexIndices (u32), then a u16 channel index per target
@@ -232,13 +259,9 @@ class _TargetList(ListOf):
             deltas[:, c] = gather_items(data, starts[c], k, self._F4)
         vertices = gather_items(data, starts[3], counts[3], self._U4).astype(np.uint32)
         chan_at = starts[3] + 4 * counts[3]
-        channels = ((data[chan_at].astype(np.uint16) << 8) | data[chan_at + 1]).tolist()
-        d_off = np.concatenate(([0], np.cumsum(k))).tolist()
-        v_off = np.concatenate(([0], np.cumsum(counts[3]))).tolist()
+        channels = (data[chan_at].astype(np.uint16) << 8) | data[chan_at + 1]
         cur.pos = pos
-        return make_records(BlendShapeTarget, ("deltas", "vertex_indices", "blend_shape_channel_index"),
-                            ([deltas[d_off[t]:d_off[t + 1]] for t in range(n)],
-                             [vertices[v_off[t]:v_off[t + 1]] for t in range(n)], channels))
+        return PendingTargets(deltas, vertices, channels, k, counts[3])
 
     def write(self, out: bytearray, value: list) -> None:
         channels = np.array([int(t.blend_shape_channel_index) for t in value], np.int64)
@@ -277,6 +300,27 @@ class Mesh:
     skin_weights: SkinWeights = spec("skinWeights", RaggedList([("weights", "f4"), ("jointIndices", "u2")],
                                                                SkinWeights, lambda s: (s.weights, s.joint_indices)))
     blend_shape_targets: list = spec("blendShapeTargets", _TargetList(), skip="blend_shapes")
+
+    # A read mesh keeps its targets as one :class:`PendingTargets` until ``blend_shape_targets``
+    # is first used: then (and only then) the list of ``BlendShapeTarget`` objects is made and
+    # stored like any other attribute. Assigning the attribute replaces any pending targets.
+    def __setattr__(self, name: str, value: object) -> None:
+        if name == "blend_shape_targets":
+            held = self.__dict__
+            held.pop("_pending_targets", None)
+            if isinstance(value, PendingTargets):
+                held.pop(name, None)
+                held["_pending_targets"] = value
+                return
+        object.__setattr__(self, name, value)
+
+    def __getattr__(self, name: str) -> object:  # called only for attributes not set
+        if name == "blend_shape_targets":
+            pending = self.__dict__.get("_pending_targets")
+            if pending is not None:
+                self.blend_shape_targets = targets = pending.targets()
+                return targets
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 MESH = Record(Mesh, sized=True, end_offset_in_v21=True)
