@@ -14,10 +14,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["walk", "gather", "scatter"]
+from dnarig.dna.codecs import COUNT_CUT, ITEMS_CUT, OK, TAIL_CUT  # ``walk`` status codes
 
-#: ``walk`` status codes
-OK, COUNT_CUT, ITEMS_CUT, TAIL_CUT = 0, 1, 2, 3
+__all__ = ["walk", "gather", "scatter"]
 
 
 @njit(cache=True, nogil=True)

@@ -478,6 +478,34 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.repeat(starts - offsets[:-1], lengths) + np.arange(offsets[-1])
 
 
+#: ``walk`` status codes (as :mod:`dnarig.dna.codec_kernels` returns them)
+OK, COUNT_CUT, ITEMS_CUT, TAIL_CUT = 0, 1, 2, 3
+#: lists of at most this many elements are walked in Python (a compiled call costs more)
+SMALL_WALK = 32
+
+
+def _walk_small(buf: Any, pos: int, end: int, n: int, sizes: Sequence[int], tail: int) -> tuple:
+    """:func:`dnarig.dna.codec_kernels.walk` for short lists, in Python (same results)."""
+    k = len(sizes)
+    starts = np.zeros((k, n), np.int64)
+    counts = np.zeros((k, n), np.int64)
+    unpack = _U32.unpack_from
+    for i in range(n):
+        for c in range(k):
+            if pos + 4 > end:
+                return starts, counts, pos, COUNT_CUT, pos, 0, c
+            (m,) = unpack(buf, pos)
+            if pos + 4 + m * sizes[c] > end:
+                return starts, counts, pos, ITEMS_CUT, pos, m, c
+            starts[c, i] = pos + 4
+            counts[c, i] = m
+            pos += 4 + m * sizes[c]
+        if pos + tail > end:
+            return starts, counts, pos, TAIL_CUT, pos, 0, k
+        pos += tail
+    return starts, counts, pos, OK, pos, 0, 0
+
+
 def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
     """Walk ``n`` elements from the cursor, each ``len(sizes)`` count-prefixed arrays (items
     of ``sizes[c]`` bytes) then ``tail`` fixed bytes, in one compiled pass bounds-checked
@@ -486,9 +514,12 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
     Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
     of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
     Raises :class:`DNAFormatError` at the first count the data cannot hold."""
-    from dnarig.dna.codec_kernels import COUNT_CUT, ITEMS_CUT, walk
     data = np.frombuffer(cur.buf, np.uint8)
-    starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+    if n <= SMALL_WALK:
+        starts, counts, end, status, at, m, c = _walk_small(cur.buf, cur.pos, cur.end, n, sizes, tail)
+    else:
+        from dnarig.dna.codec_kernels import walk
+        starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
     if status == COUNT_CUT:
         raise cur.fail("expected an element count, reached the end of the data", at)
     if status == ITEMS_CUT:
@@ -500,6 +531,10 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
 
 def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
+    if len(starts) <= SMALL_WALK:
+        size = dtype.itemsize
+        parts = [data[a:a + m * size] for a, m in zip(starts.tolist(), counts.tolist())]
+        return (np.concatenate(parts) if parts else np.zeros(0, np.uint8)).view(dtype)
     from dnarig.dna.codec_kernels import gather
     raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
     gather(data, starts, counts, dtype.itemsize, raw)
