@@ -587,9 +587,14 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     split = []
     frombuffer, buf = np.frombuffer, cur.buf
     for c, (_, dtype) in enumerate(columns):
-        native = dtype.newbyteorder("=")
-        split.append([frombuffer(buf, dtype, m, a).astype(native)
-                      for a, m in zip(starts[c].tolist(), counts[c].tolist())])
+        sizes = counts[c].tolist()
+        # one native array per column (byte-swapped as it is joined), each element a view of its part
+        values = np.concatenate([frombuffer(buf, dtype, m, a) for a, m in zip(starts[c].tolist(), sizes)],
+                                dtype=dtype.newbyteorder("="))
+        at = [0]
+        for m in sizes:
+            at.append(at[-1] + m)
+        split.append([values[at[i]:at[i + 1]] for i in range(n)])
     cur.pos = end
     if columns[0][0] is None:
         return split[0]

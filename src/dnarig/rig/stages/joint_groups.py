@@ -56,6 +56,25 @@ def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
     return split_groups([group], quaternion_joint, lod_count, thresholds, first_lod)[0]
 
 
+def _joined(arrays: list) -> np.ndarray:
+    """``arrays`` one after another as one float32 array: a view when they already lie so
+    in one array (as the binary reader gives a layer's joint-group values), else a copy."""
+    if arrays and all(a.dtype == F32 and a.flags.c_contiguous for a in arrays):
+        base = arrays[0].base
+        if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == F32 and base.flags.c_contiguous \
+                and all(a.base is base for a in arrays):
+            origin = base.__array_interface__["data"][0]
+            at = (arrays[0].__array_interface__["data"][0] - origin) // 4
+            end = at
+            for a in arrays:
+                if a.__array_interface__["data"][0] != origin + 4 * end:
+                    break
+                end += a.size
+            else:
+                return base[at:end]
+    return np.concatenate(arrays, dtype=F32) if arrays else np.zeros(0, F32)
+
+
 def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod_count: int,
                  thresholds: Sequence[float], first_lod: int = 0,
                  packed: Optional[list] = None) -> list[tuple[GroupPart, GroupPart]]:
@@ -89,7 +108,7 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
         raise IndexError(f"first LOD {first_lod} out of range for {lod_count} LODs")
     quaternion_joint = np.asarray(quaternion_joint, np.bool_)
     (*values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
-        flat([np.asarray(g.values).reshape(-1) for g in groups], F32), starts(sizes), n_out,
+        _joined([np.asarray(g.values).reshape(-1) for g in groups]), starts(sizes), n_out,
         flat([g.input_indices for g in groups], np.int64), starts(n_in),
         flat([g.output_indices for g in groups], np.int64), starts(n_out), lods, quaternion_joint,
         np.asarray(thresholds, F32), first_lod, joint_kernels.JOINT_VALUE_PADDING)
