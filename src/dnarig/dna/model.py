@@ -18,8 +18,8 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from dnarig.dna.codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
-                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, make_records, StrPair, StructArray, Tuple, Wrapped,
-                     gather_items, pack_ragged, spec, walk_ragged)
+                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
+                     gather_items, make_records, pack_ragged, spec, walk_ragged)
 from dnarig.errors import DNAFormatError
 
 VEC3 = Columns(("xs", "ys", "zs"))

@@ -17,7 +17,8 @@ __all__ = ["split_groups", "lu_inverse_f32", "psd_table"]
 
 
 @njit(cache=True, nogil=True)
-def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod, inputs, outputs, out, at):  # pragma: no cover - compiled
+def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod, inputs, outputs, out,
+                at):  # pragma: no cover - compiled
     """One part of a joint group (7.2, 7.3): the rows of the row-major ``(n_rows, n_cols)``
     float32 matrix at ``flat[base:]`` whose
     ``is_quat`` equals ``want``, pruned where no ``|value| > thr[row]``, and the columns they use,
@@ -131,8 +132,8 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
         for part in range(2):
             if present[g, part]:
                 r_keep, c_keep, part_rows, part_cols = _split_part(
-                    values, value_at[g], n_rows, n_cols, thr, is_quat, part == 1, lods[g], first_lod, inputs[input_at[g]:input_at[g + 1]],
-                    outs, out, at)
+                    values, value_at[g], n_rows, n_cols, thr, is_quat, part == 1, lods[g], first_lod,
+                    inputs[input_at[g]:input_at[g + 1]], outs, out, at)
                 shape[g, part, 0] = r_keep
                 shape[g, part, 1] = c_keep
                 rows[g, part] = part_rows
