@@ -259,8 +259,16 @@ class NumArray(Codec):
 ARR_U16, ARR_U32, ARR_F32 = NumArray("u2"), NumArray("u4"), NumArray("f4")
 
 
+#: lists at least this long are decoded in bulk (:func:`read_bulk`); shorter ones element by element
+BULK_MIN = 8
+
+
 class ListOf(Codec):
-    """``T[]`` of non-numeric elements (strings, records, nested arrays)."""
+    """``T[]`` of non-numeric elements (strings, records, nested arrays).
+
+    Long lists of strings, of numeric arrays, or of records made only of numeric arrays are
+    decoded in bulk (:func:`read_bulk`); malformed ones are read again element by element, so
+    that the error names the exact element and field."""
 
     min_size = 4
 
@@ -268,7 +276,13 @@ class ListOf(Codec):
         self.elem = elem
 
     def read(self, cur: Cursor) -> list:
+        start = cur.pos
         n = cur.count(self.elem.min_size)
+        if n >= BULK_MIN:
+            items = read_bulk(cur, self.elem, n)
+            if items is not None:
+                return items
+            cur.pos = start + 4
         read = self.elem.read
         return [read(cur) for _ in range(n)]
 
@@ -464,6 +478,34 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.repeat(starts - offsets[:-1], lengths) + np.arange(offsets[-1])
 
 
+#: ``walk`` status codes (as :mod:`dnarig.dna.codec_kernels` returns them)
+OK, COUNT_CUT, ITEMS_CUT, TAIL_CUT = 0, 1, 2, 3
+#: lists of at most this many elements are walked in Python (a compiled call costs more)
+SMALL_WALK = 32
+
+
+def _walk_small(buf: Any, pos: int, end: int, n: int, sizes: Sequence[int], tail: int) -> tuple:
+    """:func:`dnarig.dna.codec_kernels.walk` for short lists, in Python (same results)."""
+    k = len(sizes)
+    starts = np.zeros((k, n), np.int64)
+    counts = np.zeros((k, n), np.int64)
+    unpack = _U32.unpack_from
+    for i in range(n):
+        for c in range(k):
+            if pos + 4 > end:
+                return starts, counts, pos, COUNT_CUT, pos, 0, c
+            (m,) = unpack(buf, pos)
+            if pos + 4 + m * sizes[c] > end:
+                return starts, counts, pos, ITEMS_CUT, pos, m, c
+            starts[c, i] = pos + 4
+            counts[c, i] = m
+            pos += 4 + m * sizes[c]
+        if pos + tail > end:
+            return starts, counts, pos, TAIL_CUT, pos, 0, k
+        pos += tail
+    return starts, counts, pos, OK, pos, 0, 0
+
+
 def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
     """Walk ``n`` elements from the cursor, each ``len(sizes)`` count-prefixed arrays (items
     of ``sizes[c]`` bytes) then ``tail`` fixed bytes, in one compiled pass bounds-checked
@@ -472,9 +514,12 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
     Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
     of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
     Raises :class:`DNAFormatError` at the first count the data cannot hold."""
-    from dnarig.dna.codec_kernels import COUNT_CUT, ITEMS_CUT, walk
     data = np.frombuffer(cur.buf, np.uint8)
-    starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+    if n <= SMALL_WALK:
+        starts, counts, end, status, at, m, c = _walk_small(cur.buf, cur.pos, cur.end, n, sizes, tail)
+    else:
+        from dnarig.dna.codec_kernels import walk
+        starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
     if status == COUNT_CUT:
         raise cur.fail("expected an element count, reached the end of the data", at)
     if status == ITEMS_CUT:
@@ -486,10 +531,89 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
 
 def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
+    if len(starts) <= SMALL_WALK:
+        size = dtype.itemsize
+        parts = [data[a:a + m * size] for a, m in zip(starts.tolist(), counts.tolist())]
+        return (np.concatenate(parts) if parts else np.zeros(0, np.uint8)).view(dtype)
     from dnarig.dna.codec_kernels import gather
     raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
     gather(data, starts, counts, dtype.itemsize, raw)
     return raw.view(dtype)
+
+
+def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
+    """The count-prefixed columns of ``elem`` as ``(name, big-endian dtype)`` (name ``None`` for
+    a string or a bare array), or None when it is not made of them alone."""
+    if isinstance(elem, Str):
+        return [(None, np.dtype("u1"))]
+    if type(elem) is NumArray:
+        return [(None, elem.be)]
+    if type(elem) is Record and not elem.sized:
+        specs = [f for f in elem.specs if f.since <= layout]
+        if specs and all(type(f.codec) is NumArray and f.skip is None for f in specs):
+            return [(f.name, f.codec.be) for f in specs]
+    return None
+
+
+def _strings(data: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> list:
+    """The strings at ``data[starts[i]:starts[i] + counts[i]]``: ASCII ones (the usual case)
+    decoded in one go and sliced, others one by one as :class:`Str` does."""
+    blob = gather_items(data, starts, counts, np.dtype("u1"))
+    if not (blob >= 0x80).any():
+        text = blob.tobytes().decode("ascii")
+        at = np.zeros(len(counts) + 1, np.int64)
+        np.cumsum(counts, out=at[1:])
+        at = at.tolist()
+        return [text[at[i]:at[i + 1]] for i in range(len(counts))]
+    return [_decode(data[a:a + m].tobytes()) for a, m in zip(starts.tolist(), counts.tolist())]
+
+
+def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
+    """``n`` elements of ``elem`` from the cursor, decoded at once, or None (cursor unmoved past
+    the count) when ``elem`` is not made of count-prefixed arrays alone or the data is malformed.
+
+    One compiled walk finds (and bounds-checks) every array; each is then copied out,
+    native-endian, in one numpy call (an array of its own, as the element-wise reader gives)."""
+    columns = _bulk_columns(elem, cur.ctx.layout)
+    if columns is None:
+        return None
+    try:
+        data, starts, counts, end = walk_ragged(cur, n, [d.itemsize for _, d in columns])
+    except DNAFormatError:
+        return None
+    if isinstance(elem, Str):
+        cur.pos = end
+        return _strings(data, starts[0], counts[0])
+    split = []
+    frombuffer, buf = np.frombuffer, cur.buf
+    for c, (_, dtype) in enumerate(columns):
+        sizes = counts[c].tolist()
+        # one native array per column (byte-swapped as it is joined), each element a view of its part
+        values = np.concatenate([frombuffer(buf, dtype, m, a) for a, m in zip(starts[c].tolist(), sizes)],
+                                dtype=dtype.newbyteorder("="))
+        at = [0]
+        for m in sizes:
+            at.append(at[-1] + m)
+        split.append([values[at[i]:at[i + 1]] for i in range(n)])
+    cur.pos = end
+    if columns[0][0] is None:
+        return split[0]
+    return make_records(elem.cls, [name for name, _ in columns], split)
+
+
+def make_records(cls: type, names: Sequence[str], columns: Sequence[Sequence[Any]]) -> list:
+    """``cls`` instances (model dataclasses) whose fields ``names`` take the values of
+    ``columns`` (one sequence per name, element ``i`` for instance ``i``); fields not named
+    keep their defaults."""
+    if tuple(names) == tuple(f.name for f in dataclasses.fields(cls)):
+        return [cls(*fields) for fields in zip(*columns)]
+    out = []
+    for fields in zip(*columns):
+        obj = cls()
+        for name, value in zip(names, fields):
+            setattr(obj, name, value)
+        out.append(obj)
+    return out
 
 
 def as_stored(a: Any, dtype: np.dtype) -> np.ndarray:

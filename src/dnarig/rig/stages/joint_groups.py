@@ -10,13 +10,14 @@ that every LOD uses a prefix of rows and columns: switching LOD only changes two
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from dnarig.rig import joint_kernels, kernels
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
+from dnarig.rig.stages import compile_kernels
 from dnarig.rig.stages.base import F32, Frame, Layout
 
 
@@ -52,36 +53,89 @@ def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
     """The (linear, quaternion) parts of a group, pruned by ``thresholds`` (translation,
     rotation, scale) and with columns reordered (7.2, 7.3). Only the rows and columns that
     LODs ``>= first_lod`` use are kept (they are prefixes)."""
-    lods = np.asarray(group.lods, np.intp)
-    lods = np.pad(lods, (0, max(lod_count - len(lods), 0)))[:lod_count]
-    n_rows = int(lods[0]) if len(lods) else 0
-    n_cols = len(group.input_indices)
-    matrix = np.asarray(group.values, F32).reshape(len(group.output_indices), n_cols)[:n_rows]
-    outputs = np.asarray(group.output_indices, np.intp)[:n_rows]
-    attribute = outputs % 9
-    is_quat = quaternion_joint[outputs // 9] & (attribute >= 3) & (attribute < 6)
-    thr = np.asarray(thresholds, F32)[attribute // 3]
-    parts = []
-    for mask in (~is_quat, is_quat):
-        idx = np.nonzero(mask)[0]
-        if not len(idx):  # nothing of this kind: an empty part, without touching the matrix
-            empty = np.zeros(0, np.intp)
-            zeros = np.zeros(len(lods), np.intp)
-            parts.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
-            continue
-        rows_of = matrix if len(idx) == len(matrix) else matrix[idx]  # all rows: no copy
-        nz = np.abs(rows_of) > thr[idx, None]
-        keep = nz.any(axis=1)
-        rows = np.array([np.count_nonzero(keep[idx < n]) for n in lods], np.intp)
-        idx, nz = idx[keep], nz[keep]
-        used = nz.any(axis=0)
-        col_idx = np.nonzero(used)[0]
-        order, cols = lod_column_order(nz[:, col_idx], rows)
-        rows, cols = np.minimum(rows, rows[first_lod]), np.minimum(cols, cols[first_lod])
-        idx, col_idx = idx[:rows[first_lod]], col_idx[order][:cols[first_lod]]
-        parts.append(GroupPart(np.ascontiguousarray(matrix[np.ix_(idx, col_idx)]),
-                               np.asarray(group.input_indices, np.intp)[col_idx], outputs[idx], rows, cols))
-    return parts[0], parts[1]
+    return split_groups([group], quaternion_joint, lod_count, thresholds, first_lod)[0]
+
+
+def _joined(arrays: list) -> np.ndarray:
+    """``arrays`` one after another as one float32 array: a view when they already lie so
+    in one array (as the binary reader gives a layer's joint-group values), else a copy."""
+    if arrays and all(a.dtype == F32 and a.flags.c_contiguous for a in arrays):
+        base = arrays[0].base
+        if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == F32 and base.flags.c_contiguous \
+                and all(a.base is base for a in arrays):
+            origin = base.__array_interface__["data"][0]
+            at = (arrays[0].__array_interface__["data"][0] - origin) // 4
+            end = at
+            for a in arrays:
+                if a.__array_interface__["data"][0] != origin + 4 * end:
+                    break
+                end += a.size
+            else:
+                return base[at:end]
+    return np.concatenate(arrays, dtype=F32) if arrays else np.zeros(0, F32)
+
+
+def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod_count: int,
+                 thresholds: Sequence[float], first_lod: int = 0,
+                 packed: Optional[list] = None) -> list[tuple[GroupPart, GroupPart]]:
+    """:func:`split_group` of every group, in one compiled pass (:func:`compile_kernels.split_groups`).
+    A group's rows are its first ``lods[0]`` (LOD 0's); a rotation row is a quaternion row when
+    ``quaternion_joint[joint]``. The parts' arrays are views of a few flat arrays; ``packed``, if
+    given, receives the linear parts' matrices one after another, padded as
+    :class:`LinearGroups` keeps them (its ``values``)."""
+    groups = list(groups)
+    n = len(groups)
+    n_out = np.array([len(g.output_indices) for g in groups], np.int64)
+    n_in = np.array([len(g.input_indices) for g in groups], np.int64)
+    sizes = np.array([np.size(g.values) for g in groups], np.int64)
+    wrong = np.flatnonzero(sizes != n_out * n_in)
+    if len(wrong):
+        k = int(wrong[0])
+        raise ValueError(f"cannot reshape array of size {sizes[k]} into shape ({n_out[k]},{n_in[k]})")
+
+    def flat(arrays: list, dtype) -> np.ndarray:
+        return np.concatenate(arrays, dtype=dtype) if arrays else np.zeros(0, dtype)
+
+    def starts(counts: np.ndarray) -> np.ndarray:
+        return np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+
+    given = [np.asarray(g.lods, np.int64)[:lod_count] for g in groups]
+    lods = np.zeros((n, lod_count), np.int64)
+    n_lods = np.array([len(x) for x in given], np.int64)
+    lods[np.repeat(np.arange(n), n_lods), np.arange(int(n_lods.sum())) - np.repeat(starts(n_lods)[:-1], n_lods)] = \
+        flat(given, np.int64)
+    if lod_count and not 0 <= first_lod < lod_count and (np.minimum(lods[:, 0], n_out) > 0).any():
+        raise IndexError(f"first LOD {first_lod} out of range for {lod_count} LODs")
+    quaternion_joint = np.asarray(quaternion_joint, np.bool_)
+    (*values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
+        _joined([np.asarray(g.values).reshape(-1) for g in groups]), starts(sizes), n_out,
+        flat([g.input_indices for g in groups], np.int64), starts(n_in),
+        flat([g.output_indices for g in groups], np.int64), starts(n_out), lods, quaternion_joint,
+        np.asarray(thresholds, F32), first_lod, joint_kernels.JOINT_VALUE_PADDING)
+    linear_values, quaternion_values = values
+    if packed is not None:
+        packed.append(linear_values)
+    if bad >= 0:
+        joints = np.asarray(groups[bad].output_indices, np.int64)[:lods[bad, 0]] // 9
+        raise IndexError(f"index {int(joints.max())} is out of bounds for axis 0 with size {len(quaternion_joint)}")
+    out = []
+    at_v, at_i, at_o = [0, 0], 0, 0
+    shape_l, present_l = shape.tolist(), present.tolist()
+    for g in range(n):
+        pair = []
+        for part in (0, 1):
+            if not present_l[g][part]:  # nothing of this kind: an empty part
+                empty = np.zeros(0, np.intp)
+                zeros = np.zeros(lod_count, np.intp)
+                pair.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
+                continue
+            r, c = shape_l[g][part]
+            v = at_v[part]
+            pair.append(GroupPart(values[part][v:v + r * c].reshape(r, c), inputs[at_i:at_i + c],
+                                  outputs[at_o:at_o + r], rows[g, part], cols[g, part]))
+            at_v[part], at_i, at_o = v + r * c, at_i + c, at_o + r
+        out.append((pair[0], pair[1]))
+    return out
 
 
 def _first_appearance(joints: np.ndarray) -> np.ndarray:
@@ -112,7 +166,9 @@ class LinearGroups:
     """
 
     def __init__(self, parts: list[GroupPart], layout: Layout, parallel: bool = True,
-                 storage: str = "float32") -> None:
+                 storage: str = "float32", packed: Optional[np.ndarray] = None) -> None:
+        """``packed``: the parts' matrices already laid out as :attr:`values` are (float32),
+        as :func:`split_groups` gives them, so that they are not copied again."""
         self.layout = layout
         self.storage = storage
         self.parts = [p for p in parts if len(p.outputs)]
@@ -123,8 +179,10 @@ class LinearGroups:
 
         ps = self.parts
         # row-major parts, then the zeros that the kernel's vector loads may read past the last row
-        self.values = joint_kernels.encode_values(np.concatenate(
-            [p.matrix.reshape(-1) for p in ps] + [np.zeros(joint_kernels.JOINT_VALUE_PADDING, F32)]), storage)
+        values = packed if packed is not None else np.concatenate(
+            [p.matrix.reshape(-1) for p in ps] + [np.zeros(joint_kernels.JOINT_VALUE_PADDING, F32)], dtype=F32)
+        # float32 is kept as it is (encoding would only check a range that float32 always has)
+        self.values = values if storage == "float32" else joint_kernels.encode_values(values, storage)
         self.value_offsets = offsets([p.matrix.size for p in ps])
         self.n_cols = np.array([p.matrix.shape[1] for p in ps], np.int64)
         self.inputs = np.concatenate([p.inputs for p in ps]).astype(np.int64) if ps else np.zeros(0, np.int64)
@@ -135,6 +193,10 @@ class LinearGroups:
         self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
         self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
         self.lods = lods
+        # part of every input, and its position in the part (LOD l registers those < cols[part, l])
+        n_in = np.diff(self.input_offsets)
+        self._input_part = np.repeat(np.arange(len(ps)), n_in)
+        self._input_position = np.arange(len(self.inputs)) - np.repeat(self.input_offsets[:-1], n_in)
         # spread the parts over threads where a LOD has enough work, if outputs are disjoint
         # (else "the later group wins" needs the serial order) and the machine allows it
         disjoint = len(np.unique(self.targets)) == len(self.targets)
@@ -155,7 +217,8 @@ class LinearGroups:
                                for lod in range(lods)]
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
-        return [p.registered_inputs(lod) for p in self.parts]
+        """The controls the parts read at ``lod`` (one array; they count for the PSDs, 6.2)."""
+        return [self.inputs[self._input_position < self.cols[self._input_part, lod]]]
 
     def kernel_arguments(self) -> tuple:
         """The packed arrays the kernel takes after ``(controls, out, out_offset, lod, lods, begin, end)``."""
@@ -251,9 +314,8 @@ def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], fi
     """Split and compile every joint group of the DNA, keeping what LODs ``>= first_lod`` use."""
     jbmd = dna.joint_behavior_metadata
     quat = (jbmd.rotation_representation(layout.joints) == 1) if jbmd is not None else np.zeros(layout.joints, bool)
-    linear, quaternion = [], []
-    for g in (dna.behavior.joint_groups if dna.behavior else []):
-        lin, qua = split_group(g, quat, layout.lod_count, thresholds, first_lod)
-        linear.append(lin)
-        quaternion.append(qua)
-    return LinearGroups(linear, layout, parallel, storage), QuaternionGroups(quaternion, layout)
+    packed: list = []
+    parts = split_groups(dna.behavior.joint_groups if dna.behavior else [], quat, layout.lod_count, thresholds,
+                         first_lod, packed)
+    linear, quaternion = [p[0] for p in parts], [p[1] for p in parts]
+    return LinearGroups(linear, layout, parallel, storage, packed[0]), QuaternionGroups(quaternion, layout)
