@@ -3,7 +3,7 @@
 # test extras, the Khronos glTF validator (npm, into tools/) and Debian's Chromium for the
 # browser tests, check the package layering (import-linter), then run pytest. The tests read
 # their data from tests/data/ (override the golden corpus with DNARIG_CONFORMANCE). Extra
-# arguments go to pytest.
+# arguments go to pytest, which runs a worker per core (pytest-xdist).
 set -euo pipefail
 cd "$(dirname "$0")"
 PY=${PYTHON:-python3}
@@ -26,4 +26,6 @@ if [ -z "$PY313" ]; then
 fi
 [ -x .venv-blender/bin/python ] || "$PY313" -m venv .venv-blender
 .venv-blender/bin/python -m pip install --quiet --disable-pip-version-check 'bpy==5.3.*' 'pytest>=7'
-exec .venv/bin/python -m pytest -q "$@"
+# one pytest worker per core (DNARIG_TEST_WORKERS overrides; 0 runs in this process), a test
+# file per worker so that module fixtures (clusters, browsers, Blender) are made once
+exec .venv/bin/python -m pytest -q -n "${DNARIG_TEST_WORKERS:-auto}" --dist loadfile "$@"

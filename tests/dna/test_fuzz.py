@@ -50,7 +50,9 @@ CASES = int(os.environ.get("DNARIG_FUZZ_CASES", "120"))
 SEED = int(os.environ.get("DNARIG_FUZZ_SEED", "20240611"))
 BIG = "metahuman_scale_behavior.dna"
 PREFIX = 16 * 1024  # the large file is fuzzed through its first bytes only
-CASE_SECONDS = 5.0  # a single read taking this long counts as a hang
+#: a single read taking this many CPU seconds counts as a hang (CPU time, so that a loaded machine
+#: does not pass for a hang: a loop that never ends burns CPU all the same)
+CASE_SECONDS = 5.0
 
 
 def _small_files() -> list[str]:
@@ -162,7 +164,7 @@ class _Hang(Exception):
 
 
 def _alarm(signum, frame):  # pragma: no cover - only runs when a case hangs
-    raise _Hang(f"no result after {CASE_SECONDS} s")
+    raise _Hang(f"no result after {CASE_SECONDS} CPU s")
 
 
 def check_case(data: bytes, layers: str, unknown: str, via_file: Optional[Path] = None,
@@ -172,9 +174,9 @@ def check_case(data: bytes, layers: str, unknown: str, via_file: Optional[Path] 
     validate a DNA that reads, and write it back."""
     use_alarm = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
     if use_alarm:
-        previous = signal.signal(signal.SIGALRM, _alarm)
-        signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
-    start = time.perf_counter()
+        previous = signal.signal(signal.SIGPROF, _alarm)
+        signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)
+    start = time.process_time()
     try:
         if via_file is not None:
             via_file.write_bytes(data)
@@ -191,9 +193,9 @@ def check_case(data: bytes, layers: str, unknown: str, via_file: Optional[Path] 
         return False, f"{type(e).__name__}: {e}\n{''.join(traceback.format_tb(e.__traceback__)[-3:])}"
     finally:
         if use_alarm:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, previous)
-    elapsed = time.perf_counter() - start
+            signal.setitimer(signal.ITIMER_PROF, 0)
+            signal.signal(signal.SIGPROF, previous)
+    elapsed = time.process_time() - start
     if elapsed > CASE_SECONDS:
         return True, f"slow: {elapsed:.2f} s"
     if not deep:
@@ -274,6 +276,8 @@ import json, resource, sys
 sys.path[:0] = [sys.argv[1], sys.argv[1].rsplit('/', 1)[0]]  # test_fuzz, then support
 import test_fuzz as fz
 config = json.loads(sys.argv[2])
+for name in config["names"]:  # untimed: imports and compiled kernels load before the first timed case
+    fz.check_case((fz.CORPUS / name).read_bytes(), "all", "preserve")
 with open("/proc/self/status") as fh:
     vm = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
 resource.setrlimit(resource.RLIMIT_AS, (vm + (config["limit_mib"] << 20), resource.RLIM_INFINITY))
