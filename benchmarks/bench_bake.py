@@ -84,8 +84,8 @@ def _in_process(clip: Clip, url: str, chunk_frames: int) -> None:
     prepare_group(url, GroupSpec("head/take", clip.frame_count, chunk_frames, tuple(describe(sha, data, 0, outputs)),
                                  {}), force=True)
     for k, start in enumerate(range(0, clip.frame_count, chunk_frames)):
-        bake_chunk(Chunk(url, "head/take", k, start, clip.fps, clip.kind, clip.names,
-                         clip.values[start:start + chunk_frames], 0, outputs, sha), data)
+        frames = min(chunk_frames, clip.frame_count - start)
+        bake_chunk(Chunk(url, "head/take", k, start, frames, 0, outputs, sha), (clip, []), data)
 
 
 def _timed(fn) -> float:

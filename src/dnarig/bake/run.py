@@ -4,15 +4,16 @@ skipped, failures are collected into the summary while the other work completes.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any, Optional, Sequence
 
 from dnarig.anim.bake import OUTPUTS
-from dnarig.bake.inputs import Character, clip_for, load_character, load_take, stem
+from dnarig.bake.inputs import Character, load_character, load_take, stem
 from dnarig.bake.store import GroupSpec, done_chunks, group_path, open_store, prepare_group, store_bytes
-from dnarig.bake.tasks import VERTICES, Chunk, bake_chunk, describe
+from dnarig.bake.tasks import VERTICES, Chunk, bake_chunk, clip_info, describe, prepare_clip
 from dnarig.errors import ClipError
 
 __all__ = ["Summary", "bake_store", "ALL_OUTPUTS", "DEFAULT_OUTPUTS"]
@@ -96,66 +97,18 @@ def bake_store(takes: Sequence[str], dnas: Sequence[str], url: str, *, cluster: 
             characters.append(load_character(path))
         except Exception as exc:
             summary.failures.append({"file": path, "error": f"{type(exc).__name__}: {exc}"})
-    sources = []
-    for path in takes:
-        try:
-            sources.append((path, load_take(path)))
-        except Exception as exc:
-            summary.failures.append({"file": path, "error": f"{type(exc).__name__}: {exc}"})
-    if not characters or not sources:
+    if not characters or not takes:
         summary.seconds = time.perf_counter() - started
         return summary
     from distributed import as_completed
     from tqdm import tqdm
 
-    from dnarig import __version__
     client, local = _client(cluster, workers)
     try:
         summary.dashboard = _dashboard(client)
         if summary.dashboard and log is not None:
             print(f"Dask dashboard: {summary.dashboard}", file=log)
-        scattered = {c.sha256: client.scatter(c.data, broadcast=True, hash=False) for c in characters}
-        layouts = {(c.sha256, lod): client.submit(describe, c.sha256, scattered[c.sha256], lod, outputs, pure=False)
-                   for c in characters for lod in lods}
-        futures = {}
-        for character in characters:
-            for take_path, source in sources:
-                try:
-                    clip, ignored = clip_for(source, character.dna)
-                except Exception as exc:
-                    summary.failures.append({"file": take_path, "dna": character.path,
-                                             "error": f"{type(exc).__name__}: {exc}"})
-                    continue
-                if ignored:
-                    summary.ignored[f"{character.stem}/{stem(take_path)}"] = ignored
-                for lod in lods:
-                    try:
-                        arrays = layouts[(character.sha256, lod)].result()
-                    except Exception as exc:
-                        summary.failures.append({"file": character.path, "error": f"{type(exc).__name__}: {exc}"})
-                        break
-                    spec = GroupSpec(group_path(character.stem, stem(take_path), lod, len(lods) > 1),
-                                     clip.frame_count, chunk_frames, tuple(arrays),
-                                     {"fps": clip.fps, "lod": lod, "frames": clip.frame_count,
-                                      "chunk_frames": chunk_frames, "dnarig_version": __version__,
-                                      "dna_sha256": character.sha256, "dna": stem(character.path),
-                                      "take": stem(take_path), "kind": clip.kind,
-                                      "ignored_controls": ignored})
-                    prepare_group(url, spec, force)
-                    summary.groups.append(spec.path)
-                    done = done_chunks(url, spec.path)
-                    for k in range(spec.chunk_count):
-                        start = k * chunk_frames
-                        values = clip.values[start:start + chunk_frames]
-                        if k in done:
-                            summary.chunks_skipped += 1
-                            summary.frames_skipped += len(values)
-                            continue
-                        task = Chunk(url, spec.path, k, start, clip.fps, clip.kind, clip.names, values, lod,
-                                     outputs, character.sha256)
-                        future = client.submit(bake_chunk, task, scattered[character.sha256], pure=False,
-                                               key=f"bake-{spec.path}-{k}-{character.sha256[:8]}")
-                        futures[future] = (take_path, spec.path, k, len(values))
+        futures = _submit(client, url, characters, takes, lods, outputs, chunk_frames, force, summary)
         total = sum(n for *_, n in futures.values())
         with tqdm(total=total, unit="frame", desc="baking", disable=not progress, file=sys.stderr) as bar:
             for future in as_completed(list(futures)):
@@ -177,3 +130,67 @@ def bake_store(takes: Sequence[str], dnas: Sequence[str], url: str, *, cluster: 
     summary.seconds = time.perf_counter() - started
     summary.store_bytes = store_bytes(url)
     return summary
+
+
+def _submit(client: Any, url: str, characters: Sequence[Character], takes: Sequence[str], lods: tuple[int, ...],
+            outputs: tuple[str, ...], chunk_frames: int, force: bool, summary: Summary) -> dict:
+    """Prepare the store's groups and submit every chunk that is not done; returns ``{future:
+    (take, group, chunk, frames)}``. The takes are read and mapped on the workers (their frames
+    never pass through the client): the client gathers only each clip's frame count, fps, kind and
+    ignored controls. Unusable takes and DNAs go to ``summary.failures``."""
+    from dnarig import __version__
+    scattered = {c.sha256: client.scatter(c.data, broadcast=True, hash=False) for c in characters}
+    layouts = {(c.sha256, lod): client.submit(describe, c.sha256, scattered[c.sha256], lod, outputs, pure=False)
+               for c in characters for lod in lods}
+    sources = {path: client.submit(load_take, os.path.abspath(path), pure=False) for path in takes}
+    prepared = {(c.sha256, path): client.submit(prepare_clip, sources[path], c.sha256, scattered[c.sha256],
+                                                pure=False)
+                for c in characters for path in takes}
+    infos = {key: client.submit(clip_info, future, pure=False) for key, future in prepared.items()}
+    futures: dict = {}
+    broken_takes: set[str] = set()
+    for character in characters:
+        for take_path in takes:
+            try:
+                info = infos[(character.sha256, take_path)].result()
+            except Exception as exc:
+                try:
+                    sources[take_path].result()
+                except Exception:                            # the take itself: report it once
+                    if take_path not in broken_takes:
+                        broken_takes.add(take_path)
+                        summary.failures.append({"file": take_path, "error": f"{type(exc).__name__}: {exc}"})
+                    continue
+                summary.failures.append({"file": take_path, "dna": character.path,
+                                         "error": f"{type(exc).__name__}: {exc}"})
+                continue
+            if info.ignored:
+                summary.ignored[f"{character.stem}/{stem(take_path)}"] = info.ignored
+            for lod in lods:
+                try:
+                    arrays = layouts[(character.sha256, lod)].result()
+                except Exception as exc:
+                    summary.failures.append({"file": character.path, "error": f"{type(exc).__name__}: {exc}"})
+                    break
+                spec = GroupSpec(group_path(character.stem, stem(take_path), lod, len(lods) > 1),
+                                 info.frames, chunk_frames, tuple(arrays),
+                                 {"fps": info.fps, "lod": lod, "frames": info.frames,
+                                  "chunk_frames": chunk_frames, "dnarig_version": __version__,
+                                  "dna_sha256": character.sha256, "dna": stem(character.path),
+                                  "take": stem(take_path), "kind": info.kind, "ignored_controls": info.ignored})
+                prepare_group(url, spec, force)
+                summary.groups.append(spec.path)
+                done = done_chunks(url, spec.path)
+                for k in range(spec.chunk_count):
+                    start = k * chunk_frames
+                    frames = min(chunk_frames, info.frames - start)
+                    if k in done:
+                        summary.chunks_skipped += 1
+                        summary.frames_skipped += frames
+                        continue
+                    task = Chunk(url, spec.path, k, start, frames, lod, outputs, character.sha256)
+                    future = client.submit(bake_chunk, task, prepared[(character.sha256, take_path)],
+                                           scattered[character.sha256], pure=False,
+                                           key=f"bake-{spec.path}-{k}-{character.sha256[:8]}")
+                    futures[future] = (take_path, spec.path, k, frames)
+    return futures

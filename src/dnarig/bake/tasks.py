@@ -1,6 +1,7 @@
 """What runs on a Dask worker: each rig compiled once per worker process and cached by the DNA's
 SHA-256 (the DNA bytes arrive once, scattered to every worker), the layout of a DNA's outputs,
-and the bake of one chunk of frames into the store."""
+takes read and mapped onto a DNA (their frames stay on the workers), and the bake of one chunk of
+frames into the store."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from dnarig.anim.bake import OUTPUTS
 from dnarig.anim.clip import Clip, evaluate_clip
 from dnarig.bake.store import ArraySpec, write_chunk
 
-__all__ = ["Chunk", "compiled", "describe", "bake_chunk", "EVALUATION_LAYERS", "VERTICES"]
+__all__ = ["Chunk", "ClipInfo", "compiled", "describe", "prepare_clip", "clip_info", "bake_chunk",
+           "EVALUATION_LAYERS", "VERTICES"]
 
 #: what evaluation needs (vertices need the geometry too)
 EVALUATION_LAYERS = ["behavior", "ml", "rbf", "twist_swing", "joint_behavior_metadata"]
@@ -68,30 +70,54 @@ def describe(sha: str, dna_bytes: bytes, lod: int, outputs: tuple[str, ...]) -> 
     return specs
 
 
+def prepare_clip(source: Any, sha: str, dna_bytes: bytes) -> tuple[Clip, list[str]]:
+    """The clip of a take (a :func:`dnarig.bake.inputs.load_take` result) for the DNA ``sha``,
+    and the control names it ignores (:func:`dnarig.bake.inputs.clip_for`)."""
+    from dnarig.bake.inputs import clip_for
+    _, dna, _ = compiled(sha, dna_bytes, False)
+    return clip_for(source, dna)
+
+
+@dataclass(frozen=True)
+class ClipInfo:
+    """What the client needs of a prepared clip to plan its chunks: frames, fps, kind and the
+    ignored control names."""
+
+    frames: int
+    fps: float
+    kind: str
+    ignored: list
+
+
+def clip_info(prepared: tuple[Clip, list[str]]) -> ClipInfo:
+    clip, ignored = prepared
+    return ClipInfo(clip.frame_count, clip.fps, clip.kind, ignored)
+
+
 @dataclass(frozen=True)
 class Chunk:
-    """One task: frames ``start:start+len(values)`` of a clip (``values (n, C)`` float32 for
-    ``names``) baked onto a DNA at ``lod`` into group ``path`` of the store at ``url``."""
+    """One task: frames ``start:start+frames`` of a clip baked onto the DNA ``sha`` at ``lod``
+    into group ``path`` of the store at ``url``."""
 
     url: str
     path: str
     chunk: int
     start: int
-    fps: float
-    kind: str
-    names: tuple[str, ...]
-    values: np.ndarray
+    frames: int
     lod: int
     outputs: tuple[str, ...]
     sha: str
 
 
-def bake_chunk(task: Chunk, dna_bytes: bytes) -> dict:
-    """Evaluate and write one chunk; returns ``{"frames", "bytes"}``. The arrays equal
-    :func:`dnarig.anim.bake.bake_clip` (and ``rig.deform`` for vertices) of the same frames."""
+def bake_chunk(task: Chunk, prepared: tuple[Clip, list[str]], dna_bytes: bytes) -> dict:
+    """Evaluate and write one chunk of the clip of ``prepared`` (a :func:`prepare_clip` result);
+    returns ``{"frames", "bytes"}``. The arrays equal :func:`dnarig.anim.bake.bake_clip` (and
+    ``rig.deform`` for vertices) of the same frames."""
     geometry = VERTICES in task.outputs
     rig, dna, meshes = compiled(task.sha, dna_bytes, geometry)
-    evaluated = evaluate_clip(rig, Clip(task.fps, task.names, task.values, task.kind), lod=task.lod)
+    clip = prepared[0]
+    values = clip.values[task.start:task.start + task.frames]
+    evaluated = evaluate_clip(rig, Clip(clip.fps, clip.names, values, clip.kind), lod=task.lod)
     arrays: dict[str, np.ndarray] = {}
     for name in task.outputs:
         if name == VERTICES:
@@ -101,4 +127,4 @@ def bake_chunk(task: Chunk, dna_bytes: bytes) -> dict:
         else:
             arrays[name] = np.ascontiguousarray(getattr(evaluated, name), np.float32)
     nbytes = write_chunk(task.url, task.path, task.chunk, task.start, arrays)
-    return {"frames": len(task.values), "bytes": nbytes}
+    return {"frames": len(values), "bytes": nbytes}
