@@ -3,22 +3,29 @@ head (``tests/data/conformance/metahuman_scale_behavior.dna``).
 
     .venv/bin/python benchmarks/bench_bake.py [--frames 4096] [--chunk-frames 512] [--repeat 2]
 
-A seeded clip of ``--frames`` frames over every GUI control is baked (joints, blend shapes,
-animated maps at LOD 0): once by ``evaluate_clip`` in this process (the baseline), then by
+A clip of ``--frames`` frames over every GUI control is baked (joints, blend shapes, animated
+maps at LOD 0). Its curves are real motion: the Live Link Face curves of
+``tests/data/anim/llf_alexdjulin_S88-001.csv.gz`` (2,000 frames, looped), dealt out to the GUI
+controls in turn and scaled to each control's range (``--random`` uses uniform noise instead,
+which neither moves like a face nor compresses like one). It is baked once by
+``evaluate_clip`` in this process (the baseline), then by
 ``dnarig.bake.run.bake_store`` into a Zarr store on a LocalCluster of 1 and of 2 worker
 processes x 1 thread. The cluster is started and warmed (rigs compiled, kernels jitted) by a
 first bake; the timed bakes rerun with ``force``. A second baseline runs the same chunk tasks one
 after the other in this process (evaluation + Zarr writes with compression, no Dask). Figures:
 frames/s (best of ``--repeat``) and the overhead against ``baseline time / workers`` for both
 baselines (goal <= 15 % at 2 workers).
-Workers run numba single-threaded (``WORKER_ENV``); the baselines run with this process's
-numba threads (``NUMBA_NUM_THREADS=1`` in the environment makes them one core). The machine's cores are shared, so read the ratios, measured side by side, not the absolutes.
+Workers run numba single-threaded (``WORKER_ENV``), and so do the baselines (this script sets
+``NUMBA_NUM_THREADS=1`` before numba loads), so N workers are held to one N-th of a one-core
+baseline. The machine's cores are shared, so read the ratios, measured side by side, not the absolutes.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+
+os.environ.update(NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
 import tempfile
 import time
 from pathlib import Path
@@ -31,7 +38,9 @@ from dnarig.dna.io import read
 from dnarig.exchange.clip_files import write_clip
 from dnarig.rig.rig import Rig
 
-HEAD = Path(__file__).resolve().parents[1] / "tests" / "data" / "conformance" / "metahuman_scale_behavior.dna"
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
+HEAD = DATA / "conformance" / "metahuman_scale_behavior.dna"
+TAKE = DATA / "anim" / "llf_alexdjulin_S88-001.csv.gz"
 
 
 def main() -> None:
@@ -39,12 +48,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=4096)
     parser.add_argument("--chunk-frames", type=int, default=512)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--random", action="store_true", help="uniform noise curves instead of a real take's")
     args = parser.parse_args()
     from distributed import LocalCluster
 
     dna = read(HEAD, layers=["behavior", "ml", "rbf", "twist_swing", "joint_behavior_metadata"])
     names = list(dna.definition.gui_control_names)
-    values = np.random.default_rng(0).random((args.frames, len(names)), dtype=np.float32)
+    values = (np.random.default_rng(0).random((args.frames, len(names)), dtype=np.float32) if args.random
+              else _real_curves(dna, args.frames))
     clip = Clip(30.0, names, values, "gui")
     rig = Rig(dna)
     evaluate_clip(rig, Clip(30.0, names, values[:64], "gui"))           # jit warm-up
@@ -69,6 +80,22 @@ def main() -> None:
             print(f"dask, {workers} worker(s) x 1 thread:    {seconds:7.2f} s  {args.frames / seconds:8.0f} frames/s"
                   f"  overhead vs evaluation / {workers}: {100 * (seconds / (base / workers) - 1):+6.1f} %,"
                   f" vs evaluation + write / {workers}: {100 * (seconds / (written / workers) - 1):+6.1f} %")
+
+
+def _real_curves(dna, frames: int) -> np.ndarray:
+    """``(frames, G)`` float32: the take's curves (dropouts held) looped to ``frames`` and dealt to
+    the G GUI controls in turn, each mapped from [0, 1] onto the control's range."""
+    from dnarig.anim.mapping import gui_ranges
+    from dnarig.exchange.takes import read_take
+    take = read_take(TAKE)
+    curves = take.values[take.valid]
+    curves = curves[:, np.isfinite(curves).all(axis=0) & (np.ptp(curves, axis=0) > 0)]
+    curves = (curves - curves.min(axis=0)) / np.ptp(curves, axis=0)
+    _, lo, hi = gui_ranges(dna)
+    lo, hi = np.where(np.isfinite(lo), lo, 0.0), np.where(np.isfinite(hi), hi, 1.0)
+    rows = np.arange(frames) % len(curves)
+    cols = np.arange(len(lo)) % curves.shape[1]
+    return (lo + curves[rows][:, cols] * (hi - lo)).astype(np.float32)
 
 
 def _in_process(clip: Clip, url: str, chunk_frames: int) -> None:
