@@ -56,7 +56,7 @@ from dnarig.rig.rig import Rig
 from dnarig.rig.skeleton import Skeleton
 from dnarig.rigs.synth import synthesize
 from dnarig.viewer import create_app
-from dnarig.viewer.protocol import encode_frame
+from dnarig.viewer.protocol import FrameStream
 from dnarig.viewer.server import STATIC_DIR
 
 HERE = Path(__file__).resolve().parent
@@ -107,6 +107,7 @@ DRIVER = """async ([n, sustainMs, lo, hi]) => {
     await sleep(30);
   }
   lat.push = push;
+  const phases = page.stats.phases ? page.stats.phases.slice(-n) : [];
   await sleep(200);
   const f0 = page.framesApplied, r0 = page.renders, t0 = performance.now();
   let k = 0;
@@ -114,7 +115,7 @@ DRIVER = """async ([n, sustainMs, lo, hi]) => {
   await sleep(sustainMs);
   clearInterval(timer);
   const seconds = (performance.now() - t0) / 1000;
-  return {issued, finished, changes: k, seconds,
+  return {issued, finished, phases, changes: k, seconds,
           fps: (page.renders - r0) / seconds, applied_per_s: (page.framesApplied - f0) / seconds};
 }"""
 
@@ -245,6 +246,8 @@ def measure_page(browser: Browser, url: str, design: str, lo: float, hi: float, 
             "issued_ms_median": percentile(run["issued"], 0.5), "issued_ms_p90": percentile(run["issued"], 0.9),
             "fps": run["fps"], "frames_applied_per_s": run["applied_per_s"], "changes_sent": run["changes"],
             "latency_samples_ms": [round(x, 2) for x in run["finished"]], "ok": True})
+        if run["phases"]:
+            result["phases_ms"] = {key: percentile([p[key] for p in run["phases"]], 0.5) for key in run["phases"][0]}
         result["canvas"] = page.evaluate("(({width, height}) => [width, height])"
                                          "(document.querySelector('canvas').getBoundingClientRect())")
         if design == "gpu":
@@ -257,10 +260,29 @@ def measure_page(browser: Browser, url: str, design: str, lo: float, hi: float, 
     return result
 
 
-def stream_frame(app: Starlette, controls: dict) -> bytes:
-    """The streamed reply to one pose, as the board's WebSocket sends it."""
-    ev = app.state.board.evaluate(controls, 0)
-    return encode_frame(1, ev.summary, ev.positions, ev.normals, None)
+def stream_replies(app: Starlette, poses: list[dict], deltas: bool) -> Callable[[], bytes]:
+    """A function giving the board's next WebSocket reply as the slider alternates between
+    ``poses`` (after a first, full frame: a delta frame when ``deltas``)."""
+    stream, board, k = FrameStream(deltas), app.state.board, [0]
+
+    def reply() -> bytes:
+        ev = board.evaluate(poses[k[0] % len(poses)], 0)
+        k[0] += 1
+        return stream.encode(1, 0, 0, ev.summary, ev.positions, ev.normals, None)
+
+    reply()
+    return reply
+
+
+#: the streaming variants measured, each adding one change to the one before:
+#: (label, create_app frame_deltas, page query)
+VARIANTS = [
+    ("full frames, whole upload, 1 in flight", False, "?inflight=1&ranges=0&aa=1"),
+    ("+ moved vertices only", True, "?inflight=1&ranges=0&aa=1"),
+    ("+ changed ranges uploaded", True, "?inflight=1&aa=1"),
+    ("+ 2 requests in flight", True, "?aa=1"),
+    ("+ no MSAA on software GL (shipped)", True, ""),
+]
 
 
 def server_ms(reply: Callable[[], bytes], repeat: int = 15) -> float:
@@ -282,15 +304,27 @@ def bench_rig(browser: Browser, name: str, args: argparse.Namespace) -> list[dic
     control = board.controls[board.control_index[CONTROL]]
     lo, hi = max(control.minimum, 0.0), control.maximum
     probe = {CONTROL: lo + 0.5 * (hi - lo)}
+    step = {CONTROL: lo + 0.52 * (hi - lo)}  # one slider step while dragging
     board.evaluate(probe, 0)  # warm: meshes built and numba kernels compiled before the page asks
-    down = len(stream_frame(app, probe))
-    up = len(json.dumps({"type": "pose", "id": 1, "lod": 0, "controls": probe, "skeleton": False}))
-    server = server_ms(lambda: stream_frame(app, probe))
-    with serving(app) as url:
-        row = measure_page(browser, url, "stream", lo, hi, args.changes, args.sustain, args.timeout,
-                           _shot(args, name, "stream"))
-    row.update(rig=name, vertices=board.lod_meshes(0).vertex_count, bytes_down=down, bytes_up=up, server_ms=server)
-    rows.append(row)
+    up = len(json.dumps({"type": "pose", "id": 1, "epoch": 1, "lod": 0, "controls": probe, "skeleton": False}))
+    for k, (label, deltas, query) in enumerate(VARIANTS):
+        if args.variants != "all" and str(k) not in args.variants.split(","):
+            continue
+        app = create_app(dna, frame_deltas=deltas)
+        app.state.board.evaluate(probe, 0)
+        reply = stream_replies(app, [probe, step], deltas)
+        down = len(reply())
+        server = server_ms(reply)
+        with serving(app) as url:
+            row = measure_page(browser, url + "/" + query, "stream", lo, hi, args.changes, args.sustain, args.timeout,
+                               _shot(args, name, f"stream{k}"))
+        row.update(rig=name, variant=label, vertices=board.lod_meshes(0).vertex_count, bytes_down=down, bytes_up=up,
+                   server_ms=server)
+        rows.append(row)
+        print(f"{name} {label}: {row.get('latency_ms_median', float('nan')):.1f} ms, {row.get('fps', float('nan')):.1f} fps"
+              f" {row.get('phases_ms', '')}", flush=True)
+    if "gpu" not in args.designs.split(","):
+        return rows
 
     t = time.perf_counter()
     path = Path(args.workdir) / f"{name}.glb"
@@ -319,23 +353,35 @@ def table(rows: list[dict]) -> str:
         value = row.get(key)
         return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
 
-    head = f"{'design':<8} {'rig':<10} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
+    head = f"{'design':<8} {'rig':<10} {'variant':<40} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
            f"{'fps':>6} {'bytes/update':>12} {'server ms':>9}  note"
     lines = [head, "-" * len(head)]
     for r in rows:
         note = "" if r.get("ok") else f"FAILED: {r.get('failure', '')[:60]}"
-        lines.append(f"{r['design']:<8} {r['rig']:<10} {r['vertices']:>6} {cell(r, 'load_s', '7.2f')} "
-                     f"{cell(r, 'latency_ms_median', '8.1f')} {cell(r, 'latency_ms_p90', '8.1f')} "
-                     f"{cell(r, 'fps', '6.1f')} {r['bytes_down']:>12} {r['server_ms']:>9.1f}  {note}")
+        lines.append(f"{r['design']:<8} {r['rig']:<10} {r.get('variant', ''):<40} {r['vertices']:>6} "
+                     f"{cell(r, 'load_s', '7.2f')} {cell(r, 'latency_ms_median', '8.1f')} "
+                     f"{cell(r, 'latency_ms_p90', '8.1f')} {cell(r, 'fps', '6.1f')} {r['bytes_down']:>12} "
+                     f"{r['server_ms']:>9.1f}  {note}")
     lines.append("latency in ms: input event -> reply frame rendered and GL-finished (readPixels); fps = new poses "
-                 "drawn per second under 16 ms slider changes; bytes = server -> page per update; server ms = building "
-                 "one reply (median)")
+                 "drawn per second under 16 ms slider changes; bytes = server -> page per slider step; server ms = "
+                 "evaluating and encoding one reply (median)")
+    phased = [r for r in rows if r.get("phases_ms")]
+    if phased:
+        keys = list(phased[0]["phases_ms"])
+        lines += ["", "where the latency goes (page timestamps, medians in ms): queue = input -> sent, wire = sent -> "
+                  "received less server, apply = parse + scatter, wait = applied -> animation frame, panels = "
+                  "inspector DOM, draw = renderer.render (GL finish not included)",
+                  f"{'rig':<10} {'variant':<40} " + " ".join(f"{k:>7}" for k in keys)]
+        lines += [f"{r['rig']:<10} {r['variant']:<40} " + " ".join(f"{r['phases_ms'][k]:>7.1f}" for k in keys)
+                  for r in phased]
     return "\n".join(lines)
 
 
 def main(argv: Optional[list[str]] = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rigs", default="demo,metahuman", help="comma-separated, from: " + ", ".join(RIGS))
+    ap.add_argument("--designs", default="stream,gpu", help="comma-separated, from: stream, gpu")
+    ap.add_argument("--variants", default="all", help="streaming variants to run, by index (see VARIANTS), or all")
     ap.add_argument("--changes", type=int, default=30, help="single slider changes timed per page")
     ap.add_argument("--sustain", type=float, default=3.0, help="seconds of 16 ms slider changes")
     ap.add_argument("--timeout", type=float, default=240.0, help="seconds a page may take to load or run")

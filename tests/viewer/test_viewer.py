@@ -40,9 +40,17 @@ def client(dna):
         yield c
 
 
-def pose(ws, controls, lod=0, id=1, skeleton=False) -> dict:
-    ws.send_text(json.dumps({"type": "pose", "id": id, "lod": lod, "controls": controls, "skeleton": skeleton}))
-    return decode_frame(ws.receive_bytes())
+def pose(ws, controls, lod=0, id=1, skeleton=False, epoch=0) -> dict:
+    """Send a pose on ``ws`` and decode its reply on top of the connection's previous frame."""
+    ws.send_text(json.dumps({"type": "pose", "id": id, "epoch": epoch, "lod": lod, "controls": controls,
+                             "skeleton": skeleton}))
+    return receive(ws)
+
+
+def receive(ws) -> dict:
+    """The next frame on ``ws``, decoded on top of the one before it."""
+    ws.last_frame = decode_frame(ws.receive_bytes(), getattr(ws, "last_frame", None))
+    return ws.last_frame
 
 
 def expected(dna, rig, controls, lod):
@@ -216,6 +224,24 @@ def test_jaw_moves_vertices_and_outputs(client):
     assert neutral["joints"].shape == (0, 3)  # joints only when asked for
 
 
+def test_later_frames_carry_only_the_moved_vertices(client, dna, rig):
+    with client.websocket_connect("/ws") as ws:
+        first = pose(ws, {})
+        jaw = pose(ws, {JAW: 0.6}, id=2)
+        same = pose(ws, {JAW: 0.6}, id=3)
+        lod1 = pose(ws, {JAW: 0.6}, id=4, lod=1)
+        fresh = pose(ws, {JAW: 0.6}, id=5, lod=1, epoch=1)  # the page's new, empty buffers
+    _, rest, rest_n, _ = expected(dna, rig, {}, 0)
+    _, open_, open_n, _ = expected(dna, rig, {JAW: 0.6}, 0)
+    moved = np.flatnonzero((open_ != rest).any(axis=1) | (open_n != rest_n).any(axis=1))
+    assert first["full"] and not jaw["full"] and 0 < len(moved) < len(rest)
+    assert np.array_equal(jaw["indices"], moved) and jaw["summary"]["vertices_sent"] == len(moved)
+    assert np.array_equal(jaw["positions"], open_) and np.array_equal(jaw["normals"], open_n)
+    assert len(same["indices"]) == 0 and np.array_equal(same["positions"], open_)
+    assert lod1["full"] and fresh["full"] and fresh["epoch"] == 1  # a new LOD or epoch starts over
+    assert np.array_equal(fresh["positions"], expected(dna, rig, {JAW: 0.6}, 1)[1])
+
+
 BAD_MESSAGES = [
     ("not json", "not valid JSON"),
     ("[1, 2]", "JSON object"),
@@ -237,6 +263,7 @@ BAD_MESSAGES = [
     ('{"type": "pose", "id": -4}', "id must be"),
     ('{"type": "pose", "id": "x"}', "id must be"),
     ('{"type": "pose", "skeleton": 1}', "skeleton"),
+    ('{"type": "pose", "epoch": -1}', "epoch must be"),
     ('{"type": "pose", "evil": 1}', "unknown fields"),
     ('{"type": "pose", "controls": {"CTRL_C_jaw.ty": 0.1}, "pad": "' + "x" * 5000 + '"}', "too large"),
     ("[" * 5000 + "]" * 5000, "too large"),
@@ -280,9 +307,9 @@ def test_burst_is_coalesced_to_the_latest_state(dna, rig):
     with TestClient(app) as c, c.websocket_connect("/ws") as ws:
         for k in range(10):
             ws.send_text(json.dumps({"type": "pose", "id": k, "controls": {JAW: k / 9}}))
-        ids = [decode_frame(ws.receive_bytes())["id"]]
+        ids = [receive(ws)["id"]]
         while ids[-1] != 9:
-            ids.append(decode_frame(ws.receive_bytes())["id"])
+            ids.append(receive(ws)["id"])
         last = pose(ws, {JAW: 0.5}, id=100)
     assert ids in ([9], [0, 9])  # the stale states 1..8 were dropped, never queued
     assert last["id"] == 100

@@ -67,8 +67,8 @@ def browser_page(browser, url: str):
     pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     pg.on("pageerror", lambda e: errors.append(str(e)))
     pg.goto(url + "/")
-    pg.wait_for_function("window.dnarigViewer && window.dnarigViewer.ready && window.dnarigViewer.framesApplied > 0",
-                         timeout=120_000)
+    pg.wait_for_function("window.dnarigViewer && window.dnarigViewer.ready && window.dnarigViewer.framesApplied > 0 "
+                         "&& window.dnarigViewer.idle()", timeout=120_000)
     pg.errors = errors
     try:
         yield pg
@@ -88,10 +88,10 @@ def page(browser, server):
         yield pg
 
 
-def settled(page, frames_before: int) -> None:
-    """Wait for a new frame to be applied, for no request to be pending, and for a render."""
-    page.wait_for_function(f"window.dnarigViewer.framesApplied > {frames_before}")
-    page.wait_for_function("window.dnarigViewer.stats.latencies.length > 0")
+def settled(page, frames_before: int = -1) -> None:
+    """Wait for a frame after ``frames_before`` to be applied and for the page to be idle (every
+    change sent, answered, applied and drawn), then for two more animation frames (presented)."""
+    page.wait_for_function(f"window.dnarigViewer.framesApplied > {frames_before} && window.dnarigViewer.idle()")
     page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 
 
@@ -125,6 +125,7 @@ def test_slider_moves_the_mouth(page, server, controls, name):
     mouth = np.flatnonzero(moved > 0.05 * moved.max()).tolist()
     page.click("#reset-all")
     page.wait_for_function("window.dnarigViewer.lastSummary.raw.length === 0")
+    settled(page)
     before = canvas_pixels(page, f"{name}-before")
     for control, value in controls.items():
         set_slider(page, control, value)
@@ -184,6 +185,7 @@ def test_saved_pose_reloads_to_identical_values(page, tmp_path):
     assert doc["controls"] == {k: v for k, v in saved.items() if v != 0}
     page.click("#reset-all")
     page.wait_for_function("window.dnarigViewer.lastSummary.raw.length === 0")
+    settled(page)
     assert all(v == 0 for v in page.evaluate("Object.values(window.dnarigViewer.values)"))
     frames = page.evaluate("window.dnarigViewer.framesApplied")
     page.set_input_files("#pose-load", str(path))

@@ -2,14 +2,21 @@
 
 Client -> server (WebSocket text, JSON)::
 
-    {"type": "pose", "id": 7, "lod": 0, "controls": {"CTRL_C_jaw.ty": 0.4}, "skeleton": false}
+    {"type": "pose", "id": 7, "epoch": 1, "lod": 0, "controls": {"CTRL_C_jaw.ty": 0.4}, "skeleton": false}
 
 ``id`` (optional, integer ``0 <= id < 2**32``) is echoed back; ``controls`` maps GUI control
 names to finite numbers inside the control's range (controls left out are 0); ``skeleton``
-(optional) asks for the joint world positions.
+(optional) asks for the joint world positions. ``epoch`` (optional, integer, default 0) names
+the vertex buffer the page holds: the page picks a new one whenever it starts from empty
+buffers (a new LOD geometry, a reconnect).
 
 Server -> client: a binary *frame* per evaluated pose (:func:`encode_frame`), or a text
-``{"type": "error", "id": ..., "error": "..."}`` for a rejected message.
+``{"type": "error", "id": ..., "error": "..."}`` for a rejected message. Per connection the
+server remembers the last vertices it sent (:class:`FrameStream`): the first frame of an epoch
+or LOD is *full* (every vertex), later ones carry only the vertices whose position or normal
+changed since the previous frame, as float32 values with their uint32 indices. The page applies
+every frame of its epoch in order (frames are small and cheap to apply) and draws only the
+newest.
 
 Pose files (download/upload) are ``{"format": "dnarig-pose", "version": 1, "lod": 0,
 "controls": {...}}`` and go through :func:`parse_pose`.
@@ -26,11 +33,14 @@ from typing import Any, Optional
 import numpy as np
 
 __all__ = ["ProtocolError", "PoseRequest", "parse_message", "parse_pose", "check_controls", "check_lod",
-           "encode_frame", "decode_frame", "pose_document", "FRAME_VERSION", "POSE_FORMAT"]
+           "encode_frame", "decode_frame", "pose_document", "FrameStream", "FRAME_VERSION", "POSE_FORMAT", "FULL"]
 
-FRAME_VERSION = 1
+FRAME_VERSION = 2
 POSE_FORMAT = "dnarig-pose"
-_HEADER = struct.Struct("<5I")  # version, id, json bytes (padded to 4), vertex count, joint count
+#: version, id, epoch, flags, json bytes (padded to 4), LOD vertex count, vertices sent, joint count
+_HEADER = struct.Struct("<8I")
+#: header flag: the frame carries every vertex (no index block)
+FULL = 1
 
 
 class ProtocolError(ValueError):
@@ -49,6 +59,7 @@ class PoseRequest:
     lod: int
     controls: dict
     skeleton: bool
+    epoch: int = 0
 
 
 def _is_number(v: Any) -> bool:
@@ -91,19 +102,24 @@ def _load_json(text: Any, max_bytes: int) -> Any:
         raise ProtocolError(f"message is not valid JSON: {e}") from None
 
 
+def _uint32(value: Any) -> Optional[int]:
+    """``value`` if it is an integer in ``[0, 2**32)``, else None."""
+    return value if isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2 ** 32 else None
+
+
 def parse_message(text: Any, ranges: dict, lod_count: int, max_bytes: int) -> PoseRequest:
     """Check one WebSocket message (see the module docstring)."""
     msg = _load_json(text, max_bytes)
     if not isinstance(msg, dict):
         raise ProtocolError("a message must be a JSON object")
     raw_id = msg.get("id", 0)
-    id = raw_id if isinstance(raw_id, int) and not isinstance(raw_id, bool) and 0 <= raw_id < 2 ** 32 else None
+    id = _uint32(raw_id)
     if id is None:
         raise ProtocolError(f"id must be an integer from 0 to 2**32 - 1, got {raw_id!r}")
     kind = msg.get("type")
     if kind != "pose":
         raise ProtocolError(f"unknown message type {kind!r} (expected 'pose')", id)
-    extra = set(msg) - {"type", "id", "lod", "controls", "skeleton"}
+    extra = set(msg) - {"type", "id", "epoch", "lod", "controls", "skeleton"}
     if extra:
         raise ProtocolError(f"unknown fields in a pose message: {sorted(extra)}", id)
     try:
@@ -114,7 +130,10 @@ def parse_message(text: Any, ranges: dict, lod_count: int, max_bytes: int) -> Po
     skeleton = msg.get("skeleton", False)
     if not isinstance(skeleton, bool):
         raise ProtocolError("skeleton must be true or false", id)
-    return PoseRequest(id, lod, controls, skeleton)
+    epoch = _uint32(msg.get("epoch", 0))
+    if epoch is None:
+        raise ProtocolError(f"epoch must be an integer from 0 to 2**32 - 1, got {msg.get('epoch')!r}", id)
+    return PoseRequest(id, lod, controls, skeleton, epoch)
 
 
 def parse_pose(data: Any, ranges: dict, lod_count: int) -> dict:
@@ -138,27 +157,77 @@ def pose_document(controls: dict, lod: int, rig: str) -> dict:
 
 
 def encode_frame(id: int, summary: dict, positions: np.ndarray, normals: np.ndarray,
-                 joints: Optional[np.ndarray]) -> bytes:
-    """A binary frame: the header (5 little-endian uint32: version, id, JSON length, vertex
-    count, joint count), the summary as UTF-8 JSON padded with spaces to 4 bytes, then float32
-    ``positions (V, 3)``, ``normals (V, 3)`` and joint positions ``(J, 3)``."""
+                 joints: Optional[np.ndarray], indices: Optional[np.ndarray] = None,
+                 vertex_count: Optional[int] = None, epoch: int = 0) -> bytes:
+    """A binary frame: the header (8 little-endian uint32: version, id, epoch, flags, JSON
+    length, LOD vertex count ``V``, vertices sent ``K``, joint count ``J``), the summary as UTF-8
+    JSON padded with spaces to 4 bytes, then (unless the frame is :data:`FULL`) uint32
+    ``indices (K,)``, then float32 ``positions (K, 3)``, ``normals (K, 3)`` and joint positions
+    ``(J, 3)``. ``indices=None`` makes a full frame (``K = V = len(positions)``)."""
     text = json.dumps(summary, separators=(",", ":"), allow_nan=False).encode("utf-8")
     text += b" " * (-len(text) % 4)
     j = np.zeros((0, 3), np.float32) if joints is None else np.asarray(joints, "<f4")
-    v = len(positions)
-    return b"".join([_HEADER.pack(FRAME_VERSION, id, len(text), v, len(j)), text,
+    k = len(positions)
+    flags = FULL if indices is None else 0
+    v = k if vertex_count is None else vertex_count
+    index_bytes = b"" if indices is None else np.ascontiguousarray(indices, "<u4").tobytes()
+    return b"".join([_HEADER.pack(FRAME_VERSION, id, epoch, flags, len(text), v, k, len(j)), text, index_bytes,
                      np.ascontiguousarray(positions, "<f4").tobytes(),
                      np.ascontiguousarray(normals, "<f4").tobytes(), np.ascontiguousarray(j).tobytes()])
 
 
-def decode_frame(data: bytes) -> dict:
-    """The inverse of :func:`encode_frame` (for tests and tools): ``id``, ``summary``,
-    ``positions``, ``normals``, ``joints``."""
-    version, id, n, v, j = _HEADER.unpack_from(data, 0)
+def decode_frame(data: bytes, previous: Optional[dict] = None) -> dict:
+    """The inverse of :func:`encode_frame` (for tests and tools): ``id``, ``epoch``, ``full``,
+    ``summary``, ``indices (K,)`` of the vertices sent, whole-LOD ``positions``/``normals (V, 3)``
+    and ``joints (J, 3)``. A frame that is not full is applied on top of ``previous`` (the
+    decoded frame before it on the connection), which it then needs."""
+    version, id, epoch, flags, n, v, k, j = _HEADER.unpack_from(data, 0)
     if version != FRAME_VERSION:
         raise ValueError(f"unknown frame version {version}")
     at = _HEADER.size
     summary = json.loads(data[at:at + n].decode("utf-8"))
-    floats = np.frombuffer(data, "<f4", offset=at + n)
-    return {"id": id, "summary": summary, "positions": floats[:v * 3].reshape(v, 3),
-            "normals": floats[v * 3:v * 6].reshape(v, 3), "joints": floats[v * 6:v * 6 + j * 3].reshape(j, 3)}
+    at += n
+    full = bool(flags & FULL)
+    if full:
+        indices = np.arange(v, dtype=np.uint32)
+    else:
+        indices = np.frombuffer(data, "<u4", count=k, offset=at)
+        at += 4 * k
+    floats = np.frombuffer(data, "<f4", offset=at)
+    sent_p, sent_n = floats[:k * 3].reshape(k, 3), floats[k * 3:k * 6].reshape(k, 3)
+    if full:
+        positions, normals = sent_p, sent_n
+    else:
+        if previous is None or len(previous["positions"]) != v:
+            raise ValueError(f"frame {id} carries {k} of {v} vertices and needs the frame before it")
+        positions, normals = previous["positions"].copy(), previous["normals"].copy()
+        positions[indices], normals[indices] = sent_p, sent_n
+    return {"id": id, "epoch": epoch, "full": full, "summary": summary, "indices": indices,
+            "positions": positions, "normals": normals, "joints": floats[k * 6:k * 6 + j * 3].reshape(j, 3)}
+
+
+class FrameStream:
+    """One connection's frames: remembers the vertices last sent and encodes each new pose as
+    a full frame (a new ``(epoch, lod)``, or always when ``deltas`` is false) or as the
+    vertices whose position or normal changed."""
+
+    def __init__(self, deltas: bool = True) -> None:
+        self.deltas = deltas
+        self._key: Optional[tuple] = None
+        self._positions = np.zeros((0, 3), np.float32)
+        self._normals = np.zeros((0, 3), np.float32)
+
+    def encode(self, id: int, epoch: int, lod: int, summary: dict, positions: np.ndarray, normals: np.ndarray,
+               joints: Optional[np.ndarray]) -> bytes:
+        """The frame for ``positions``/``normals (V, 3)`` float32 (see :func:`encode_frame`);
+        ``summary["vertices_sent"]`` gets the count sent."""
+        if not self.deltas or self._key != (epoch, lod) or len(self._positions) != len(positions):
+            summary["vertices_sent"] = len(positions)
+            frame = encode_frame(id, summary, positions, normals, joints, epoch=epoch)
+        else:
+            indices = np.flatnonzero((positions != self._positions).any(axis=1) | (normals != self._normals).any(axis=1))
+            summary["vertices_sent"] = len(indices)
+            frame = encode_frame(id, summary, positions[indices], normals[indices], joints, indices,
+                                 len(positions), epoch)
+        self._key, self._positions, self._normals = (epoch, lod), positions, normals
+        return frame

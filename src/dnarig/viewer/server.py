@@ -43,7 +43,7 @@ from dnarig.dna.model import DNA
 from dnarig.viewer.board import Board
 from dnarig.viewer.layers import layer_routes
 from dnarig.viewer.livelink import LiveLink
-from dnarig.viewer.protocol import ProtocolError, check_controls, check_lod, encode_frame, parse_message, parse_pose
+from dnarig.viewer.protocol import FrameStream, ProtocolError, check_controls, check_lod, parse_message, parse_pose
 
 __all__ = ["create_app", "serve", "STATIC_DIR"]
 
@@ -135,17 +135,21 @@ def _export(board: Board, lod: int, clip: Clip) -> bytes:
 
 
 def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes: int = 16 * 1024 * 1024,
-               livelink_port: Optional[int] = None) -> Starlette:
+               livelink_port: Optional[int] = None, frame_deltas: bool = True) -> Starlette:
     """The viewer app for ``dna`` (needs its definition and behavior layers; meshes are drawn
     when it has geometry). WebSocket messages over ``max_message_bytes`` and uploads over
-    ``max_upload_bytes`` are refused with an error."""
+    ``max_upload_bytes`` are refused with an error. ``frame_deltas=False`` sends every frame
+    full instead of only the vertices that moved (for comparison, ``benchmarks/bench_viewer.py``)."""
     board = Board(dna)
     ranges = {c.name: (c.minimum, c.maximum) for c in board.controls}
     evaluate_lock = threading.Lock()  # one evaluation at a time: the numba kernels share their thread pool
 
-    def evaluate(controls: dict, lod: int):
+    def frame(stream: FrameStream, req) -> bytes:
+        """Evaluate ``req`` (a :class:`PoseRequest`) and encode its frame on ``stream``."""
         with evaluate_lock:
-            return board.evaluate(controls, lod)
+            ev = board.evaluate(req.controls, req.lod)
+        return stream.encode(req.id, req.epoch, req.lod, ev.summary, ev.positions, ev.normals,
+                             ev.joint_positions if req.skeleton else None)
 
     def export(lod: int, clip: Clip) -> bytes:
         with evaluate_lock:
@@ -221,6 +225,7 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         send_lock = asyncio.Lock()
         pending: dict = {}
         wake = asyncio.Event()
+        stream = FrameStream(frame_deltas)  # the vertices this page was last sent: later frames carry what moved
 
         async def send_error(message: str, id: Optional[int]) -> None:
             async with send_lock:
@@ -234,14 +239,12 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
                 if req is None:
                     continue
                 try:
-                    ev = await run_in_threadpool(evaluate, req.controls, req.lod)
-                    frame = encode_frame(req.id, ev.summary, ev.positions, ev.normals,
-                                         ev.joint_positions if req.skeleton else None)
+                    data = await run_in_threadpool(frame, stream, req)
                 except Exception as e:  # reported to the page; the connection stays up
                     await send_error(f"evaluation failed: {e}", req.id)
                     continue
                 async with send_lock:
-                    await ws.send_bytes(frame)
+                    await ws.send_bytes(data)
 
         task = asyncio.create_task(worker())
         try:

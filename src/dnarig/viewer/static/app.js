@@ -1,28 +1,50 @@
 // dnarig view: GUI sliders -> WebSocket -> server-side rig evaluation + deformation -> vertices.
 //
 // The page keeps one pose state (GUI values, LOD, skeleton flag). A change marks the state
-// dirty; at most one request is in flight, and when its reply arrives the *latest* state is sent
-// (stale states are never queued). Latency = time from the first input event a request covers
-// to the animation frame that rendered its reply.
+// dirty; at most MAX_IN_FLIGHT requests are in flight (so the server evaluates the next pose
+// while the page draws this one), and when a reply arrives the *latest* state is sent (stale
+// states are never queued). Replies carry only the vertices that moved (protocol.py): each is
+// scattered into the vertex arrays, only the changed ranges are uploaded, and the newest is
+// drawn at the next animation frame. Latency = time from the first input event a request
+// covers to the animation frame that rendered its reply; stats.phases splits it. URL options
+// (for benchmarks/bench_viewer.py): ?inflight=N requests at a time, ?ranges=0 uploads whole
+// vertex buffers instead of the changed ranges, ?aa=0|1 turns MSAA off or on (default: on,
+// except on a software GL).
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
 const $ = (id) => document.getElementById(id);
-const HEADER_WORDS = 5;  // version, id, json bytes, vertex count, joint count (see protocol.py)
+const HEADER_WORDS = 8;  // version, id, epoch, flags, json bytes, vertex count, vertices sent, joints
+const FULL = 1;         // header flag: every vertex, no index block (protocol.py)
+const OPTIONS = new URLSearchParams(location.search);
+const MAX_IN_FLIGHT = Math.max(1, Number(OPTIONS.get("inflight") ?? 2));
+const UPDATE_RANGES = OPTIONS.get("ranges") !== "0";
+const RANGE_GAP = 64;   // changed vertices closer than this share one uploaded range
 const MESH_COLORS = [[/teeth/i, 0xf2ead8], [/eye/i, 0xf4f4f4], [/tongue/i, 0xc85a64], [/.*/, 0xd9a88f]];
 
 const viewer = {
   rig: null, values: {}, lod: 0, skeleton: false,
   ready: false, framesApplied: 0, renders: 0, lastSummary: null, vertexCount: 0, errors: [],
   playbacksFinished: 0,  // clip playbacks that ran to their last frame (tests wait on it)
-  stats: { latencies: [], server: [] },
+  framesDrawn: 0,        // framesApplied when the last render ran
+  stats: { latencies: [], server: [], phases: [] },
 };
 window.dnarigViewer = viewer;
 
 // ------------------------------------------------------------------ three.js scene
 
 const canvas = $("canvas");
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+/** Whether WebGL runs on a CPU rasteriser (SwiftShader, llvmpipe), where 4x MSAA costs about
+ * as much as the rest of the frame (bench_viewer.py); a GPU resolves it nearly for free. */
+function softwareGL() {
+  const gl = document.createElement("canvas").getContext("webgl2");
+  const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
+  const name = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : "";
+  gl?.getExtension("WEBGL_lose_context")?.loseContext();
+  return /swiftshader|llvmpipe|softpipe|software/i.test(name);
+}
+const ANTIALIAS = OPTIONS.has("aa") ? OPTIONS.get("aa") !== "0" : !softwareGL();
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: ANTIALIAS, preserveDrawingBuffer: true });
 renderer.setPixelRatio(window.devicePixelRatio || 1);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x2b2f36);
@@ -39,7 +61,9 @@ let mesh = null;            // the LOD's joined mesh
 let bones = null;           // skeleton line segments
 const lodCache = new Map(); // lod -> {info, indices}
 let framed = false;
-let latencyMark = null;     // input time whose reply was just applied, measured after render
+let latencyMark = null;     // timings of the newest reply applied since the last render
+let summaryShown = true;    // the inspector panels show viewer.lastSummary
+let epoch = 0;              // names the vertex buffers the server's frames fill (a new LOD geometry: a new one)
 
 function resize() {
   const { clientWidth: w, clientHeight: h } = canvas.parentElement;
@@ -65,15 +89,23 @@ function requestRender() {
 
 function render() {
   renderQueued = false;
+  const start = performance.now();
+  if (!summaryShown) { showSummary(viewer.lastSummary); summaryShown = true; }  // the newest only
+  const drawStart = performance.now();
   renderer.render(scene, camera);
+  if (mesh) mesh.userData.fullUpload = false;  // uploaded (never culled, see loadLod)
   viewer.renders += 1;
+  viewer.framesDrawn = viewer.framesApplied;
   if (latencyMark !== null) {
-    const ms = performance.now() - latencyMark;
+    const t = latencyMark, end = performance.now();
+    const ms = end - t.input;
     latencyMark = null;
-    const l = viewer.stats.latencies, srv = viewer.stats.server;
+    const l = viewer.stats.latencies, srv = viewer.stats.server, ph = viewer.stats.phases;
+    ph.push({ queue: t.sent - t.input, wire: t.received - t.sent - t.server, server: t.server,
+              apply: t.applied - t.received, wait: start - t.applied, panels: drawStart - start, draw: end - drawStart });
     l.push(ms);
     srv.push(viewer.lastSummary.evaluate_ms);
-    if (l.length > 500) { l.shift(); srv.shift(); }
+    if (l.length > 500) { l.shift(); srv.shift(); ph.shift(); }
     $("stats").textContent = `latency: ${ms.toFixed(0)} ms (median ${median(l).toFixed(0)} ms, ` +
       `server median ${median(srv).toFixed(0)} ms, n=${l.length})`;
   }
@@ -98,6 +130,7 @@ async function loadLod(lod) {
     ]);
     lodCache.set(lod, { info, indices: new Uint32Array(buf) });
   }
+  epoch += 1;  // empty buffers: the next frame for them must be a full one
   const { info, indices } = lodCache.get(lod);
   const geo = new THREE.BufferGeometry();
   const v = info.vertex_count;
@@ -111,6 +144,7 @@ async function loadLod(lod) {
   });
   if (mesh) { scene.remove(mesh); mesh.geometry.dispose(); mesh.material.forEach((m) => m.dispose()); }
   mesh = new THREE.Mesh(geo, materials);
+  mesh.frustumCulled = false;  // so every render uploads the pending vertex ranges; one face is never off screen for long
   mesh.visible = false;  // until the first frame for this LOD fills the vertices
   scene.add(mesh);
   if (bones) { scene.remove(bones); bones.geometry.dispose(); }
@@ -140,30 +174,58 @@ function frameCamera(positions) {
   framed = true;
 }
 
+/** Mark vertex ``indices`` (sorted) changed on ``attrs``: runs closer than RANGE_GAP share a range. */
+function markRanges(attrs, indices) {
+  let first = indices[0], last = first;
+  const flush = () => attrs.forEach((a) => a.addUpdateRange(first * 3, (last - first + 1) * 3));
+  for (let k = 1; k < indices.length; k++) {
+    const i = indices[k];
+    if (i - last > RANGE_GAP) { flush(); first = i; }
+    last = i;
+  }
+  flush();
+}
+
 function applyFrame(buffer) {
-  const head = new Uint32Array(buffer, 0, HEADER_WORDS);
-  const [, id, textBytes, v, j] = head;
-  const at = HEADER_WORDS * 4;
+  const received = performance.now();
+  const [, id, frameEpoch, flags, textBytes, v, k, j] = new Uint32Array(buffer, 0, HEADER_WORDS);
+  let at = HEADER_WORDS * 4;
   const summary = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, at, textBytes)));
-  const floats = new Float32Array(buffer, at + textBytes);
-  const inputTime = requestDone(id);
-  if (!mesh || summary.lod !== viewer.lod || v !== viewer.vertexCount) return;  // a reply for a LOD we left
+  at += textBytes;
+  const request = requestDone(id);
+  // a reply for buffers we dropped (a LOD we left): the next one for the current epoch is full
+  if (!mesh || frameEpoch !== epoch || summary.lod !== viewer.lod || v !== viewer.vertexCount) return;
+  const full = (flags & FULL) !== 0;
+  const indices = full ? null : new Uint32Array(buffer, at, k);
+  if (!full) at += 4 * k;
+  const floats = new Float32Array(buffer, at);
   const pos = mesh.geometry.attributes.position, nrm = mesh.geometry.attributes.normal;
-  pos.array.set(floats.subarray(0, v * 3));
-  nrm.array.set(floats.subarray(v * 3, v * 6));
-  pos.needsUpdate = true;
-  nrm.needsUpdate = true;
-  mesh.geometry.computeBoundingSphere();
+  if (full) {
+    pos.array.set(floats.subarray(0, v * 3));
+    nrm.array.set(floats.subarray(v * 3, v * 6));
+    pos.clearUpdateRanges(); nrm.clearUpdateRanges();  // the whole buffers go up at the next render
+    pos.needsUpdate = nrm.needsUpdate = true;
+    mesh.userData.fullUpload = true;
+  } else if (k > 0) {
+    const p = pos.array, n = nrm.array;
+    for (let s = 0; s < k; s++) {
+      const d = indices[s] * 3, o = s * 3, q = (k + s) * 3;
+      p[d] = floats[o]; p[d + 1] = floats[o + 1]; p[d + 2] = floats[o + 2];
+      n[d] = floats[q]; n[d + 1] = floats[q + 1]; n[d + 2] = floats[q + 2];
+    }
+    if (UPDATE_RANGES && !mesh.userData.fullUpload) markRanges([pos, nrm], indices);
+    pos.needsUpdate = nrm.needsUpdate = true;
+  }
   mesh.visible = v > 0;
   if (!framed && v > 0) frameCamera(pos);
   if (bones) {
-    const joints = floats.subarray(v * 6, v * 6 + j * 3);
+    const joints = floats.subarray(k * 6, k * 6 + j * 3);
     bones.visible = viewer.skeleton && j > 0;
     if (bones.visible) {
       const line = bones.geometry.attributes.position;
-      bones.userData.pairs.forEach(([a, b], k) => {
-        line.array.set(joints.subarray(a * 3, a * 3 + 3), k * 6);
-        line.array.set(joints.subarray(b * 3, b * 3 + 3), k * 6 + 3);
+      bones.userData.pairs.forEach(([a, b], s) => {
+        line.array.set(joints.subarray(a * 3, a * 3 + 3), s * 6);
+        line.array.set(joints.subarray(b * 3, b * 3 + 3), s * 6 + 3);
       });
       line.needsUpdate = true;
       bones.geometry.computeBoundingSphere();
@@ -171,8 +233,11 @@ function applyFrame(buffer) {
   }
   viewer.lastSummary = summary;
   viewer.framesApplied += 1;
-  showSummary(summary);
-  if (inputTime !== null) latencyMark = inputTime;
+  summaryShown = false;
+  if (request !== null) {
+    latencyMark = { input: request.inputTime, sent: request.sent, received, applied: performance.now(),
+                    server: summary.evaluate_ms };
+  }
   requestRender();
 }
 
@@ -180,8 +245,8 @@ function applyFrame(buffer) {
 
 let socket = null;
 let seq = 0;
-let inFlight = null;   // {id, inputTime}
-let dirtySince = null; // time of the first input event not yet sent
+const inFlight = new Map(); // id -> {inputTime, sent}
+let dirtySince = null;      // time of the first input event not yet sent
 
 function nonZero() {
   const out = {};
@@ -195,22 +260,20 @@ function changed() {
 }
 
 function pump() {
-  if (inFlight || dirtySince === null || !socket || socket.readyState !== WebSocket.OPEN) return;
+  if (inFlight.size >= MAX_IN_FLIGHT || dirtySince === null || !socket || socket.readyState !== WebSocket.OPEN) return;
   const id = ++seq;
-  inFlight = { id, inputTime: dirtySince };
+  inFlight.set(id, { inputTime: dirtySince, sent: performance.now() });
   dirtySince = null;
-  socket.send(JSON.stringify({ type: "pose", id, lod: viewer.lod, controls: nonZero(), skeleton: viewer.skeleton }));
+  socket.send(JSON.stringify({ type: "pose", id, epoch, lod: viewer.lod, controls: nonZero(), skeleton: viewer.skeleton }));
 }
 
-/** Close the request ``id`` (if it is the one in flight), send the next; its input time or null. */
+/** Close request ``id`` and any older one (the server answers in order and may skip stale
+ * ones), send the next; ``id``'s {inputTime, sent}, or null if it was not in flight. */
 function requestDone(id) {
-  let inputTime = null;
-  if (inFlight && inFlight.id === id) {
-    inputTime = inFlight.inputTime;
-    inFlight = null;
-  }
+  const request = inFlight.get(id) ?? null;
+  for (const k of inFlight.keys()) if (k <= id) inFlight.delete(k);
   pump();
-  return inputTime;
+  return request;
 }
 
 // Live Link Face (dnarig view --livelink-port): the sliders follow the newest packet's controls
@@ -242,7 +305,7 @@ function connect() {
     };
     socket.onclose = () => {
       setStatus("disconnected from the server; reconnecting...");
-      inFlight = null;
+      inFlight.clear();
       setTimeout(() => connect().then(changed), 1000);
     };
   });
@@ -492,6 +555,10 @@ viewer.projectBox = (indices) => {
   }
   return box;
 };
+
+/** True when every change has been sent, answered, applied and drawn (tests wait on it). */
+viewer.idle = () => inFlight.size === 0 && dirtySince === null && !renderQueued &&
+  viewer.framesDrawn === viewer.framesApplied;
 
 /** Set every GUI control (those left out to their default) and send the pose (for layers.js). */
 viewer.setControls = (values) => {
