@@ -19,7 +19,7 @@ from dnarig.rig.rig import Rig
 from dnarig.rig.skeleton import Skeleton
 from dnarig.dna.regions import REGIONS, control_region
 from dnarig.viewer import create_app
-from dnarig.viewer.protocol import decode_frame
+from dnarig.viewer.protocol import FrameStream, decode_frame
 
 JAW = "CTRL_C_jaw.ty"
 
@@ -347,3 +347,19 @@ def test_behavior_only_dna_serves_outputs_and_skeleton(dna, rig):
     assert frame["positions"].shape == (0, 3)
     assert np.array_equal(frame["joints"], joints)
     assert dict(frame["summary"]["raw"]) == {n: float(v) for n, v in zip(rig.raw_names, out.raw) if v}
+
+
+def test_a_frame_where_most_vertices_moved_goes_full():
+    stream, v = FrameStream(), 100
+    rest = np.zeros((v, 3), np.float32)
+    normals = np.tile(np.float32([0, 0, 1]), (v, 1))
+    first = decode_frame(stream.encode(1, 0, 0, {}, rest, normals, None))
+    few = rest.copy()
+    few[[3, 50]] = 1  # 2 of 100 moved: a delta of 2 vertices
+    delta = decode_frame(stream.encode(2, 0, 0, {}, few, normals, None), first)
+    many = few.copy()
+    many[:86] += 2  # 86 moved: 86 * 28 bytes with indices >= 100 * 24 bytes in full
+    most = decode_frame(stream.encode(3, 0, 0, {}, many, normals, None), delta)
+    assert first["full"] and not delta["full"] and delta["indices"].tolist() == [3, 50]
+    assert np.array_equal(delta["positions"], few)
+    assert most["full"] and most["summary"]["vertices_sent"] == v and np.array_equal(most["positions"], many)

@@ -209,7 +209,8 @@ def decode_frame(data: bytes, previous: Optional[dict] = None) -> dict:
 class FrameStream:
     """One connection's frames: remembers the vertices last sent and encodes each new pose as
     a full frame (a new ``(epoch, lod)``, or always when ``deltas`` is false) or as the
-    vertices whose position or normal changed."""
+    vertices whose position or normal changed (unless so many changed that a full frame is
+    smaller)."""
 
     def __init__(self, deltas: bool = True) -> None:
         self.deltas = deltas
@@ -221,11 +222,15 @@ class FrameStream:
                joints: Optional[np.ndarray]) -> bytes:
         """The frame for ``positions``/``normals (V, 3)`` float32 (see :func:`encode_frame`);
         ``summary["vertices_sent"]`` gets the count sent."""
-        if not self.deltas or self._key != (epoch, lod) or len(self._positions) != len(positions):
+        indices = None
+        if self.deltas and self._key == (epoch, lod) and len(self._positions) == len(positions):
+            indices = np.flatnonzero((positions != self._positions).any(axis=1) | (normals != self._normals).any(axis=1))
+            if 28 * len(indices) >= 24 * len(positions):  # with its index a vertex costs 28 bytes, 24 in a full frame
+                indices = None
+        if indices is None:
             summary["vertices_sent"] = len(positions)
             frame = encode_frame(id, summary, positions, normals, joints, epoch=epoch)
         else:
-            indices = np.flatnonzero((positions != self._positions).any(axis=1) | (normals != self._normals).any(axis=1))
             summary["vertices_sent"] = len(indices)
             frame = encode_frame(id, summary, positions[indices], normals[indices], joints, indices,
                                  len(positions), epoch)
