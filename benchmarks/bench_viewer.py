@@ -190,12 +190,14 @@ def gpu_app(dna: DNA, glb: bytes) -> Starlette:
 # ---------------------------------------------------------------------------------- harness
 
 @contextlib.contextmanager
-def serving(app: Starlette) -> Iterator[str]:
-    """The base URL of a uvicorn server for ``app`` on a free port, in a background thread."""
+def serving(app: Starlette, deflate: bool = False) -> Iterator[str]:
+    """The base URL of a uvicorn server for ``app`` on a free port, in a background thread
+    (WebSocket per-message deflate as ``deflate``; ``dnarig view`` turns it off)."""
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
-    srv = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=64 * 1024 * 1024))
+    srv = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=64 * 1024 * 1024,
+                                        ws_per_message_deflate=deflate))
     thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not srv.started:
@@ -275,13 +277,14 @@ def stream_replies(app: Starlette, poses: list[dict], deltas: bool) -> Callable[
 
 
 #: the streaming variants measured, each adding one change to the one before:
-#: (label, create_app frame_deltas, page query)
+#: (label, create_app frame_deltas, page query, WebSocket per-message deflate)
 VARIANTS = [
-    ("full frames, whole upload, 1 in flight", False, "?inflight=1&ranges=0&aa=1"),
-    ("+ moved vertices only", True, "?inflight=1&ranges=0&aa=1"),
-    ("+ changed ranges uploaded", True, "?inflight=1&aa=1"),
-    ("+ 2 requests in flight", True, "?aa=1"),
-    ("+ no MSAA on software GL (shipped)", True, ""),
+    ("full frames, whole upload, 1 in flight", False, "?inflight=1&ranges=0&aa=1", True),
+    ("+ moved vertices only", True, "?inflight=1&ranges=0&aa=1", True),
+    ("+ changed ranges uploaded", True, "?inflight=1&aa=1", True),
+    ("+ 2 requests in flight", True, "?aa=1", True),
+    ("+ no per-message deflate", True, "?aa=1", False),
+    ("+ no MSAA on software GL (shipped)", True, "", False),
 ]
 
 
@@ -307,7 +310,7 @@ def bench_rig(browser: Browser, name: str, args: argparse.Namespace) -> list[dic
     step = {CONTROL: lo + 0.52 * (hi - lo)}  # one slider step while dragging
     board.evaluate(probe, 0)  # warm: meshes built and numba kernels compiled before the page asks
     up = len(json.dumps({"type": "pose", "id": 1, "epoch": 1, "lod": 0, "controls": probe, "skeleton": False}))
-    for k, (label, deltas, query) in enumerate(VARIANTS):
+    for k, (label, deltas, query, deflate) in enumerate(VARIANTS):
         if args.variants != "all" and str(k) not in args.variants.split(","):
             continue
         app = create_app(dna, frame_deltas=deltas)
@@ -315,7 +318,7 @@ def bench_rig(browser: Browser, name: str, args: argparse.Namespace) -> list[dic
         reply = stream_replies(app, [probe, step], deltas)
         down = len(reply())
         server = server_ms(reply)
-        with serving(app) as url:
+        with serving(app, deflate) as url:
             row = measure_page(browser, url + "/" + query, "stream", lo, hi, args.changes, args.sustain, args.timeout,
                                _shot(args, name, f"stream{k}"))
         row.update(rig=name, variant=label, vertices=board.lod_meshes(0).vertex_count, bytes_down=down, bytes_up=up,

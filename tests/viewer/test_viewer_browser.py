@@ -22,6 +22,7 @@ from playwright.sync_api import sync_playwright
 from dnarig.rigs.demo_head import demo_head
 from dnarig.rigs.synth import synthesize
 from dnarig.viewer import create_app
+from dnarig.viewer.server import UVICORN_OPTIONS
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts" / "viewer"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -37,7 +38,7 @@ def serving(dna, **options):
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
-    srv = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+    srv = uvicorn.Server(uvicorn.Config(app, log_level="warning", **UVICORN_OPTIONS))
     thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not srv.started:

@@ -45,10 +45,13 @@ from dnarig.viewer.layers import layer_routes
 from dnarig.viewer.livelink import LiveLink
 from dnarig.viewer.protocol import FrameStream, ProtocolError, check_controls, check_lod, parse_message, parse_pose
 
-__all__ = ["create_app", "serve", "STATIC_DIR"]
+__all__ = ["create_app", "serve", "STATIC_DIR", "UVICORN_OPTIONS"]
 
 STATIC_DIR = Path(__file__).with_name("static")
 CLIP_SUFFIXES = (".csv", ".json", ".npz", ".dnaclip")
+#: uvicorn settings for the viewer: no per-message deflate, which costs ~50 ms of server CPU per
+#: MetaHuman-scale frame (and the page's inflate) to save ~10 % of float32 bytes
+UVICORN_OPTIONS = {"ws_per_message_deflate": False}
 
 
 def _error(message: str, status: int = 400) -> JSONResponse:
@@ -304,4 +307,4 @@ def serve(dna: DNA, host: str = "127.0.0.1", port: int = 8000, open_browser: boo
         print(f"dnarig view: listening for Live Link Face packets on UDP port {livelink_port}", flush=True)
     if open_browser:
         threading.Timer(0.5, webbrowser.open, args=(url,)).start()
-    uvicorn.Server(uvicorn.Config(app, log_level="warning")).run(sockets=[sock])
+    uvicorn.Server(uvicorn.Config(app, log_level="warning", **UVICORN_OPTIONS)).run(sockets=[sock])
