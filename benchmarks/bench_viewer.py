@@ -1,14 +1,18 @@
 """Which face-board design is faster end to end: vertex streaming (the shipped ``dnarig view``)
 or GPU skinning + morph targets (the exported .glb drawn by three.js), issue #7.
 
-    .venv/bin/python benchmarks/bench_viewer.py [--rigs demo,metahuman] [--changes 30]
-        [--sustain 3] [--json PATH] [--screenshots DIR] [--timeout 240]
+    .venv/bin/python benchmarks/bench_viewer.py [--rigs demo,metahuman] [--designs stream,gpu]
+        [--variants all|0,3,...] [--changes 30] [--sustain 3] [--json PATH] [--screenshots DIR]
+        [--timeout 240]
 
 Runs headless Debian Chromium (SwiftShader WebGL, as ``tests/test_viewer_browser.py``) against
 a uvicorn server in a thread, for each rig at LOD 0 and each design:
 
 * **stream**: the board of :mod:`dnarig.viewer` (``create_app``); the server evaluates the rig,
-  deforms the meshes and sends every vertex position and normal per pose.
+  deforms the meshes and sends the vertex positions and normals that moved. It is measured
+  once per :data:`VARIANTS` entry, each adding one of issue 12's changes (moved vertices only,
+  changed-range uploads, two requests in flight, no per-message deflate, no MSAA on a
+  software GL), with the page's own split of each latency sample (``stats.phases``).
 * **gpu**: ``benchmarks/viewer_gpu/`` served by :func:`gpu_app`; the page loads
   :func:`dnarig.exchange.gltf.export_glb`'s file with three's GLTFLoader and per pose receives only
   the LOD's joint local TRS (the exporter's ``neutral + delta`` composition) and the blend
