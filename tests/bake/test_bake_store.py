@@ -106,7 +106,9 @@ def test_store_equals_single_machine_bake_and_resumes(cluster, clip_file, tmp_pa
         assert attrs["fps"] == 30.0 and attrs["lod"] == lod and attrs["dnarig_version"] and attrs["frames"] == 40
     before = arrays(url)
     mtimes = {p: (url / p).stat().st_mtime_ns for p in chunk_files(url)}
-    assert len(mtimes) >= 2 * 3 * 2               # joints and blend shapes at least (all-zero chunks are not stored)
+    stored_arrays = sum(1 for lod in (0, 1) for _ in _walk(root[f"tiny/ramp/lod{lod}"]))
+    assert stored_arrays == sum(3 + len(dna.definition.lod_mesh_mapping.for_lod(lod)) for lod in (0, 1))
+    assert len(mtimes) == stored_arrays * 3       # 40 frames in chunks of 16: every chunk stored, all-zero ones too
     again = bake_store([str(clip_file)], [str(TINY)], str(url), cluster=cluster.scheduler_address,
                        lods=(0, 1), outputs=outputs, chunk_frames=16)
     assert (again.frames, again.chunks, again.frames_skipped, again.chunks_skipped) == (0, 0, 80, 6)

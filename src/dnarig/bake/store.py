@@ -27,6 +27,10 @@ from dnarig.errors import StoreError
 #: (512 frames of the MetaHuman-scale head: 0.18 s against 0.45 s, ratio 2.38 against 2.23)
 COMPRESSION_LEVEL = 1
 
+#: every chunk is written, all-zero ones too: Zarr's test for a chunk equal to the fill value
+#: costs about as much as compressing it (40 % of a 512-frame MetaHuman-scale write)
+_ARRAY_CONFIG = {"write_empty_chunks": True}
+
 __all__ = ["ArraySpec", "GroupSpec", "group_path", "open_store", "store_bytes", "prepare_group", "done_chunks", "write_chunk", "MANIFEST"]
 
 MANIFEST = "_manifest"
@@ -111,7 +115,7 @@ def prepare_group(url: str, spec: GroupSpec, force: bool) -> None:
     for array in spec.arrays:
         z = group.create_array(array.name, shape=(spec.frames, *array.tail), dtype="float32",
                                chunks=(spec.chunk_frames, *array.tail), fill_value=0.0, overwrite=True,
-                               compressors=ZstdCodec(level=COMPRESSION_LEVEL))
+                               compressors=ZstdCodec(level=COMPRESSION_LEVEL), config=_ARRAY_CONFIG)
         z.attrs["names"] = list(array.names)
     group.attrs.update(spec.attrs)
 
