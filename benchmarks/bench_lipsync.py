@@ -28,16 +28,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
-import numpy as np
+# one core: numba's and BLAS's idle worker threads would otherwise spin on the other one and count
+# in the process's CPU time
+os.environ.update(NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
-from dnarig.anim.lipsync import lipsync, pose_controls
-from dnarig.anim.lipsync.recognizer import _WORD, FRAME_RATE, Recognizer
-from dnarig.anim.lipsync.visemes import Spans, labels_at, visemes_from_phones
-from dnarig.exchange.audio import read_audio
-from dnarig.exchange.timing_files import read_timings
+import numpy as np  # noqa: E402
+
+from dnarig.anim.lipsync import lipsync, pose_controls  # noqa: E402
+from dnarig.anim.lipsync.recognizer import _WORD, FRAME_RATE, Recognizer  # noqa: E402
+from dnarig.anim.lipsync.visemes import Spans, labels_at, visemes_from_phones  # noqa: E402
+from dnarig.exchange.audio import read_audio  # noqa: E402
+from dnarig.exchange.timing_files import read_timings  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

@@ -60,8 +60,10 @@ class Recognizer:
         if beams not in self._aligners:
             from pocketsphinx import Decoder
             options = {} if beams is None else dict(zip(("beam", "wbeam", "pbeam"), beams))
-            # the settings of `pocketsphinx align`: no language model, no best-path rescoring
-            self._aligners[beams] = Decoder(lm=None, bestpath=False, topn=3, loglevel="FATAL", **options)
+            # the settings of `pocketsphinx align` (no language model, no best-path rescoring), with
+            # the top 2 Gaussians a frame scored instead of 4: 1.4x faster, agreement with the
+            # default alignment 97.2 % of frames (bench_lipsync.py)
+            self._aligners[beams] = Decoder(lm=None, bestpath=False, topn=2, loglevel="FATAL", **options)
         return self._aligners[beams]
 
     def _hama_asr(self):
