@@ -17,7 +17,6 @@ import csv
 import gzip
 import io
 import os
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -63,13 +62,7 @@ def loadtxt_read(path: Path) -> np.ndarray:
 def cpu_seconds(fn, repeat: int) -> float:
     """Median process CPU time of ``repeat`` calls after a warm-up: what the code costs on a shared
     machine, where wall time also counts other people's processes."""
-    fn()
-    times = []
-    for _ in range(max(repeat, 1)):
-        start = time.process_time()
-        fn()
-        times.append(time.process_time() - start)
-    return statistics.median(times)
+    return median_seconds(fn, repeat, clock=time.process_time)
 
 
 def speed(repeat: int) -> None:

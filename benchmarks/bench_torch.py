@@ -16,13 +16,17 @@ backend's kernels), ``wall`` (default) elapsed seconds.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 import warnings
 
 import numpy as np
 import torch
 
+from dnarig.mesh.deform import DeformableMesh
+from dnarig.rig.rig import Rig
+from dnarig.rigs.demo_head import demo_head
+from dnarig.rigs.synth import synthesize
+from dnarig.torch import TorchRig
 from harness import median_seconds as wall_median
 
 CLOCK = {"wall": wall_median}
@@ -34,18 +38,7 @@ def median_seconds(fn, repeat: int) -> float:
 
 def cpu_median(fn, repeat: int) -> float:
     """Median CPU seconds of the process over ``repeat`` calls after one warm-up call."""
-    fn()
-    times = []
-    for _ in range(max(repeat, 1)):
-        start = time.process_time()
-        fn()
-        times.append(time.process_time() - start)
-    return statistics.median(times)
-from dnarig.mesh.deform import DeformableMesh
-from dnarig.rig.rig import Rig
-from dnarig.rigs.demo_head import demo_head
-from dnarig.rigs.synth import synthesize
-from dnarig.torch import TorchRig
+    return wall_median(fn, repeat, clock=time.process_time)
 
 
 def _inputs(rig: Rig, n: int, seed: int = 0) -> np.ndarray:

@@ -60,14 +60,17 @@ class Row:
     note: str = ""
 
 
-def median_seconds(fn: Callable[[], object], repeat: int) -> float:
-    """Median wall time of ``repeat`` calls of ``fn`` after one warm-up call."""
+def median_seconds(fn: Callable[[], object], repeat: int,
+                   clock: Callable[[], float] = time.perf_counter) -> float:
+    """Median time of ``repeat`` calls of ``fn`` after one warm-up call, on ``clock`` (wall time;
+    ``time.process_time`` gives what the code costs on a shared machine, where wall time also
+    counts other people's processes)."""
     fn()
     times = []
     for _ in range(max(repeat, 1)):
-        start = time.perf_counter()
+        start = clock()
         fn()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return statistics.median(times)
 
 
