@@ -155,11 +155,9 @@ result onto the face board"""
         return result.clip, 0.0
 
 
-class DNARIG_OT_bake(bpy.types.Operator):
-    """Bake the face board to bone and shape-key keys (for export), ending the live link"""
-    bl_idname = "dnarig.bake"
-    bl_label = "Bake Face Board"
-    bl_options = {"REGISTER", "UNDO"}
+class _BakeRange:
+    """A frame range to bake the face board over (-1: the scene's start or end)."""
+
     frame_start: IntProperty(name="Start", default=-1, description="First frame (-1: the scene's)")
     frame_end: IntProperty(name="End", default=-1, description="Last frame (-1: the scene's)")
 
@@ -167,37 +165,37 @@ class DNARIG_OT_bake(bpy.types.Operator):
     def poll(cls, context):
         return _rig_of(context) is not None
 
-    def execute(self, context):
+    def frame_range(self, context) -> tuple:
         scene = context.scene
-        start = scene.frame_start if self.frame_start < 0 else self.frame_start
-        end = scene.frame_end if self.frame_end < 0 else self.frame_end
-        n = animation.bake(_rig_of(context), start, end)
+        return (scene.frame_start if self.frame_start < 0 else self.frame_start,
+                scene.frame_end if self.frame_end < 0 else self.frame_end)
+
+
+class DNARIG_OT_bake(_BakeRange, bpy.types.Operator):
+    """Bake the face board to bone and shape-key keys (for export), ending the live link"""
+    bl_idname = "dnarig.bake"
+    bl_label = "Bake Face Board"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        n = animation.bake(_rig_of(context), *self.frame_range(context))
         self.report({"INFO"}, f"baked {n} frames")
         return {"FINISHED"}
 
 
-class DNARIG_OT_bake_raw(bpy.types.Operator, ExportHelper):
+class DNARIG_OT_bake_raw(_BakeRange, bpy.types.Operator, ExportHelper):
     """Bake the face board over a frame range to a clip of the raw controls it drives (GUI to raw; a raw clip keys
 back onto the board through raw to GUI with Key Clip)"""
     bl_idname = "dnarig.bake_raw"
     bl_label = "Bake Face Board to Raw Clip"
     filename_ext = ".csv"
     filter_glob: StringProperty(default="*.csv;*.json", options={"HIDDEN"})
-    frame_start: IntProperty(name="Start", default=-1, description="First frame (-1: the scene's)")
-    frame_end: IntProperty(name="End", default=-1, description="Last frame (-1: the scene's)")
-
-    @classmethod
-    def poll(cls, context):
-        return _rig_of(context) is not None
 
     def execute(self, context):
         from dnarig.errors import DNAError
         from dnarig.exchange.clip_files import write_clip
-        scene = context.scene
-        start = scene.frame_start if self.frame_start < 0 else self.frame_start
-        end = scene.frame_end if self.frame_end < 0 else self.frame_end
         try:
-            clip = animation.raw_of_board(_rig_of(context), start, end)
+            clip = animation.raw_of_board(_rig_of(context), *self.frame_range(context))
             write_clip(clip, self.filepath)
         except (OSError, DNAError) as e:
             self.report({"ERROR"}, f"{self.filepath}: {e}")
