@@ -56,7 +56,7 @@ def main() -> None:
     for c, k in enumerate(frames):
         values = source.values[k, arkit]
         order = np.argsort(values)[::-1][:SHOWN]
-        bar = fig.add_axes(((c + 0.5) / len(frames), 0.03, 0.36 / len(frames), top - 0.05))
+        bar = fig.add_axes(((c + 0.62) / len(frames), 0.03, 0.28 / len(frames), top - 0.05))
         names = [source.names[arkit[i]] for i in order]
         bar.barh(range(SHOWN), values[order], color="#c08060")
         bar.set_xlim(0, 1.1)
