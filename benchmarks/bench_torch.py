@@ -44,7 +44,7 @@ def cpu_median(fn, repeat: int) -> float:
 def _inputs(rig: Rig, n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     x = rng.uniform(0, 1, (n, rig.layout.raw)).astype(np.float32)
-    x[:, rig._undriven] = rig.rest_raw[rig._undriven]
+    x[:, rig.undriven_raw] = rig.rest_raw[rig.undriven_raw]
     return x
 
 

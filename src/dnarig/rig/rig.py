@@ -163,8 +163,10 @@ class Rig:
         self.initial_controls = self._initial_controls(dna)
         self.neutral_joints = self._neutral_joints(dna)
         self.skeleton = Skeleton.from_dna(dna)
-        #: raw controls no GUI→raw row writes (quaternion inputs fed by the animation, ...)
-        self._undriven = np.setdiff1d(np.arange(layout.raw), np.asarray(bhv.gui_to_raw.output_indices, np.intp))
+        #: ``(k,)`` intp: raw controls no GUI→raw row writes (quaternion inputs fed by the
+        #: animation, ...); a GUI evaluation takes them from ``raw`` (or their rest values)
+        self.undriven_raw = np.setdiff1d(np.arange(layout.raw), np.asarray(bhv.gui_to_raw.output_indices, np.intp))
+        self.undriven_raw.flags.writeable = False
         #: raw controls at rest: 0, and 1 for quaternion ``w`` inputs (a fresh instance's values)
         self.rest_raw = self.initial_controls[:layout.raw].copy()
         self.rest_raw.flags.writeable = False
@@ -264,8 +266,11 @@ class Rig:
         """PSDs (0-based within the PSD block) computed at ``lod``."""
         return self.psds.computed_at(lod) if self.psds is not None else np.zeros(0, np.intp)
 
-    def _lod(self, lod: int) -> int:
+    def effective_lod(self, lod: int) -> int:
+        """The LOD an evaluation at ``lod`` runs: clamped to the rig's LODs and to ``max_lod``."""
         return min(max(int(lod), self.max_lod), max(self.layout.lod_count - 1, 0))
+
+    _lod = effective_lod  # the internal spelling the stages use
 
     # ------------------------------------------------------------------ evaluation
 
@@ -383,7 +388,7 @@ class Rig:
             values = self.gui_to_raw(gui)
             if raw is not None:
                 given = self._vector(raw, self._raw_index, self.layout.raw, "raw", self.rest_raw)
-                values[..., self._undriven] = np.broadcast_to(given, values.shape)[..., self._undriven]
+                values[..., self.undriven_raw] = np.broadcast_to(given, values.shape)[..., self.undriven_raw]
         else:
             values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
         batch_shape = values.shape[:-1]

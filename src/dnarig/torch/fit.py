@@ -131,7 +131,7 @@ def control_bounds(rig, space: str) -> tuple[np.ndarray, np.ndarray]:
     if space != "raw":
         raise ValueError(f"space must be 'gui' or 'raw', got {space!r}")
     lo, hi = np.zeros(rig.layout.raw), np.ones(rig.layout.raw)
-    lo[rig._undriven] = -1
+    lo[rig.undriven_raw] = -1
     return lo, hi
 
 
@@ -233,7 +233,7 @@ def _gui_start(rig, model: TorchRig, targets: Targets, dna, weights: Optional[di
     objective = _Objective(rig, model, targets, "raw", dna, 0.0, 0.0, weights)
     lo, hi = control_bounds(rig, "raw")
     rest = np.asarray(rig.rest_raw, np.float64)
-    lo[rig._undriven] = hi[rig._undriven] = rest[rig._undriven]  # as a GUI evaluation holds them
+    lo[rig.undriven_raw] = hi[rig.undriven_raw] = rest[rig.undriven_raw]  # as a GUI evaluation holds them
     start = np.broadcast_to(rest, (objective.frames, len(rest))).copy()
     raw, _, _ = _lbfgs(objective, model, start, lo, hi, iterations)
     table = rig.gui_to_raw_table

@@ -63,7 +63,7 @@ class TorchRig(nn.Module):
     def __init__(self, rig, lod: int = 0, dtype: torch.dtype = torch.float32,
                  device: Optional[torch.device] = None) -> None:
         super().__init__()
-        self.lod = rig._lod(lod)
+        self.lod = rig.effective_lod(lod)
         lay = rig.layout
         self.layout = lay
         self.raw_count, self.gui_count = lay.raw, len(rig.gui_names)
@@ -84,7 +84,7 @@ class TorchRig(nn.Module):
         self.skeleton = TorchSkeleton(rig.skeleton)
         self.register_buffer("initial_controls", torch.from_numpy(np.array(rig.initial_controls)))
         self.register_buffer("rest_raw", torch.from_numpy(np.array(rig.rest_raw)))
-        self.register_buffer("undriven", index_buffer(rig._undriven))
+        self.register_buffer("undriven", index_buffer(rig.undriven_raw))
         self.to(dtype=dtype, device=device)
 
     @property

@@ -58,7 +58,6 @@ class Timeline:
         self.lo, self.hi = (r.astype(np.float32) for r in gui_ranges(rig))
         self._gui_index = {n: i for i, n in enumerate(rig.gui_names)}
         self._raw_index = {n: i for i, n in enumerate(rig.raw_names)}
-        self._undriven = np.setdiff1d(np.arange(len(rig.raw_names)), rig.gui_to_raw_table.outputs)
         self._specs = list(spec.layers)
         self.lod = lod
         self.layers: list[Layer] = self.compile_layers(self._specs)
@@ -163,7 +162,7 @@ class Timeline:
             if not any(l.space == "raw" for l in layers):
                 return gui
             raw = self.rig.gui_to_raw(gui)
-            raw[:, self._undriven] = self.rig.rest_raw[self._undriven]
+            raw[:, self.rig.undriven_raw] = self.rig.rest_raw[self.rig.undriven_raw]
         else:
             raw = np.tile(self.rig.rest_raw, (len(t), 1))
         for layer in layers:
