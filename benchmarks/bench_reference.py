@@ -13,10 +13,11 @@ noise hits both alike. ``--clock cpu`` times with the calling thread's CPU time,
 better than wall time on a machine shared with other work (everything timed is single-threaded).
 
 Figures (the issue's table): one frame at LOD 7 and LOD 0 (the reference's ``calculate()``
-against ``Rig.evaluate(raw=x, lod=k)``), the instance round trip (set 263 raw controls,
-calculate, read joints, blend shapes and maps; the reference through its raw SWIG objects),
-reading all layers, building the rig, and a batch of 4096 frames at LOD 0 as GFLOP/s of joint
-matrix (2 FLOP per value per frame) against the sgemm peak of the same core, a numpy
+against ``Rig.evaluate(raw=x, lod=k)``, and against ``RigInstance.calculate()`` on an instance
+whose controls are set, as the reference's are), the instance round trip (set 263 raw controls,
+calculate, read joints, blend shapes and maps; the reference through its raw SWIG objects) at
+LOD 0 and at LOD 7 (the issue does not name its LOD), reading all layers, building the rig, and a
+batch of 4096 frames at LOD 0 as GFLOP/s of joint matrix (2 FLOP per value per frame) against the sgemm peak of the same core, a numpy
 ``(4096, 512) @ (512, 1024)`` timed in the same rounds.
 """
 
@@ -53,7 +54,10 @@ GOALS = {
     "one frame, LOD 7": (1.0, "<="),
     "one frame, LOD 0": (0.95, "<="),
     "one frame, LOD 0, float16 storage": (None, ""),
+    "instance calculate, LOD 7": (1.0, "<="),
+    "instance calculate, LOD 0": (0.95, "<="),
     "instance round trip, LOD 0": (0.3, "<="),
+    "instance round trip, LOD 7": (0.3, "<="),
     "read all layers": (0.3, "<="),
     "build the rig": (0.35, "<="),
     "batch of 4096, LOD 0 (GFLOP/s vs sgemm)": (0.8, ">="),
@@ -133,9 +137,12 @@ def measure(args: argparse.Namespace) -> dict:
     X = np.random.default_rng(1).random((BATCH, rig.layout.raw)).astype(np.float32)
     a = np.random.default_rng(2).random((4096, 512)).astype(np.float32)
     b = np.random.default_rng(3).random((512, 1024)).astype(np.float32)
-    inst = rig.instance()
+    instances = {k: rig.instance(lod=k) for k in (0, 7)}
+    for inst in instances.values():
+        inst.set_raw(x)
 
-    def round_trip() -> None:
+    def round_trip(k: int) -> None:
+        inst = instances[k]
         inst.set_raw(x)
         out = inst.calculate()
         out.joints, out.blend_shapes, out.animated_maps  # noqa: B018 - read the three outputs
@@ -163,14 +170,14 @@ def measure(args: argparse.Namespace) -> dict:
                 if fn is ours_k or ref is not None:
                     store.append(fn())
         ours["one frame, LOD 0, float16 storage"].append(median_time(lambda: rig16.evaluate(raw=x, lod=0), r, now))
-        if ref is not None:
-            ref.rii.setLOD(0)
-        jobs = [("instance round trip, LOD 0", lambda: median_time(round_trip, r, now),
-                 lambda: median_time(ref.round_trip, r, now)),
-                ("read all layers", lambda: median_time(lambda: dnarig.read(args.dna), max(r // 20, 3), now),
-                 lambda: median_time(ref.read, max(r // 20, 3), now)),
-                ("build the rig", lambda: median_time(lambda: Rig(dna), max(r // 40, 3), now),
-                 lambda: median_time(ref.build, max(r // 40, 3), now))]
+        jobs = [(f"instance calculate, LOD {k}", lambda k=k: median_time(instances[k].calculate, r, now),
+                 lambda k=k: ref.rii.setLOD(k) or median_time(ref.calculate, r, now)) for k in (7, 0)]
+        jobs += [(f"instance round trip, LOD {k}", lambda k=k: median_time(lambda: round_trip(k), r, now),
+                 lambda k=k: ref.rii.setLOD(k) or median_time(ref.round_trip, r, now)) for k in (0, 7)]
+        jobs += [("read all layers", lambda: median_time(lambda: dnarig.read(args.dna), max(r // 20, 3), now),
+                  lambda: median_time(ref.read, max(r // 20, 3), now)),
+                 ("build the rig", lambda: median_time(lambda: Rig(dna), max(r // 40, 3), now),
+                  lambda: median_time(ref.build, max(r // 40, 3), now))]
         for name, fo, fr in jobs:
             order = ((ours, fo), (theirs, fr)) if rnd % 2 else ((theirs, fr), (ours, fo))
             for store, fn in order:

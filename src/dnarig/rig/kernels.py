@@ -81,15 +81,20 @@ def copy_columns(src, src_index, dst, dst_index, n):  # pragma: no cover - compi
 @numba.njit(cache=True, boundscheck=False, nogil=True)
 def psd_products(controls, computed, offset, columns, arity, weights):  # pragma: no cover - compiled
     """``v[offset + k] = min(1, w_k * prod(clamp01(v[c])))`` for each computed PSD ``k``; all
-    inputs are read before any PSD of the frame is written (riglogic-eval 6.3)."""
+    inputs are read before any PSD of the frame is written (riglogic-eval 6.3). The frame's
+    controls are clamped once, in one vectorised pass; ``computed`` in any order (grouped by
+    arity, the product loops' trip counts are predictable)."""
     y = np.empty(len(computed), np.float32)
+    clamped = np.empty(controls.shape[1], np.float32)
     for f in range(controls.shape[0]):
+        for c in range(controls.shape[1]):
+            x = controls[f, c]
+            clamped[c] = np.float32(0) if x < 0 else (np.float32(1) if x > 1 else x)  # NaN stays NaN
         for i in range(len(computed)):
             k = computed[i]
             acc = weights[k]
             for j in range(arity[k]):
-                x = controls[f, columns[k, j]]
-                acc = acc * (np.float32(0) if x < 0 else (np.float32(1) if x > 1 else x))
+                acc = acc * clamped[columns[k, j]]
             y[i] = acc
         for i in range(len(computed)):
             controls[f, offset + computed[i]] = y[i] if y[i] < 1 else np.float32(1)

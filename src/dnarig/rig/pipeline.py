@@ -138,7 +138,7 @@ class Program:
             flags |= FLAG_PSD
             ps = rig.psds
             psd_n, psd_w = ps.columns.shape
-            ints[I_PSD_COMP] = np.concatenate([ps.computed_at(lod) for lod in range(lods)] + [empty])
+            ints[I_PSD_COMP] = np.concatenate([ps.evaluation_order[lod] for lod in range(lods)] + [empty])
             ints[I_PSD_COMP_AT] = np.concatenate(([0], np.cumsum([len(ps.computed_at(lod)) for lod in range(lods)])))
             ints[I_PSD_COLS], ints[I_PSD_ARITY] = ps.columns.reshape(-1), ps.arity
             floats[F_PSD_W] = ps.weights

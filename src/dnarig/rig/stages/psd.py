@@ -35,6 +35,8 @@ class PSDs:
             read[:] = False
             read[idx[(idx >= r) & (idx < r + p)]] = True
             self.computed.append(np.flatnonzero(read[r:]).astype(np.int64))
+        #: per LOD, the computed PSDs grouped by arity (stable): the order the kernel runs them
+        self.evaluation_order = [k[np.argsort(self.arity[k], kind="stable")] for k in self.computed]
 
     def computed_at(self, lod: int) -> np.ndarray:
         """PSD indices (0-based within the PSD block) evaluated at ``lod``."""
@@ -42,4 +44,4 @@ class PSDs:
 
     def run(self, frame: Frame, lod: int) -> None:
         if len(self.computed[lod]):
-            psd_products(frame.controls, self.computed[lod], self.offset, self.columns, self.arity, self.weights)
+            psd_products(frame.controls, self.evaluation_order[lod], self.offset, self.columns, self.arity, self.weights)
