@@ -7,22 +7,27 @@ A clip of ``--frames`` frames over every GUI control is baked (joints, blend sha
 maps at LOD 0). Its curves are real motion: the Live Link Face curves of
 ``tests/data/anim/llf_alexdjulin_S88-001.csv.gz`` (2,000 frames, looped), dealt out to the GUI
 controls in turn and scaled to each control's range (``--random`` uses uniform noise instead,
-which neither moves like a face nor compresses like one). It is baked once by
-``evaluate_clip`` in this process (the baseline), then by
-``dnarig.bake.run.bake_store`` into a Zarr store on a LocalCluster of 1 and of 2 worker
-processes x 1 thread. The cluster is started and warmed (rigs compiled, kernels jitted) by a
-first bake; the timed bakes rerun with ``force``. A second baseline runs the same chunk tasks one
-after the other in this process (evaluation + Zarr writes with compression, no Dask). Figures:
-frames/s (best of ``--repeat``) and the overhead against ``baseline time / workers`` for both
-baselines (goal <= 15 % at 2 workers).
+which neither moves like a face nor compresses like one). It is baked by ``evaluate_clip`` in
+this process (the baseline), by the bake's chunk tasks run one after the other in this process
+(evaluation + the store's writes, no Dask), and by ``dnarig.bake.run.bake_store`` into a Zarr
+store on a LocalCluster of 1 and of 2 worker processes x 1 thread (both started and warmed first:
+rigs compiled, kernels jitted; every timed bake reruns with ``force``), in ``--repeat``
+interleaved rounds; then a bake of a 1-frame take shows the fixed cost of a run. Figures: wall
+seconds and frames/s (best of ``--repeat``) with the overhead against ``baseline time /
+workers`` (goal <= 15 % at 2 workers against evaluation alone), and CPU seconds (this process,
+where the client and the LocalCluster's scheduler run, plus the workers': best of
+``--repeat``) against the evaluation's: on a loaded machine, where N workers do not get N cores,
+the CPU figure is the one that shows what the bake adds.
 Workers run numba single-threaded (``WORKER_ENV``), and so do the baselines (this script sets
 ``NUMBA_NUM_THREADS=1`` before numba loads), so N workers are held to one N-th of a one-core
-baseline. The machine's cores are shared, so read the ratios, measured side by side, not the absolutes.
+baseline.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import os
 
 os.environ.update(NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
@@ -31,6 +36,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 
 from dnarig.anim.clip import Clip, evaluate_clip
 from dnarig.bake.run import WORKER_ENV, bake_store
@@ -50,7 +56,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--random", action="store_true", help="uniform noise curves instead of a real take's")
     args = parser.parse_args()
-    from distributed import LocalCluster
+    from distributed import Client, LocalCluster
 
     dna = read(HEAD, layers=["behavior", "ml", "rbf", "twist_swing", "joint_behavior_metadata"])
     names = list(dna.definition.gui_control_names)
@@ -59,27 +65,53 @@ def main() -> None:
     clip = Clip(30.0, names, values, "gui")
     rig = Rig(dna)
     evaluate_clip(rig, Clip(30.0, names, values[:64], "gui"))           # jit warm-up
-    base = min(_timed(lambda: evaluate_clip(rig, clip)) for _ in range(args.repeat))
     print(f"{HEAD.name}: {len(names)} GUI controls, {args.frames} frames, chunks of {args.chunk_frames}")
-    print(f"single process, batch evaluate_clip: {base:7.2f} s  {args.frames / base:8.0f} frames/s")
-    with tempfile.TemporaryDirectory() as tmp:
-        written = min(_timed(lambda: _in_process(clip, os.path.join(tmp, "p.zarr"), args.chunk_frames))
-                      for _ in range(args.repeat))
-        print(f"single process, evaluate + write Zarr: {written:5.2f} s  {args.frames / written:8.0f} frames/s"
-              f"  (the store's chunks and compression, no Dask)")
-        take = Path(tmp) / "take.npz"
+    times: dict[str, list[tuple[float, float]]] = {}
+    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+        take, one = Path(tmp) / "take.npz", Path(tmp) / "one.npz"
         write_clip(clip, take)
+        write_clip(Clip(30.0, names, values[:1], "gui"), one)
+        clusters = {}
         for workers in (1, 2):
-            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                              dashboard_address=None, env=WORKER_ENV) as cluster:
-                url = os.path.join(tmp, f"w{workers}.zarr")
-                run = dict(cluster=cluster.scheduler_address, chunk_frames=args.chunk_frames)
-                bake_store([str(take)], [str(HEAD)], url, **run)               # warm: compile and jit
-                seconds = min(bake_store([str(take)], [str(HEAD)], url, force=True, **run).seconds
-                              for _ in range(args.repeat))
-            print(f"dask, {workers} worker(s) x 1 thread:    {seconds:7.2f} s  {args.frames / seconds:8.0f} frames/s"
-                  f"  overhead vs evaluation / {workers}: {100 * (seconds / (base / workers) - 1):+6.1f} %,"
-                  f" vs evaluation + write / {workers}: {100 * (seconds / (written / workers) - 1):+6.1f} %")
+            cluster = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                       dashboard_address=None, env=WORKER_ENV))
+            with Client(cluster.scheduler_address) as client:
+                pids = list(client.run(os.getpid).values())
+            clusters[workers] = (cluster.scheduler_address, [psutil.Process(pid) for pid in pids])
+            _bake(cluster.scheduler_address, take, os.path.join(tmp, f"w{workers}.zarr"), args.chunk_frames)  # warm
+        runs = {"evaluate": lambda: evaluate_clip(rig, clip),
+                "evaluate + write": lambda: _in_process(clip, os.path.join(tmp, "p.zarr"), args.chunk_frames)}
+        for workers, (address, _) in clusters.items():
+            runs[f"dask {workers}"] = functools.partial(_bake, address, take, os.path.join(tmp, f"w{workers}.zarr"),
+                                                        args.chunk_frames)
+        runs["dask 2, a 1-frame take"] = functools.partial(_bake, clusters[2][0], one, os.path.join(tmp, "one.zarr"),
+                                                          args.chunk_frames)
+        for _ in range(args.repeat):                                      # interleaved rounds
+            for name, fn in runs.items():
+                processes = clusters[int(name[5])][1] if name.startswith("dask") else []
+                times.setdefault(name, []).append(_timed(fn, processes))
+    wall = {name: min(w for w, _ in t) for name, t in times.items()}
+    cpu = {name: min(c for _, c in t) for name, t in times.items()}
+    base, written = wall["evaluate"], wall["evaluate + write"]
+    print(f"{'':34s} {'wall s':>7s} {'frames/s':>9s} {'CPU s':>7s}   overhead, wall: vs evaluation / N,"
+          f" vs evaluate + write / N;  CPU: vs evaluation")
+    for name in ("evaluate", "evaluate + write", "dask 1", "dask 2"):
+        workers = int(name[5]) if name.startswith("dask") else 1
+        label = {"evaluate": "one process, batch evaluate_clip", "evaluate + write": "one process, evaluate + write",
+                 }.get(name, f"dask, {workers} worker(s) x 1 thread")
+        line = f"{label:34s} {wall[name]:7.2f} {args.frames / wall[name]:9.0f} {cpu[name]:7.2f}"
+        if name != "evaluate":
+            line += (f"   {100 * (wall[name] / (base / workers) - 1):+6.1f} %, "
+                     f"{100 * (wall[name] / (written / workers) - 1):+6.1f} %;  {100 * (cpu[name] / cpu['evaluate'] - 1):+6.1f} %")
+        print(line)
+    print(f"the per-run cost (dask, 2 workers, a 1-frame take): {wall['dask 2, a 1-frame take']:.2f} s wall,"
+          f" {cpu['dask 2, a 1-frame take']:.2f} CPU s")
+
+
+def _bake(address: str, take: Path, url: str, chunk_frames: int) -> None:
+    summary = bake_store([str(take)], [str(HEAD)], url, cluster=address, chunk_frames=chunk_frames, force=True)
+    if summary.failures:
+        raise RuntimeError(f"the bake failed: {summary.failures}")
 
 
 def _real_curves(dna, frames: int) -> np.ndarray:
@@ -112,13 +144,17 @@ def _in_process(clip: Clip, url: str, chunk_frames: int) -> None:
                                  {}), force=True)
     for k, start in enumerate(range(0, clip.frame_count, chunk_frames)):
         frames = min(chunk_frames, clip.frame_count - start)
-        bake_chunk(Chunk(url, "head/take", k, start, frames, 0, outputs, sha), (clip, []), data)
+        bake_chunk(Chunk(url, "head/take", k, start, frames, 0, outputs, sha, chunk_frames), (clip, []), data)
 
 
-def _timed(fn) -> float:
-    t = time.perf_counter()
+def _timed(fn, processes: list) -> tuple[float, float]:
+    """``(wall seconds, CPU seconds)`` of ``fn()``: CPU of this process (the client and the
+    LocalCluster's scheduler run here) and of the worker ``processes`` (psutil)."""
+    def cpu() -> float:
+        return time.process_time() + sum(sum(p.cpu_times()[:2]) for p in processes)
+    t, c = time.perf_counter(), cpu()
     fn()
-    return time.perf_counter() - t
+    return time.perf_counter() - t, cpu() - c
 
 
 if __name__ == "__main__":

@@ -10,13 +10,13 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 from dnarig.errors import ClipError
 
-__all__ = ["Clip", "evaluate_clip", "DEFAULT_FPS", "KINDS", "is_float32"]
+__all__ = ["Clip", "evaluate_clip", "evaluate_batches", "DEFAULT_FPS", "KINDS", "is_float32"]
 
 DEFAULT_FPS = 30.0
 KINDS = ("gui", "raw")
@@ -89,21 +89,29 @@ def is_float32(value: "int | float") -> bool:
 def evaluate_clip(rig: Any, clip: Clip, lod: int = 0, progress: bool = False, chunk_size: int = 256) -> Any:
     """Evaluate every frame of ``clip`` on ``rig`` (a :class:`dnarig.Rig`) at ``lod``.
 
-    Frames go through ``rig.evaluate`` ``chunk_size`` at a time (bounded memory, a tqdm
-    progress bar when ``progress`` is true); frames are independent, so the result equals
+    Frames go through ``rig.evaluate`` ``chunk_size`` at a time (:func:`evaluate_batches`; a
+    tqdm progress bar when ``progress`` is true); frames are independent, so the result equals
     one call over all frames. Returns :class:`dnarig.Outputs` with a leading frame axis."""
-    if chunk_size < 1:
-        raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     from tqdm import tqdm
 
-    controls = clip.to_controls(rig)
     parts = []
     with tqdm(total=clip.frame_count, unit="frame", desc="evaluating clip", disable=not progress) as bar:
-        for s in range(0, clip.frame_count, chunk_size):
-            chunk = controls[s:s + chunk_size]
-            parts.append(rig.evaluate(gui=chunk, raw=rig.rest_raw, lod=lod) if clip.kind == "gui"
-                         else rig.evaluate(raw=chunk, lod=lod))
-            bar.update(len(controls[s:s + chunk_size]))
+        for _, part in evaluate_batches(rig, clip, lod, chunk_size):
+            parts.append(part)
+            bar.update(len(part.raw))
     first = parts[0]
     return type(first)(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
                           for f in fields(first)})
+
+
+def evaluate_batches(rig: Any, clip: Clip, lod: int = 0, chunk_size: int = 256) -> Iterator[tuple[int, Any]]:
+    """Evaluate ``clip`` on ``rig`` at ``lod`` ``chunk_size`` frames at a time, without joining
+    the batches: yields ``(start, outputs)``, the :class:`dnarig.Outputs` of frames
+    ``start:start + n`` (``n <= chunk_size``), in order."""
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
+    controls = clip.to_controls(rig)
+    for s in range(0, clip.frame_count, chunk_size):
+        chunk = controls[s:s + chunk_size]
+        yield s, (rig.evaluate(gui=chunk, raw=rig.rest_raw, lod=lod) if clip.kind == "gui"
+                  else rig.evaluate(raw=chunk, lod=lod))

@@ -188,7 +188,7 @@ def _submit(client: Any, url: str, characters: Sequence[Character], takes: Seque
                         summary.chunks_skipped += 1
                         summary.frames_skipped += frames
                         continue
-                    task = Chunk(url, spec.path, k, start, frames, lod, outputs, character.sha256)
+                    task = Chunk(url, spec.path, k, start, frames, lod, outputs, character.sha256, chunk_frames)
                     future = client.submit(bake_chunk, task, prepared[(character.sha256, take_path)],
                                            scattered[character.sha256], pure=False,
                                            key=f"bake-{spec.path}-{k}-{character.sha256[:8]}")

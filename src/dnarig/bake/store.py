@@ -2,7 +2,7 @@
 take, ``<dna-stem>/<take-stem>/<output>`` (``.../<take-stem>/lod<N>/<output>`` when several LODs
 are baked), and a manifest of the chunks that are done.
 
-Arrays are float32 ``(frames, ...)`` chunked by frames and compressed (zstd level 1):
+Arrays are float32 ``(frames, ...)`` chunked by frames and compressed (:data:`CODECS`):
 ``joints (frames, joints, 9)``, ``blend_shapes (frames, channels)``, ``animated_maps (frames,
 maps)`` and ``vertices/<mesh> (frames, V, 3)``. Group attributes: ``fps``, ``lod``, ``frames``,
 ``chunk_frames``, ``dnarig_version``, ``dna_sha256`` (hex), ``dna``, ``take`` and
@@ -11,11 +11,18 @@ maps)`` and ``vertices/<mesh> (frames, V, 3)``. Group attributes: ``fps``, ``lod
 The manifest is one small JSON object per done chunk, ``_manifest/<group>/<chunk>.json``,
 written after the chunk's arrays: a chunk without its record is redone, so a write torn by a
 killed worker is never trusted.
+
+A chunk is evaluated into a :class:`ChunkBuffer`, already in its stored layout, then encoded
+here and written as one object through fsspec (on a local disk: a temporary file renamed into
+place), bypassing Zarr's write path; the objects are exactly those Zarr writes for the same
+values, so any Zarr v3 reader opens the store.
 """
 
 from __future__ import annotations
 
+import functools
 import json
+import os
 from dataclasses import dataclass
 from typing import Any, Optional
 
@@ -23,15 +30,15 @@ import numpy as np
 
 from dnarig.errors import StoreError
 
-#: zstd level 1: 2.5x faster than Zarr's default (level 3) on baked curves, and no larger
-#: (512 frames of the MetaHuman-scale head: 0.18 s against 0.45 s, ratio 2.38 against 2.23)
-COMPRESSION_LEVEL = 1
+#: the arrays' chunk codecs: the frame axis goes last (Zarr's transpose codec), so each channel's
+#: curve over a chunk's frames is contiguous, and Blosc byte-shuffles the float32s and compresses
+#: them with LZ4. On 1,024 frames of real motion on the MetaHuman-scale head: 3.1x smaller than
+#: the floats and 0.02 s of CPU, against 2.55x and 0.15 s for zstd level 1 in frame order.
+BLOSC = {"cname": "lz4", "clevel": 5, "shuffle": "shuffle", "typesize": 4, "blocksize": 0}
+#: chunk keys ``c/<frame chunk>/0/...`` (Zarr v3's default encoding, spelled out)
+CHUNK_KEYS = {"name": "default", "separator": "/"}
 
-#: every chunk is written, all-zero ones too: Zarr's test for a chunk equal to the fill value
-#: costs about as much as compressing it (40 % of a 512-frame MetaHuman-scale write)
-_ARRAY_CONFIG = {"write_empty_chunks": True}
-
-__all__ = ["ArraySpec", "GroupSpec", "group_path", "open_store", "store_bytes", "prepare_group", "done_chunks", "write_chunk", "MANIFEST"]
+__all__ = ["ArraySpec", "GroupSpec", "ChunkBuffer", "BLOSC", "CHUNK_KEYS", "group_path", "open_store", "store_bytes", "prepare_group", "done_chunks", "write_chunk", "MANIFEST"]
 
 MANIFEST = "_manifest"
 
@@ -101,7 +108,6 @@ def prepare_group(url: str, spec: GroupSpec, force: bool) -> None:
     """Create the group's arrays, or keep them when they exist with the same layout and the same
     DNA and take (else, or with ``force``, recreate them and forget their done chunks)."""
     import zarr
-    from zarr.codecs import ZstdCodec
     root = zarr.open_group(url, mode="a", zarr_format=3)
     keep = not force and spec.path in root and _same(root[spec.path], spec)
     if keep:
@@ -113,11 +119,19 @@ def prepare_group(url: str, spec: GroupSpec, force: bool) -> None:
     for name in list(group.array_keys()):
         del group[name]
     for array in spec.arrays:
+        filters, serializer, compressors = _codecs(1 + len(array.tail))
         z = group.create_array(array.name, shape=(spec.frames, *array.tail), dtype="float32",
                                chunks=(spec.chunk_frames, *array.tail), fill_value=0.0, overwrite=True,
-                               compressors=ZstdCodec(level=COMPRESSION_LEVEL), config=_ARRAY_CONFIG)
+                               filters=filters, serializer=serializer, compressors=compressors,
+                               chunk_key_encoding=CHUNK_KEYS)
         z.attrs["names"] = list(array.names)
     group.attrs.update(spec.attrs)
+
+
+def _codecs(ndim: int) -> tuple[Any, Any, Any]:
+    """Zarr's filters, serializer and compressors of an ``ndim``-dimensional array (:data:`BLOSC`)."""
+    from zarr.codecs import BloscCodec, BytesCodec, TransposeCodec
+    return TransposeCodec(order=(*range(1, ndim), 0)), BytesCodec(endian="little"), BloscCodec(**BLOSC)
 
 
 def _same(group: Any, spec: GroupSpec) -> bool:
@@ -131,6 +145,8 @@ def _same(group: Any, spec: GroupSpec) -> bool:
             return False
         if z.shape != (spec.frames, *array.tail) or z.chunks[0] != spec.chunk_frames:
             return False
+        if [c.to_dict() for c in z.metadata.codecs] != [c.to_dict() for c in _codecs(z.ndim)]:
+            return False                                     # another layout (an older dnarig's)
     return True
 
 
@@ -147,20 +163,63 @@ def done_chunks(url: str, path: str) -> set[int]:
     return done
 
 
-def write_chunk(url: str, path: str, chunk: int, start: int, arrays: dict[str, np.ndarray]) -> int:
-    """Write ``arrays`` (float32 ``(n, ...)``) at frames ``start:start+n`` of group ``path``, then
-    record ``chunk`` as done. Returns the bytes of the arrays (uncompressed)."""
-    import zarr
-    group = zarr.open_group(url, mode="r+", path=path, zarr_format=3)
+class ChunkBuffer:
+    """One chunk of one array in its stored layout: ``layout`` is float32 ``(*tail,
+    chunk_frames)``, the frame axis last (:data:`BLOSC`); frames never put stay 0, the fill value
+    (so a clip's last, short chunk is stored whole, as Zarr stores it)."""
+
+    def __init__(self, tail: tuple[int, ...], chunk_frames: int) -> None:
+        self.layout = np.zeros((*tail, chunk_frames), np.float32)
+        self.frames = 0
+
+    def put(self, start: int, values: np.ndarray) -> None:
+        """Frames ``start:start + n`` of the chunk from ``values (n, *tail)``."""
+        self.layout[..., start:start + len(values)] = np.moveaxis(values, 0, -1)
+        self.frames = max(self.frames, start + len(values))
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the frames put (as float32, uncompressed)."""
+        return self.layout[..., :self.frames].nbytes
+
+    def encode(self) -> bytes:
+        """The chunk's stored object: the layout's bytes, compressed by Blosc as Zarr would."""
+        return _blosc().encode(self.layout)
+
+
+@functools.cache
+def _blosc() -> Any:
+    from numcodecs import Blosc
+    shuffle = {"noshuffle": Blosc.NOSHUFFLE, "shuffle": Blosc.SHUFFLE, "bitshuffle": Blosc.BITSHUFFLE}
+    return Blosc(**(BLOSC | {"shuffle": shuffle[BLOSC["shuffle"]]}))
+
+
+def _put(fs: Any, path: str, data: bytes) -> None:
+    """Write one object atomically: a local file through a rename, else fsspec's put of the
+    whole object (atomic on object stores)."""
+    from fsspec.implementations.local import LocalFileSystem
+
+    from dnarig.dna.io import atomic_write
+    if isinstance(fs, LocalFileSystem):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        atomic_write(path, data)
+    else:
+        fs.pipe_file(path, data)
+
+
+def write_chunk(url: str, path: str, chunk: int, start: int, buffers: dict[str, ChunkBuffer]) -> int:
+    """Write chunk ``chunk`` (frames ``start:start + n``) of each array of group ``path`` from
+    ``buffers`` (array name -> :class:`ChunkBuffer`), then record it as done. Returns the bytes
+    of the frames written (uncompressed)."""
+    fs, root = _fs(url)
     nbytes = 0
-    for name, values in arrays.items():
-        group[name][start:start + len(values)] = values
-        nbytes += values.nbytes
-    fs, manifest = _manifest_dir(url, path)
-    frames = len(next(iter(arrays.values()))) if arrays else 0
-    fs.makedirs(manifest, exist_ok=True)
+    for name, buffer in buffers.items():
+        key = "/".join(["c", str(chunk)] + ["0"] * (buffer.layout.ndim - 1))
+        _put(fs, f"{root}/{path}/{name}/{key}", buffer.encode())
+        nbytes += buffer.nbytes
+    frames = max((b.frames for b in buffers.values()), default=0)
     record = json.dumps({"chunk": chunk, "start": start, "frames": frames, "bytes": nbytes}).encode()
-    fs.pipe_file(f"{manifest}/{chunk}.json", record)
+    _put(fs, f"{root}/{MANIFEST}/{path}/{chunk}.json", record)
     return nbytes
 
 

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 from dnarig.anim.bake import OUTPUTS
-from dnarig.anim.clip import Clip, evaluate_clip
-from dnarig.bake.store import ArraySpec, write_chunk
+from dnarig.anim.clip import Clip, evaluate_batches
+from dnarig.bake.store import ArraySpec, ChunkBuffer, write_chunk
 
 __all__ = ["Chunk", "ClipInfo", "compiled", "describe", "prepare_clip", "clip_info", "bake_chunk",
            "EVALUATION_LAYERS", "VERTICES"]
@@ -97,7 +97,8 @@ def clip_info(prepared: tuple[Clip, list[str]]) -> ClipInfo:
 @dataclass(frozen=True)
 class Chunk:
     """One task: frames ``start:start+frames`` of a clip baked onto the DNA ``sha`` at ``lod``
-    into group ``path`` of the store at ``url``."""
+    into chunk ``chunk`` (of ``chunk_frames`` frames; the last may hold fewer) of group ``path``
+    of the store at ``url``."""
 
     url: str
     path: str
@@ -107,24 +108,34 @@ class Chunk:
     lod: int
     outputs: tuple[str, ...]
     sha: str
+    chunk_frames: int
 
 
 def bake_chunk(task: Chunk, prepared: tuple[Clip, list[str]], dna_bytes: bytes) -> dict:
     """Evaluate and write one chunk of the clip of ``prepared`` (a :func:`prepare_clip` result);
     returns ``{"frames", "bytes"}``. The arrays equal :func:`dnarig.anim.bake.bake_clip` (and
-    ``rig.deform`` for vertices) of the same frames."""
+    ``rig.deform`` for vertices) of the same frames. Each batch of frames goes straight into the
+    chunk's buffers, in their stored layout (:class:`dnarig.bake.store.ChunkBuffer`)."""
     geometry = VERTICES in task.outputs
     rig, dna, meshes = compiled(task.sha, dna_bytes, geometry)
     clip = prepared[0]
-    values = clip.values[task.start:task.start + task.frames]
-    evaluated = evaluate_clip(rig, Clip(clip.fps, clip.names, values, clip.kind), lod=task.lod)
-    arrays: dict[str, np.ndarray] = {}
+    part = Clip(clip.fps, clip.names, clip.values[task.start:task.start + task.frames], clip.kind)
+    buffers: dict[str, ChunkBuffer] = {}
+    for start, evaluated in evaluate_batches(rig, part, lod=task.lod):
+        for name, values in _arrays(rig, dna, meshes, evaluated, task):
+            if name not in buffers:
+                buffers[name] = ChunkBuffer(values.shape[1:], task.chunk_frames)
+            buffers[name].put(start, values)
+    nbytes = write_chunk(task.url, task.path, task.chunk, task.start, buffers)
+    return {"frames": task.frames, "bytes": nbytes}
+
+
+def _arrays(rig: Any, dna: Any, meshes: dict, evaluated: Any, task: Chunk) -> Iterator[tuple[str, np.ndarray]]:
+    """``(array name, (n, ...) values)`` of a batch of evaluated frames, in ``task.outputs`` order."""
     for name in task.outputs:
         if name == VERTICES:
             for m in _lod_meshes(dna, task.lod):
                 positions, _ = rig.deform(evaluated, _mesh(dna, meshes, m), normals=False)
-                arrays[f"{VERTICES}/{dna.definition.mesh_names[m]}"] = np.ascontiguousarray(positions, np.float32)
+                yield f"{VERTICES}/{dna.definition.mesh_names[m]}", positions
         else:
-            arrays[name] = np.ascontiguousarray(getattr(evaluated, name), np.float32)
-    nbytes = write_chunk(task.url, task.path, task.chunk, task.start, arrays)
-    return {"frames": len(values), "bytes": nbytes}
+            yield name, getattr(evaluated, name)
