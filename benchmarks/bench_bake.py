@@ -7,18 +7,21 @@ A clip of ``--frames`` frames over every GUI control is baked (joints, blend sha
 maps at LOD 0). Its curves are real motion: the Live Link Face curves of
 ``tests/data/anim/llf_alexdjulin_S88-001.csv.gz`` (2,000 frames, looped), dealt out to the GUI
 controls in turn and scaled to each control's range (``--random`` uses uniform noise instead,
-which neither moves like a face nor compresses like one). It is baked by ``evaluate_clip`` in
-this process (the baseline), by the bake's chunk tasks run one after the other in this process
-(evaluation + the store's writes, no Dask), and by ``dnarig.bake.run.bake_store`` into a Zarr
-store on a LocalCluster of 1 and of 2 worker processes x 1 thread (both started and warmed first:
-rigs compiled, kernels jitted; every timed bake reruns with ``force``), in ``--repeat``
-interleaved rounds; then a bake of a 1-frame take shows the fixed cost of a run. Figures: wall
-seconds and frames/s (best of ``--repeat``) with the overhead against ``baseline time /
-workers`` (goal <= 15 % at 2 workers against evaluation alone), and CPU seconds (this process,
-where the client and the LocalCluster's scheduler run, plus the workers': best of
-``--repeat``) against the evaluation's: on a loaded machine, where N workers do not get N cores,
-the CPU figure is the one that shows what the bake adds.
-Workers run numba single-threaded (``WORKER_ENV``), and so do the baselines (this script sets
+which neither moves like a face nor compresses like one).
+
+It is baked, in ``--repeat`` interleaved rounds: by ``evaluate_clip`` in this process (the
+baseline; also ``rig.evaluate`` alone, its batches not joined); by the bake's chunk tasks run one
+after the other in this process (evaluation + the store's writes, no Dask); by
+``dnarig.bake.run.bake_store`` into a Zarr store on a LocalCluster of 1 and of 2 worker
+processes x 1 thread (both started and warmed first: rigs compiled, kernels jitted; every timed
+bake reruns with ``force``); and a bake of a 1-frame take gives the fixed cost of a run.
+
+Figures (best of ``--repeat``): wall seconds and frames/s, with the overhead against ``baseline
+time / workers`` (goal <= 15 % at 2 workers against evaluation alone), with and without the
+per-run cost; and CPU seconds (this process, where the client and the LocalCluster's scheduler
+run, plus the workers') against the evaluation's. On a loaded machine, where N workers do not
+get N cores, the CPU figure is the one that shows what the bake adds. Workers run numba
+single-threaded (``dnarig.bake.run.local_cluster``), and so do the baselines (this script sets
 ``NUMBA_NUM_THREADS=1`` before numba loads), so N workers are held to one N-th of a one-core
 baseline.
 """
@@ -38,8 +41,8 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-from dnarig.anim.clip import Clip, evaluate_clip
-from dnarig.bake.run import WORKER_ENV, bake_store
+from dnarig.anim.clip import Clip, evaluate_batches, evaluate_clip
+from dnarig.bake.run import bake_store, local_cluster
 from dnarig.dna.io import read
 from dnarig.exchange.clip_files import write_clip
 from dnarig.rig.rig import Rig
@@ -56,7 +59,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--random", action="store_true", help="uniform noise curves instead of a real take's")
     args = parser.parse_args()
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     dna = read(HEAD, layers=["behavior", "ml", "rbf", "twist_swing", "joint_behavior_metadata"])
     names = list(dna.definition.gui_control_names)
@@ -73,13 +76,12 @@ def main() -> None:
         write_clip(Clip(30.0, names, values[:1], "gui"), one)
         clusters = {}
         for workers in (1, 2):
-            cluster = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None, env=WORKER_ENV))
+            cluster = stack.enter_context(local_cluster(workers, dashboard_address=None))
             with Client(cluster.scheduler_address) as client:
                 pids = list(client.run(os.getpid).values())
             clusters[workers] = (cluster.scheduler_address, [psutil.Process(pid) for pid in pids])
             _bake(cluster.scheduler_address, take, os.path.join(tmp, f"w{workers}.zarr"), args.chunk_frames)  # warm
-        runs = {"evaluate": lambda: evaluate_clip(rig, clip),
+        runs = {"batches": lambda: _drain(evaluate_batches(rig, clip)), "evaluate": lambda: evaluate_clip(rig, clip),
                 "evaluate + write": lambda: _in_process(clip, os.path.join(tmp, "p.zarr"), args.chunk_frames)}
         for workers, (address, _) in clusters.items():
             runs[f"dask {workers}"] = functools.partial(_bake, address, take, os.path.join(tmp, f"w{workers}.zarr"),
@@ -92,20 +94,32 @@ def main() -> None:
                 times.setdefault(name, []).append(_timed(fn, processes))
     wall = {name: min(w for w, _ in t) for name, t in times.items()}
     cpu = {name: min(c for _, c in t) for name, t in times.items()}
-    base, written = wall["evaluate"], wall["evaluate + write"]
-    print(f"{'':34s} {'wall s':>7s} {'frames/s':>9s} {'CPU s':>7s}   overhead, wall: vs evaluation / N,"
-          f" vs evaluate + write / N;  CPU: vs evaluation")
-    for name in ("evaluate", "evaluate + write", "dask 1", "dask 2"):
-        workers = int(name[5]) if name.startswith("dask") else 1
-        label = {"evaluate": "one process, batch evaluate_clip", "evaluate + write": "one process, evaluate + write",
-                 }.get(name, f"dask, {workers} worker(s) x 1 thread")
-        line = f"{label:34s} {wall[name]:7.2f} {args.frames / wall[name]:9.0f} {cpu[name]:7.2f}"
-        if name != "evaluate":
-            line += (f"   {100 * (wall[name] / (base / workers) - 1):+6.1f} %, "
-                     f"{100 * (wall[name] / (written / workers) - 1):+6.1f} %;  {100 * (cpu[name] / cpu['evaluate'] - 1):+6.1f} %")
-        print(line)
-    print(f"the per-run cost (dask, 2 workers, a 1-frame take): {wall['dask 2, a 1-frame take']:.2f} s wall,"
-          f" {cpu['dask 2, a 1-frame take']:.2f} CPU s")
+    fixed = wall["dask 2, a 1-frame take"]
+    labels = {"batches": "one process, rig.evaluate in batches, not joined",
+              "evaluate": "one process, batch evaluate_clip (the baseline)",
+              "evaluate + write": "one process, evaluate + write the store", "dask 1": "dask, 1 worker x 1 thread",
+              "dask 2": "dask, 2 workers x 1 thread"}
+    for name, label in labels.items():
+        print(f"{label:50s} {wall[name]:6.2f} s wall {args.frames / wall[name]:7.0f} frames/s {cpu[name]:6.2f} CPU s")
+    for name in ("evaluate + write", "dask 1", "dask 2"):
+        n = int(name[5]) if name.startswith("dask") else 1
+        line = (f"  {labels[name]}: wall vs evaluate_clip / {n} {_pct(wall[name], wall['evaluate'] / n)}, vs evaluate"
+                f" + write / {n} {_pct(wall[name], wall['evaluate + write'] / n)}")
+        if name.startswith("dask"):
+            line += f", without the per-run cost {_pct(wall[name] - fixed, wall['evaluate'] / n)}"
+        print(line + f"; CPU vs evaluate_clip {_pct(cpu[name], cpu['evaluate'])}, vs rig.evaluate in batches"
+                     f" {_pct(cpu[name], cpu['batches'])}")
+    print(f"the per-run cost (dask, 2 workers, a 1-frame take): {fixed:.2f} s wall, "
+          f"{cpu['dask 2, a 1-frame take']:.2f} CPU s")
+
+
+def _drain(batches) -> None:
+    for _ in batches:
+        pass
+
+
+def _pct(value: float, base: float) -> str:
+    return f"{100 * (value / base - 1):+.1f} %"
 
 
 def _bake(address: str, take: Path, url: str, chunk_frames: int) -> None:

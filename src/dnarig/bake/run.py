@@ -16,7 +16,7 @@ from dnarig.bake.store import GroupSpec, done_chunks, group_path, open_store, pr
 from dnarig.bake.tasks import VERTICES, Chunk, bake_chunk, clip_info, describe, prepare_clip
 from dnarig.errors import ClipError
 
-__all__ = ["Summary", "bake_store", "ALL_OUTPUTS", "DEFAULT_OUTPUTS"]
+__all__ = ["Summary", "bake_store", "local_cluster", "ALL_OUTPUTS", "DEFAULT_OUTPUTS", "WORKER_ENV", "LOCAL_CONFIG"]
 
 ALL_OUTPUTS = (*OUTPUTS, VERTICES)
 DEFAULT_OUTPUTS = tuple(OUTPUTS)
@@ -57,11 +57,28 @@ class Summary:
 #: parallelism is the workers')
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
+#: Dask settings of a local cluster (its scheduler and workers): no sampling profiler on the
+#: workers (a stack sample every 10 ms), and the event-loop, system and memory monitors at 1-5 s
+#: instead of 20 ms, 0.5 s and 0.1 s. An idle 1-worker cluster then burns 0.012 CPU-s/s instead
+#: of 0.09 (measured), which at 2 workers is a few percent of the bake's CPU.
+LOCAL_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                "distributed.admin.system-monitor.interval": "5s",
+                "distributed.worker.memory.monitor-interval": "1s"}
+
+
+def local_cluster(workers: int, **kwargs: Any) -> Any:
+    """A ``LocalCluster`` of ``workers`` processes x 1 thread (:data:`WORKER_ENV`,
+    :data:`LOCAL_CONFIG`); ``kwargs`` go to ``LocalCluster``."""
+    import dask
+    from distributed import LocalCluster
+    with dask.config.set(LOCAL_CONFIG):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=WORKER_ENV, **kwargs)
+
 
 def _client(cluster: str, workers: Optional[int]) -> tuple[Any, Any]:
-    from distributed import Client, LocalCluster
+    from distributed import Client
     if cluster == "local":
-        local = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, env=WORKER_ENV)
+        local = local_cluster(workers or 2)
         return Client(local), local
     if not cluster.startswith("tcp://"):
         raise ValueError(f"--cluster must be local or tcp://HOST:PORT, got {cluster!r}")

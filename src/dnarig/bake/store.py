@@ -106,15 +106,18 @@ def _manifest_dir(url: str, path: str) -> tuple[Any, str]:
 
 def prepare_group(url: str, spec: GroupSpec, force: bool) -> None:
     """Create the group's arrays, or keep them when they exist with the same layout and the same
-    DNA and take (else, or with ``force``, recreate them and forget their done chunks)."""
+    DNA and take (else recreate them); forget their done chunks when recreated or with ``force``
+    (the arrays are kept then: every chunk is redone and overwritten in place)."""
     import zarr
     root = zarr.open_group(url, mode="a", zarr_format=3)
-    keep = not force and spec.path in root and _same(root[spec.path], spec)
-    if keep:
+    same = spec.path in root and _same(root[spec.path], spec)
+    if same and not force:
         return
     fs, manifest = _manifest_dir(url, spec.path)
     if fs.exists(manifest):
         fs.rm(manifest, recursive=True)
+    if same:
+        return
     group = root.require_group(spec.path)
     for name in list(group.array_keys()):
         del group[name]
