@@ -14,7 +14,7 @@ baseline; also ``rig.evaluate`` alone, its batches not joined); by the bake's ch
 after the other in this process (evaluation + the store's writes, no Dask); by
 ``dnarig.bake.run.bake_store`` into a Zarr store on a LocalCluster of 1 and of 2 worker
 processes x 1 thread (both started and warmed first: rigs compiled, kernels jitted; every timed
-bake reruns with ``force``); and a bake of a 1-frame take gives the fixed cost of a run.
+bake writes a fresh store, as a first bake does); and a bake of a 1-frame take gives the fixed cost of a run.
 
 Figures (best of ``--repeat``): wall seconds and frames/s, with the overhead against ``baseline
 time / workers`` (goal <= 15 % at 2 workers against evaluation alone), with and without the
@@ -32,6 +32,7 @@ import argparse
 import contextlib
 import functools
 import os
+import shutil
 
 os.environ.update(NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
 import tempfile
@@ -81,17 +82,18 @@ def main() -> None:
                 pids = list(client.run(os.getpid).values())
             clusters[workers] = (cluster.scheduler_address, [psutil.Process(pid) for pid in pids])
             _bake(cluster.scheduler_address, take, os.path.join(tmp, f"w{workers}.zarr"), args.chunk_frames)  # warm
-        runs = {"batches": lambda: _drain(evaluate_batches(rig, clip)), "evaluate": lambda: evaluate_clip(rig, clip),
-                "evaluate + write": lambda: _in_process(clip, os.path.join(tmp, "p.zarr"), args.chunk_frames)}
+        runs = {"batches": lambda url: _drain(evaluate_batches(rig, clip)),
+                "evaluate": lambda url: evaluate_clip(rig, clip),
+                "evaluate + write": lambda url: _in_process(clip, url, args.chunk_frames)}
         for workers, (address, _) in clusters.items():
-            runs[f"dask {workers}"] = functools.partial(_bake, address, take, os.path.join(tmp, f"w{workers}.zarr"),
-                                                        args.chunk_frames)
-        runs["dask 2, a 1-frame take"] = functools.partial(_bake, clusters[2][0], one, os.path.join(tmp, "one.zarr"),
-                                                          args.chunk_frames)
+            runs[f"dask {workers}"] = functools.partial(_bake, address, take, chunk_frames=args.chunk_frames)
+        runs["dask 2, a 1-frame take"] = functools.partial(_bake, clusters[2][0], one, chunk_frames=args.chunk_frames)
         for _ in range(args.repeat):                                      # interleaved rounds
             for name, fn in runs.items():
                 processes = clusters[int(name[5])][1] if name.startswith("dask") else []
-                times.setdefault(name, []).append(_timed(fn, processes))
+                url = os.path.join(tmp, "timed.zarr")                     # a fresh store, as a first bake writes
+                times.setdefault(name, []).append(_timed(functools.partial(fn, url), processes))
+                shutil.rmtree(url, ignore_errors=True)
     wall = {name: min(w for w, _ in t) for name, t in times.items()}
     cpu = {name: min(c for _, c in t) for name, t in times.items()}
     fixed = wall["dask 2, a 1-frame take"]
@@ -123,7 +125,8 @@ def _pct(value: float, base: float) -> str:
 
 
 def _bake(address: str, take: Path, url: str, chunk_frames: int) -> None:
-    summary = bake_store([str(take)], [str(HEAD)], url, cluster=address, chunk_frames=chunk_frames, force=True)
+    """One bake of ``take`` onto the head into the store ``url`` on the cluster at ``address``."""
+    summary = bake_store([str(take)], [str(HEAD)], url, cluster=address, chunk_frames=chunk_frames)
     if summary.failures:
         raise RuntimeError(f"the bake failed: {summary.failures}")
 
@@ -145,7 +148,7 @@ def _real_curves(dna, frames: int) -> np.ndarray:
 
 
 def _in_process(clip: Clip, url: str, chunk_frames: int) -> None:
-    """The bake's chunk tasks run one after the other in this process, into a fresh store."""
+    """The bake's chunk tasks run one after the other in this process, into the store ``url``."""
     import hashlib
 
     from dnarig.bake.store import GroupSpec, open_store, prepare_group

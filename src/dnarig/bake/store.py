@@ -192,7 +192,9 @@ class ChunkBuffer:
 
 @functools.cache
 def _blosc() -> Any:
+    import numcodecs.blosc
     from numcodecs import Blosc
+    numcodecs.blosc.use_threads = False                      # one thread per task, as Zarr sets it
     shuffle = {"noshuffle": Blosc.NOSHUFFLE, "shuffle": Blosc.SHUFFLE, "bitshuffle": Blosc.BITSHUFFLE}
     return Blosc(**(BLOSC | {"shuffle": shuffle[BLOSC["shuffle"]]}))
 
