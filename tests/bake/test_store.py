@@ -1,6 +1,7 @@
 """The bake store's own chunk writes (``dnarig.bake.store``, no cluster): each chunk object is
 byte for byte what Zarr itself writes for the same values through the array's declared codecs,
-so any Zarr v3 reader opens the store; the short last chunk too."""
+so any Zarr v3 reader opens the store; the short last chunk too, written from a buffer that held a
+full chunk before."""
 
 from __future__ import annotations
 
@@ -26,11 +27,11 @@ def test_chunks_are_the_objects_zarr_writes(tmp_path: Path) -> None:
         open_store(str(url))
         prepare_group(str(url), GroupSpec("dna/take", FRAMES, CHUNK, SPECS, {"fps": 30.0}), force=False)
     written = []
+    buffers = {a.name: ChunkBuffer(a.tail, CHUNK) for a in SPECS}    # reused chunk after chunk
     for k, start in enumerate(range(0, FRAMES, CHUNK)):
-        buffers = {}
         for a in SPECS:
             frames = values[a.name][start:start + CHUNK]
-            buffers[a.name] = ChunkBuffer(a.tail, CHUNK)
+            buffers[a.name].clear()
             buffers[a.name].put(0, frames[:1])                       # batches of frames, as evaluated
             buffers[a.name].put(1, frames[1:])
         written.append(write_chunk(str(ours), "dna/take", k, start, buffers))

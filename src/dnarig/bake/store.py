@@ -168,11 +168,16 @@ def done_chunks(url: str, path: str) -> set[int]:
 
 class ChunkBuffer:
     """One chunk of one array in its stored layout: ``layout`` is float32 ``(*tail,
-    chunk_frames)``, the frame axis last (:data:`BLOSC`); frames never put stay 0, the fill value
-    (so a clip's last, short chunk is stored whole, as Zarr stores it)."""
+    chunk_frames)``, the frame axis last (:data:`BLOSC`). Frames are put in order from 0; those
+    after the last put are stored as 0, the fill value (so a clip's last, short chunk is stored
+    whole, as Zarr stores it). :meth:`clear` readies the buffer for the next chunk of the same
+    array, reusing its memory."""
 
     def __init__(self, tail: tuple[int, ...], chunk_frames: int) -> None:
         self.layout = np.zeros((*tail, chunk_frames), np.float32)
+        self.frames = 0
+
+    def clear(self) -> None:
         self.frames = 0
 
     def put(self, start: int, values: np.ndarray) -> None:
@@ -187,6 +192,7 @@ class ChunkBuffer:
 
     def encode(self) -> bytes:
         """The chunk's stored object: the layout's bytes, compressed by Blosc as Zarr would."""
+        self.layout[..., self.frames:] = 0.0
         return _blosc().encode(self.layout)
 
 

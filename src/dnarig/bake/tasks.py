@@ -24,6 +24,7 @@ VERTICES = "vertices"
 
 _CACHE: dict[tuple[str, bool], tuple[Any, Any, dict]] = {}
 _LOCK = threading.Lock()
+_HELD = threading.local()                                    # each thread's last chunk buffers
 
 
 def compiled(sha: str, dna_bytes: bytes, geometry: bool) -> tuple[Any, Any, dict]:
@@ -120,7 +121,7 @@ def bake_chunk(task: Chunk, prepared: tuple[Clip, list[str]], dna_bytes: bytes) 
     rig, dna, meshes = compiled(task.sha, dna_bytes, geometry)
     clip = prepared[0]
     part = Clip(clip.fps, clip.names, clip.values[task.start:task.start + task.frames], clip.kind)
-    buffers: dict[str, ChunkBuffer] = {}
+    buffers = _buffers(task)
     for start, evaluated in evaluate_batches(rig, part, lod=task.lod):
         for name, values in _arrays(rig, dna, meshes, evaluated, task):
             if name not in buffers:
@@ -128,6 +129,19 @@ def bake_chunk(task: Chunk, prepared: tuple[Clip, list[str]], dna_bytes: bytes) 
             buffers[name].put(start, values)
     nbytes = write_chunk(task.url, task.path, task.chunk, task.start, buffers)
     return {"frames": task.frames, "bytes": nbytes}
+
+
+def _buffers(task: Chunk) -> dict[str, ChunkBuffer]:
+    """This thread's chunk buffers for ``task``, cleared: those of its last task when it baked the
+    same DNA, LOD, outputs and chunk size (their memory is reused: a fresh 1,024-frame joints
+    buffer of the MetaHuman-scale head is 32 MB of new pages per chunk), else new ones."""
+    key = (task.sha, task.lod, task.outputs, task.chunk_frames)
+    held = getattr(_HELD, "buffers", None)
+    if held is None or held[0] != key:
+        held = _HELD.buffers = (key, {})
+    for buffer in held[1].values():
+        buffer.clear()
+    return held[1]
 
 
 def _arrays(rig: Any, dna: Any, meshes: dict, evaluated: Any, task: Chunk) -> Iterator[tuple[str, np.ndarray]]:
