@@ -2,7 +2,7 @@
 take, ``<dna-stem>/<take-stem>/<output>`` (``.../<take-stem>/lod<N>/<output>`` when several LODs
 are baked), and a manifest of the chunks that are done.
 
-Arrays are float32 ``(frames, ...)`` chunked by frames and compressed (:data:`CODECS`):
+Arrays are float32 ``(frames, ...)`` chunked by frames and compressed (:data:`BLOSC`):
 ``joints (frames, joints, 9)``, ``blend_shapes (frames, channels)``, ``animated_maps (frames,
 maps)`` and ``vertices/<mesh> (frames, V, 3)``. Group attributes: ``fps``, ``lod``, ``frames``,
 ``chunk_frames``, ``dnarig_version``, ``dna_sha256`` (hex), ``dna``, ``take`` and
