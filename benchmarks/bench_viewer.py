@@ -41,8 +41,9 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Optional
 
 import numpy as np
+import psutil
 import uvicorn
-from playwright.sync_api import Browser, Error as PlaywrightError, sync_playwright
+from playwright.sync_api import Browser, Error as PlaywrightError, Page, sync_playwright
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import Request
@@ -67,6 +68,15 @@ HERE = Path(__file__).resolve().parent
 GPU_DIR = HERE / "viewer_gpu"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+#: Chromium flags per software GL: SwiftShader (shipped with Chromium, through ANGLE's Vulkan back
+#: end; what the browser tests use) or the system's Mesa llvmpipe (ANGLE over EGL; needs libegl-mesa0
+#: and libgl1-mesa-dri). The page reports the renderer it got, printed with the results.
+GL_ARGS = {
+    "swiftshader": CHROMIUM_ARGS,
+    "llvmpipe": [a for a in CHROMIUM_ARGS if a not in ("--disable-gpu", "--use-angle=swiftshader",
+                                                       "--enable-unsafe-swiftshader")]
+                + ["--use-gl=angle", "--use-angle=gl-egl", "--ignore-gpu-blocklist"],
+}
 VIEWPORT = {"width": 1280, "height": 760}
 CONTROL = "CTRL_C_jaw.ty"
 RIGS: dict[str, Callable[[], DNA]] = {
@@ -88,7 +98,7 @@ PAGES = {
 # that called renderer.render for the reply) plus the time a 1-pixel readPixels then takes,
 # i.e. until the GL has actually finished drawing that frame (SwiftShader rasterises on the CPU).
 # fps counts renders: both pages render only when a reply has been applied.
-DRIVER = """async ([n, sustainMs, lo, hi]) => {
+DRIVER = """async ([n, lo, hi]) => {
   const page = %(obj)s, set = %(set)s;
   const gl = document.querySelector('canvas').getContext('webgl2');
   const px = new Uint8Array(4);
@@ -113,14 +123,20 @@ DRIVER = """async ([n, sustainMs, lo, hi]) => {
   lat.push = push;
   const phases = page.stats.phases ? page.stats.phases.slice(-n) : [];
   await sleep(200);
+  return {issued, finished, phases};
+}"""
+
+# In-page sustained drag: the slider moves every 16 ms for sustainMs; renders counted.
+SUSTAIN = """async ([sustainMs, lo, hi]) => {
+  const page = %(obj)s, set = %(set)s;
+  const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
   const f0 = page.framesApplied, r0 = page.renders, t0 = performance.now();
   let k = 0;
   const timer = setInterval(() => set(lo + (hi - lo) * (0.5 + 0.45 * Math.sin(k++ / 10))), 16);
   await sleep(sustainMs);
   clearInterval(timer);
-  const seconds = (performance.now() - t0) / 1000;
-  return {issued, finished, phases, changes: k, seconds,
-          fps: (page.renders - r0) / seconds, applied_per_s: (page.framesApplied - f0) / seconds};
+  const seconds = (performance.now() - t0) / 1000, renders = page.renders - r0;
+  return {changes: k, seconds, renders, fps: renders / seconds, applied_per_s: (page.framesApplied - f0) / seconds};
 }"""
 
 
@@ -213,6 +229,32 @@ def serving(app: Starlette, deflate: bool = False) -> Iterator[str]:
         thread.join(10)
 
 
+def browser_cpu_seconds() -> float:
+    """CPU seconds used so far by this process's Chromium descendants (browser, GPU process with
+    the software GL, renderers): per drawn frame, a figure that a loaded machine changes far less
+    than wall-clock ones."""
+    total = 0.0
+    for child in psutil.Process().children(recursive=True):
+        with contextlib.suppress(psutil.Error):
+            if "chrom" in child.name():
+                t = child.cpu_times()
+                total += t.user + t.system
+    return total
+
+
+def run_in_page(page: Page, script: str, args: list, timeout: float) -> dict:
+    """Start the async ``script`` with ``args`` in ``page`` and wait for its result (started,
+    then waited for: a wait times out even while the page's main thread is stuck in GL)."""
+    page.evaluate("([script, args]) => { window.benchRun = null; (0, eval)(script)(args).then("
+                  "(r) => { window.benchRun = r; }, (e) => { window.benchRun = {error: String(e)}; }); }",
+                  [script, args])
+    page.wait_for_function("window.benchRun !== null", timeout=timeout * 1000, polling=100)
+    run = page.evaluate("window.benchRun")
+    if "error" in run:
+        raise PlaywrightError(run["error"])
+    return run
+
+
 def percentile(values: list[float], q: float) -> float:
     """The ``q`` quantile (0..1) of ``values``, linear interpolation."""
     return float(np.quantile(np.asarray(values, np.float64), q))
@@ -236,21 +278,22 @@ def measure_page(browser: Browser, url: str, design: str, lo: float, hi: float, 
         page.wait_for_function(f"{spec['obj']} && {spec['obj']}.ready && {spec['obj']}.stats.latencies.length > 0",
                                timeout=timeout * 1000, polling=10)
         result["load_s"] = time.perf_counter() - start
+        result["renderer"] = page.evaluate("(() => { const gl = document.createElement('canvas').getContext('webgl2');"
+                                           " return gl.getParameter(gl.getExtension('WEBGL_debug_renderer_info')"
+                                           ".UNMASKED_RENDERER_WEBGL); })()")
         page.evaluate("() => new Promise(r => setTimeout(r, 300))")
-        # started, then waited for: a wait times out even while the page's main thread is stuck in GL
-        page.evaluate("([driver, args]) => { window.benchRun = null; (0, eval)(driver)(args).then("
-                      "(r) => { window.benchRun = r; }, (e) => { window.benchRun = {error: String(e)}; }); }",
-                      [DRIVER % spec, [changes, sustain * 1000, lo, hi]])
-        page.wait_for_function("window.benchRun !== null", timeout=timeout * 1000, polling=100)
-        run = page.evaluate("window.benchRun")
-        if "error" in run:
-            raise PlaywrightError(run["error"])
+        run = run_in_page(page, DRIVER % spec, [changes, lo, hi], timeout)
+        cpu, server_cpu = browser_cpu_seconds(), time.process_time()
+        run.update(run_in_page(page, SUSTAIN % spec, [sustain * 1000, lo, hi], timeout))
+        cpu, server_cpu = browser_cpu_seconds() - cpu, time.process_time() - server_cpu
         if shot is not None:
             page.locator("canvas").first.screenshot(path=str(shot), timeout=timeout * 1000)
         result.update({
             "latency_ms_median": percentile(run["finished"], 0.5), "latency_ms_p90": percentile(run["finished"], 0.9),
             "issued_ms_median": percentile(run["issued"], 0.5), "issued_ms_p90": percentile(run["issued"], 0.9),
             "fps": run["fps"], "frames_applied_per_s": run["applied_per_s"], "changes_sent": run["changes"],
+            "browser_cpu_ms_per_frame": 1e3 * cpu / max(run["renders"], 1),
+            "server_cpu_ms_per_frame": 1e3 * server_cpu / max(run["renders"], 1),
             "latency_samples_ms": [round(x, 2) for x in run["finished"]], "ok": True})
         if run["phases"]:
             result["phases_ms"] = {key: percentile([p[key] for p in run["phases"]], 0.5) for key in run["phases"][0]}
@@ -288,7 +331,8 @@ VARIANTS = [
     ("+ changed ranges uploaded", True, "?inflight=1&aa=1", True),
     ("+ 2 requests in flight", True, "?aa=1", True),
     ("+ no per-message deflate", True, "?aa=1", False),
-    ("+ no MSAA on software GL (shipped)", True, "", False),
+    ("+ no MSAA on software GL", True, "?dragscale=1", False),
+    ("+ half resolution while dragging (shipped)", True, "", False),
 ]
 
 
@@ -314,22 +358,25 @@ def bench_rig(browser: Browser, name: str, args: argparse.Namespace) -> list[dic
     step = {CONTROL: lo + 0.52 * (hi - lo)}  # one slider step while dragging
     board.evaluate(probe, 0)  # warm: meshes built and numba kernels compiled before the page asks
     up = len(json.dumps({"type": "pose", "id": 1, "epoch": 1, "lod": 0, "controls": probe, "skeleton": False}))
-    for k, (label, deltas, query, deflate) in enumerate(VARIANTS):
-        if args.variants != "all" and str(k) not in args.variants.split(","):
-            continue
-        app = create_app(dna, frame_deltas=deltas)
-        app.state.board.evaluate(probe, 0)
-        reply = stream_replies(app, [probe, step], deltas)
-        down = len(reply())
-        server = server_ms(reply)
-        with serving(app, deflate) as url:
-            row = measure_page(browser, url + "/" + query, "stream", lo, hi, args.changes, args.sustain, args.timeout,
-                               _shot(args, name, f"stream{k}"))
-        row.update(rig=name, variant=label, vertices=board.lod_meshes(0).vertex_count, bytes_down=down, bytes_up=up,
-                   server_ms=server)
-        rows.append(row)
-        print(f"{name} {label}: {row.get('latency_ms_median', float('nan')):.1f} ms, {row.get('fps', float('nan')):.1f} fps"
-              f" {row.get('phases_ms', '')}", flush=True)
+    chosen = [k for k in range(len(VARIANTS)) if args.variants == "all" or str(k) in args.variants.split(",")]
+    for round_ in range(args.rounds):  # interleaved: each round measures every variant once
+        for k in chosen:
+            label, deltas, query, deflate = VARIANTS[k]
+            app = create_app(dna, frame_deltas=deltas)
+            app.state.board.evaluate(probe, 0)
+            reply = stream_replies(app, [probe, step], deltas)
+            down = len(reply())
+            server = server_ms(reply)
+            with serving(app, deflate) as url:
+                row = measure_page(browser, url + "/" + query, "stream", lo, hi, args.changes, args.sustain,
+                                   args.timeout, _shot(args, name, f"stream{k}"))
+            row.update(rig=name, variant=label, round=round_, vertices=board.lod_meshes(0).vertex_count,
+                       bytes_down=down, bytes_up=up, server_ms=server)
+            rows.append(row)
+            print(f"{name} round {round_} {label}: {row.get('latency_ms_median', float('nan')):.1f} ms, "
+                  f"{row.get('fps', float('nan')):.1f} fps, browser CPU "
+                  f"{row.get('browser_cpu_ms_per_frame', float('nan')):.1f} ms/frame {row.get('phases_ms', '')}",
+                  flush=True)
     if "gpu" not in args.designs.split(","):
         return rows
 
@@ -360,17 +407,19 @@ def table(rows: list[dict]) -> str:
         value = row.get(key)
         return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
 
-    head = f"{'design':<8} {'rig':<10} {'variant':<40} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
-           f"{'fps':>6} {'bytes/update':>12} {'server ms':>9}  note"
+    head = f"{'design':<8} {'rig':<10} {'variant':<44} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
+           f"{'fps':>6} {'cpu/frame':>9} {'bytes/update':>12} {'server ms':>9}  note"
     lines = [head, "-" * len(head)]
     for r in rows:
         note = "" if r.get("ok") else f"FAILED: {r.get('failure', '')[:60]}"
-        lines.append(f"{r['design']:<8} {r['rig']:<10} {r.get('variant', ''):<40} {r['vertices']:>6} "
+        lines.append(f"{r['design']:<8} {r['rig']:<10} {r.get('variant', ''):<44} {r['vertices']:>6} "
                      f"{cell(r, 'load_s', '7.2f')} {cell(r, 'latency_ms_median', '8.1f')} "
-                     f"{cell(r, 'latency_ms_p90', '8.1f')} {cell(r, 'fps', '6.1f')} {r['bytes_down']:>12} "
+                     f"{cell(r, 'latency_ms_p90', '8.1f')} {cell(r, 'fps', '6.1f')} "
+                     f"{cell(r, 'browser_cpu_ms_per_frame', '9.1f')} {r['bytes_down']:>12} "
                      f"{r['server_ms']:>9.1f}  {note}")
     lines.append("latency in ms: input event -> reply frame rendered and GL-finished (readPixels); fps = new poses "
-                 "drawn per second under 16 ms slider changes; bytes = server -> page per slider step; server ms = "
+                 "drawn per second under 16 ms slider changes; cpu/frame = Chromium's CPU ms (all its processes) per "
+                 "frame drawn while dragging; bytes = server -> page per slider step; server ms = "
                  "evaluating and encoding one reply (median)")
     phased = [r for r in rows if r.get("phases_ms")]
     if phased:
@@ -378,8 +427,8 @@ def table(rows: list[dict]) -> str:
         lines += ["", "where the latency goes (page timestamps, medians in ms): queue = input -> sent, wire = sent -> "
                   "received less server, apply = parse + scatter, wait = applied -> animation frame, panels = "
                   "inspector DOM, draw = renderer.render (GL finish not included)",
-                  f"{'rig':<10} {'variant':<40} " + " ".join(f"{k:>7}" for k in keys)]
-        lines += [f"{r['rig']:<10} {r['variant']:<40} " + " ".join(f"{r['phases_ms'][k]:>7.1f}" for k in keys)
+                  f"{'rig':<10} {'variant':<44} " + " ".join(f"{k:>7}" for k in keys)]
+        lines += [f"{r['rig']:<10} {r['variant']:<44} " + " ".join(f"{r['phases_ms'][k]:>7.1f}" for k in keys)
                   for r in phased]
     return "\n".join(lines)
 
@@ -389,6 +438,9 @@ def main(argv: Optional[list[str]] = None) -> None:
     ap.add_argument("--rigs", default="demo,metahuman", help="comma-separated, from: " + ", ".join(RIGS))
     ap.add_argument("--designs", default="stream,gpu", help="comma-separated, from: stream, gpu")
     ap.add_argument("--variants", default="all", help="streaming variants to run, by index (see VARIANTS), or all")
+    ap.add_argument("--gl", choices=sorted(GL_ARGS), default="swiftshader",
+                    help="Chromium's software GL: SwiftShader (bundled, the tests' default) or Mesa llvmpipe (EGL)")
+    ap.add_argument("--rounds", type=int, default=1, help="rounds over the streaming variants (interleaved)")
     ap.add_argument("--changes", type=int, default=30, help="single slider changes timed per page")
     ap.add_argument("--sustain", type=float, default=3.0, help="seconds of 16 ms slider changes")
     ap.add_argument("--timeout", type=float, default=240.0, help="seconds a page may take to load or run")
@@ -400,13 +452,14 @@ def main(argv: Optional[list[str]] = None) -> None:
         Path(args.screenshots).mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=GL_ARGS[args.gl])
         try:
             for name in args.rigs.split(","):
                 rows.extend(bench_rig(browser, name, args))
                 print(f"{name}: done", flush=True)
         finally:
             browser.close()
+    print(f"GL: {args.gl}, renderer: {next((r['renderer'] for r in rows if r.get('renderer')), '?')}")
     print(table(rows))
     if args.json_path:
         Path(args.json_path).write_text(json.dumps({"rows": rows, "args": vars(args)}, indent=1))

@@ -9,7 +9,8 @@
 // covers to the animation frame that rendered its reply; stats.phases splits it. URL options
 // (for benchmarks/bench_viewer.py): ?inflight=N requests at a time, ?ranges=0 uploads whole
 // vertex buffers instead of the changed ranges, ?aa=0|1 turns MSAA off or on (default: on,
-// except on a software GL).
+// except on a software GL), ?dragscale=S draws at S times the resolution while the pose or the
+// view is changing (default 0.5 on a software GL, else 1) and at full resolution once it settles.
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
@@ -43,9 +44,16 @@ function softwareGL() {
   gl?.getExtension("WEBGL_lose_context")?.loseContext();
   return /swiftshader|llvmpipe|softpipe|software/i.test(name);
 }
-const ANTIALIAS = OPTIONS.has("aa") ? OPTIONS.get("aa") !== "0" : !softwareGL();
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: ANTIALIAS, preserveDrawingBuffer: true });
-renderer.setPixelRatio(window.devicePixelRatio || 1);
+const SOFTWARE_GL = softwareGL();
+const ANTIALIAS = OPTIONS.has("aa") ? OPTIONS.get("aa") !== "0" : !SOFTWARE_GL;
+// While dragging, a software GL rasterises and shades every pixel on the CPU, so frames are drawn
+// at DRAG_SCALE of the resolution (a quarter of the pixels) and redrawn sharp SETTLE_MS after the
+// last change, as interactive viewers do; the canvas keeps its size on the page.
+const DRAG_SCALE = Number(OPTIONS.get("dragscale") ?? (SOFTWARE_GL ? 0.5 : 1));
+const SETTLE_MS = 250;
+const PIXEL_RATIO = window.devicePixelRatio || 1;
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: ANTIALIAS });
+renderer.setPixelRatio(PIXEL_RATIO);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x2b2f36);
 const camera = new THREE.PerspectiveCamera(30, 1, 0.1, 10000);
@@ -64,12 +72,19 @@ let framed = false;
 let latencyMark = null;     // timings of the newest reply applied since the last render
 let summaryShown = true;    // the inspector panels show viewer.lastSummary
 let epoch = 0;              // names the vertex buffers the server's frames fill (a new LOD geometry: a new one)
+let lastChange = -Infinity; // when the pose or the view last changed (the drawing resolution follows it)
+let settleTimer = null;     // the sharp redraw pending after a reduced-resolution frame
 
-function resize() {
+/** Fit the drawing buffer (CSS size times the renderer's pixel ratio) and the camera to the view. */
+function fitView() {
   const { clientWidth: w, clientHeight: h } = canvas.parentElement;
   renderer.setSize(w, h, false);
   camera.aspect = w / Math.max(h, 1);
   camera.updateProjectionMatrix();
+}
+
+function resize() {
+  fitView();
   requestRender();
 }
 window.addEventListener("resize", resize);
@@ -87,11 +102,29 @@ function requestRender() {
   requestAnimationFrame(render);
 }
 
+/** Draw at DRAG_SCALE while the pose or the view is changing (a pose reply being drawn, one
+ * pending, or a change in the last SETTLE_MS), else at full resolution: SETTLE_MS after the last
+ * reduced frame, the view is drawn sharp. */
+function setResolution(now) {
+  const changing = DRAG_SCALE < 1 && (latencyMark !== null || inFlight.size > 0 || dirtySince !== null ||
+    now - lastChange < SETTLE_MS);
+  const ratio = changing ? PIXEL_RATIO * DRAG_SCALE : PIXEL_RATIO;
+  if (renderer.getPixelRatio() !== ratio) {
+    renderer.setPixelRatio(ratio);
+    fitView();  // the drawing buffer only: the canvas keeps its CSS size
+  }
+  if (changing) {
+    clearTimeout(settleTimer);
+    settleTimer = setTimeout(() => { settleTimer = null; requestRender(); }, SETTLE_MS);
+  }
+}
+
 function render() {
   renderQueued = false;
   const start = performance.now();
   if (!summaryShown) { showSummary(viewer.lastSummary); summaryShown = true; }  // the newest only
   const drawStart = performance.now();
+  setResolution(drawStart);
   renderer.render(scene, camera);
   if (mesh) mesh.userData.fullUpload = false;  // uploaded (never culled, see loadLod)
   viewer.renders += 1;
@@ -110,7 +143,7 @@ function render() {
       `server median ${median(srv).toFixed(0)} ms, n=${l.length})`;
   }
 }
-orbit.addEventListener("change", requestRender);
+orbit.addEventListener("change", () => { lastChange = performance.now(); requestRender(); });
 
 // Back faces (the inside of the mouth and eye sockets, seen through the openings) drawn dark
 // red, as the PNG renderer does, so an open mouth reads as a cavity.
@@ -255,7 +288,8 @@ function nonZero() {
 }
 
 function changed() {
-  if (dirtySince === null) dirtySince = performance.now();
+  lastChange = performance.now();
+  if (dirtySince === null) dirtySince = lastChange;
   pump();
 }
 
@@ -556,9 +590,9 @@ viewer.projectBox = (indices) => {
   return box;
 };
 
-/** True when every change has been sent, answered, applied and drawn (tests wait on it). */
-viewer.idle = () => inFlight.size === 0 && dirtySince === null && !renderQueued &&
-  viewer.framesDrawn === viewer.framesApplied;
+/** True when every change has been sent, answered, applied and drawn at full resolution (tests wait on it). */
+viewer.idle = () => inFlight.size === 0 && dirtySince === null && !renderQueued && settleTimer === null &&
+  viewer.framesDrawn === viewer.framesApplied && renderer.getPixelRatio() === PIXEL_RATIO;
 
 /** Set every GUI control (those left out to their default) and send the pose (for layers.js). */
 viewer.setControls = (values) => {
