@@ -332,7 +332,8 @@ VARIANTS = [
     ("+ 2 requests in flight", True, "?aa=1", True),
     ("+ no per-message deflate", True, "?aa=1", False),
     ("+ no MSAA on software GL", True, "?dragscale=1", False),
-    ("+ half resolution while dragging (shipped)", True, "", False),
+    ("+ half resolution while dragging", True, "?dragshading=0", False),
+    ("+ cheap Lambert shading while dragging (shipped)", True, "", False),
 ]
 
 

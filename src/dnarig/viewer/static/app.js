@@ -10,7 +10,9 @@
 // (for benchmarks/bench_viewer.py): ?inflight=N requests at a time, ?ranges=0 uploads whole
 // vertex buffers instead of the changed ranges, ?aa=0|1 turns MSAA off or on (default: on,
 // except on a software GL), ?dragscale=S draws at S times the resolution while the pose or the
-// view is changing (default 0.5 on a software GL, else 1) and at full resolution once it settles.
+// view is changing (default 0.5 on a software GL, else 1) and at full resolution once it settles,
+// ?dragshading=0|1 turns the cheap shading of those frames off or on (default: on on a
+// software GL).
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
@@ -47,10 +49,13 @@ function softwareGL() {
 const SOFTWARE_GL = softwareGL();
 const ANTIALIAS = OPTIONS.has("aa") ? OPTIONS.get("aa") !== "0" : !SOFTWARE_GL;
 // While dragging, a software GL rasterises and shades every pixel on the CPU, so frames are drawn
-// at DRAG_SCALE of the resolution (a quarter of the pixels) and redrawn sharp SETTLE_MS after the
-// last change, as interactive viewers do; the canvas keeps its size on the page.
+// at DRAG_SCALE of the resolution (a quarter of the pixels) and redrawn sharp once the changes
+// stop (SETTLE_MS, or twice the last latency on a slow machine, after the next animation frame,
+// so a sharp frame does not hold up the drag), as interactive viewers do; the canvas keeps its
+// size on the page.
 const DRAG_SCALE = Number(OPTIONS.get("dragscale") ?? (SOFTWARE_GL ? 0.5 : 1));
 const SETTLE_MS = 250;
+const DRAG_SHADING = OPTIONS.has("dragshading") ? OPTIONS.get("dragshading") !== "0" : SOFTWARE_GL;
 const PIXEL_RATIO = window.devicePixelRatio || 1;
 const renderer = new THREE.WebGLRenderer({ canvas, antialias: ANTIALIAS });
 renderer.setPixelRatio(PIXEL_RATIO);
@@ -59,7 +64,8 @@ scene.background = new THREE.Color(0x2b2f36);
 const camera = new THREE.PerspectiveCamera(30, 1, 0.1, 10000);
 const orbit = new OrbitControls(camera, canvas);
 orbit.enableDamping = false;
-scene.add(new THREE.HemisphereLight(0xffffff, 0x404050, 1.6));
+const hemi = new THREE.HemisphereLight(0xffffff, 0x404050, 1.6);
+scene.add(hemi);
 const key = new THREE.DirectionalLight(0xffffff, 1.8);  // follows the camera
 camera.add(key);
 key.position.set(0.5, 0.6, 1);
@@ -73,7 +79,8 @@ let latencyMark = null;     // timings of the newest reply applied since the las
 let summaryShown = true;    // the inspector panels show viewer.lastSummary
 let epoch = 0;              // names the vertex buffers the server's frames fill (a new LOD geometry: a new one)
 let lastChange = -Infinity; // when the pose or the view last changed (the drawing resolution follows it)
-let settleTimer = null;     // the sharp redraw pending after a reduced-resolution frame
+let sharpPending = false;   // a reduced-resolution frame was drawn and the sharp one is not yet
+let settleTimer = null;
 
 /** Fit the drawing buffer (CSS size times the renderer's pixel ratio) and the camera to the view. */
 function fitView() {
@@ -103,8 +110,8 @@ function requestRender() {
 }
 
 /** Draw at DRAG_SCALE while the pose or the view is changing (a pose reply being drawn, one
- * pending, or a change in the last SETTLE_MS), else at full resolution: SETTLE_MS after the last
- * reduced frame, the view is drawn sharp. */
+ * pending, or a change in the last SETTLE_MS), else at full resolution; once the changes stop,
+ * the view is drawn sharp. */
 function setResolution(now) {
   const changing = DRAG_SCALE < 1 && (latencyMark !== null || inFlight.size > 0 || dirtySince !== null ||
     now - lastChange < SETTLE_MS);
@@ -113,9 +120,16 @@ function setResolution(now) {
     renderer.setPixelRatio(ratio);
     fitView();  // the drawing buffer only: the canvas keeps its CSS size
   }
+  if (mesh) mesh.material = changing ? mesh.userData.drag : mesh.userData.sharp;
+  if (changing && DRAG_SHADING) { scene.updateMatrixWorld(); updateDragLights(); }
+  sharpPending = changing;
   if (changing) {
+    const lat = viewer.stats.latencies, delay = Math.max(SETTLE_MS, 2 * (lat[lat.length - 1] ?? 0));
     clearTimeout(settleTimer);
-    settleTimer = setTimeout(() => { settleTimer = null; requestRender(); }, SETTLE_MS);
+    requestAnimationFrame(() => {
+      clearTimeout(settleTimer);
+      settleTimer = setTimeout(requestRender, delay);
+    });
   }
 }
 
@@ -155,6 +169,49 @@ function insideDark(material) {
   return material;
 }
 
+// While changing, a software GL shades with a cheap Lambert: the same hemisphere and key lights,
+// diffuse only (no specular, no energy terms), per pixel from the interpolated normal, back faces
+// flat dark red. The sharp frame drawn once the changes stop uses the full MeshStandardMaterial.
+const dragLights = {
+  skyColor: { value: new THREE.Color() }, groundColor: { value: new THREE.Color() }, hemiDir: { value: new THREE.Vector3() },
+  keyColor: { value: new THREE.Color() }, keyDir: { value: new THREE.Vector3() },
+};
+const LAMBERT_VERTEX = `
+varying vec3 vNormal;
+void main() {
+  vNormal = normalMatrix * normal;
+  gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);
+}`;
+const LAMBERT_FRAGMENT = `
+uniform vec3 skyColor, groundColor, hemiDir, keyColor, keyDir, diffuse, inside;
+varying vec3 vNormal;
+void main() {
+  vec3 n = normalize(vNormal);
+  vec3 irradiance = mix(groundColor, skyColor, 0.5 * dot(n, hemiDir) + 0.5) + keyColor * max(dot(n, keyDir), 0.0);
+  gl_FragColor = vec4(gl_FrontFacing ? diffuse * irradiance * 0.3183099 : inside, 1.0);  // 1 / pi: Lambert
+  #include <colorspace_fragment>
+}`;
+const INSIDE = new THREE.Color().setRGB(0.28, 0.065, 0.065, THREE.LinearSRGBColorSpace);  // as the sharp frame lights the cavity
+
+function dragMaterial(color) {
+  return new THREE.ShaderMaterial({
+    uniforms: { ...dragLights, diffuse: { value: new THREE.Color(color) }, inside: { value: INSIDE } },
+    vertexShader: LAMBERT_VERTEX, fragmentShader: LAMBERT_FRAGMENT, side: THREE.DoubleSide,
+  });
+}
+
+/** The scene's lights as the cheap shader's view-space uniforms (as three's lights give them). */
+function updateDragLights() {
+  const view = camera.matrixWorldInverse, a = new THREE.Vector3(), b = new THREE.Vector3();
+  const L = dragLights;
+  L.skyColor.value.copy(hemi.color).multiplyScalar(hemi.intensity);
+  L.groundColor.value.copy(hemi.groundColor).multiplyScalar(hemi.intensity);
+  L.hemiDir.value.setFromMatrixPosition(hemi.matrixWorld).transformDirection(view);
+  L.keyColor.value.copy(key.color).multiplyScalar(key.intensity);
+  L.keyDir.value.copy(a.setFromMatrixPosition(key.matrixWorld).sub(b.setFromMatrixPosition(key.target.matrixWorld)))
+    .transformDirection(view);
+}
+
 async function loadLod(lod) {
   if (!lodCache.has(lod)) {
     const [info, buf] = await Promise.all([
@@ -170,13 +227,20 @@ async function loadLod(lod) {
   geo.setAttribute("position", new THREE.BufferAttribute(new Float32Array(v * 3), 3).setUsage(THREE.DynamicDrawUsage));
   geo.setAttribute("normal", new THREE.BufferAttribute(new Float32Array(v * 3), 3).setUsage(THREE.DynamicDrawUsage));
   geo.setIndex(new THREE.BufferAttribute(indices, 1));
-  const materials = info.meshes.map((m, k) => {
+  const colors = info.meshes.map((m, k) => {
     geo.addGroup(m.first_triangle * 3, m.triangle_count * 3, k);
-    const color = MESH_COLORS.find(([re]) => re.test(m.name))[1];
-    return insideDark(new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side: THREE.DoubleSide }));
+    return MESH_COLORS.find(([re]) => re.test(m.name))[1];
   });
-  if (mesh) { scene.remove(mesh); mesh.geometry.dispose(); mesh.material.forEach((m) => m.dispose()); }
+  const materials = colors.map((color) =>
+    insideDark(new THREE.MeshStandardMaterial({ color, roughness: 0.65, metalness: 0, side: THREE.DoubleSide })));
+  if (mesh) {
+    scene.remove(mesh);
+    mesh.geometry.dispose();
+    [...mesh.userData.sharp, ...mesh.userData.drag].forEach((m) => m.dispose());
+  }
   mesh = new THREE.Mesh(geo, materials);
+  mesh.userData.sharp = materials;
+  mesh.userData.drag = DRAG_SHADING ? colors.map(dragMaterial) : materials;
   mesh.frustumCulled = false;  // so every render uploads the pending vertex ranges; one face is never off screen for long
   mesh.visible = false;  // until the first frame for this LOD fills the vertices
   scene.add(mesh);
@@ -591,8 +655,8 @@ viewer.projectBox = (indices) => {
 };
 
 /** True when every change has been sent, answered, applied and drawn at full resolution (tests wait on it). */
-viewer.idle = () => inFlight.size === 0 && dirtySince === null && !renderQueued && settleTimer === null &&
-  viewer.framesDrawn === viewer.framesApplied && renderer.getPixelRatio() === PIXEL_RATIO;
+viewer.idle = () => inFlight.size === 0 && dirtySince === null && !renderQueued && !sharpPending &&
+  viewer.framesDrawn === viewer.framesApplied;
 
 /** Set every GUI control (those left out to their default) and send the pose (for layers.js). */
 viewer.setControls = (values) => {
