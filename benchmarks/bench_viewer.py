@@ -2,17 +2,21 @@
 or GPU skinning + morph targets (the exported .glb drawn by three.js), issue #7.
 
     .venv/bin/python benchmarks/bench_viewer.py [--rigs demo,metahuman] [--designs stream,gpu]
-        [--variants all|0,3,...] [--changes 30] [--sustain 3] [--json PATH] [--screenshots DIR]
-        [--timeout 240]
+        [--variants all|0,3,...] [--gl swiftshader|llvmpipe] [--rounds 1] [--changes 30] [--sustain 3]
+        [--json PATH] [--screenshots DIR] [--timeout 240]
 
-Runs headless Debian Chromium (SwiftShader WebGL, as ``tests/test_viewer_browser.py``) against
-a uvicorn server in a thread, for each rig at LOD 0 and each design:
+Runs headless Debian Chromium against a uvicorn server in a thread, for each rig at LOD 0 and
+each design. Its WebGL is a software GL: SwiftShader (the default, as the browser tests use) or,
+with ``--gl llvmpipe``, the system's Mesa llvmpipe through ANGLE's EGL back end; the renderer the
+page got is printed with the results.
 
 * **stream**: the board of :mod:`dnarig.viewer` (``create_app``); the server evaluates the rig,
   deforms the meshes and sends the vertex positions and normals that moved. It is measured
   once per :data:`VARIANTS` entry, each adding one of issue 12's changes (moved vertices only,
   changed-range uploads, two requests in flight, no per-message deflate, no MSAA on a
-  software GL), with the page's own split of each latency sample (``stats.phases``).
+  software GL, half resolution while dragging, a cheap Lambert while dragging), with the page's
+  own split of each latency sample (``stats.phases``). ``--rounds N`` measures every variant once
+  per round, interleaved.
 * **gpu**: ``benchmarks/viewer_gpu/`` served by :func:`gpu_app`; the page loads
   :func:`dnarig.exchange.gltf.export_glb`'s file with three's GLTFLoader and per pose receives only
   the LOD's joint local TRS (the exporter's ``neutral + delta`` composition) and the blend
@@ -22,7 +26,9 @@ Measured per (design, rig): **load** (navigation to the first pose drawn, server
 **latency** (median / p90 of ``--changes`` single jaw-slider changes, each waited for: from the
 input event to the end of the animation frame that rendered the reply, with a 1-pixel
 ``readPixels`` forcing the GL to finish that frame), **sustained fps** (new poses drawn per
-second while the slider moves every 16 ms for ``--sustain`` seconds) and **bytes per update**
+second while the slider moves every 16 ms for ``--sustain`` seconds), **Chromium CPU per frame**
+(CPU seconds of all Chromium processes over the sustained drag, per frame drawn: on a shared
+machine far steadier than the wall-clock figures) and **bytes per update**
 (server -> page; page -> server in the JSON). A page that does not load or draw within
 ``--timeout`` seconds is reported as such.
 """
@@ -281,7 +287,8 @@ def measure_page(browser: Browser, url: str, design: str, lo: float, hi: float, 
         result["renderer"] = page.evaluate("(() => { const gl = document.createElement('canvas').getContext('webgl2');"
                                            " return gl.getParameter(gl.getExtension('WEBGL_debug_renderer_info')"
                                            ".UNMASKED_RENDERER_WEBGL); })()")
-        page.evaluate("() => new Promise(r => setTimeout(r, 300))")
+        # settled: the load's frames (and the board's sharp redraw after them) drawn, not a timer
+        page.wait_for_function(f"!{spec['obj']}.idle || {spec['obj']}.idle()", timeout=timeout * 1000, polling=10)
         run = run_in_page(page, DRIVER % spec, [changes, lo, hi], timeout)
         cpu, server_cpu = browser_cpu_seconds(), time.process_time()
         run.update(run_in_page(page, SUSTAIN % spec, [sustain * 1000, lo, hi], timeout))
@@ -408,12 +415,12 @@ def table(rows: list[dict]) -> str:
         value = row.get(key)
         return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
 
-    head = f"{'design':<8} {'rig':<10} {'variant':<44} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
+    head = f"{'design':<8} {'rig':<10} {'variant':<50} {'verts':>6} {'load s':>7} {'lat med':>8} {'lat p90':>8} " \
            f"{'fps':>6} {'cpu/frame':>9} {'bytes/update':>12} {'server ms':>9}  note"
     lines = [head, "-" * len(head)]
     for r in rows:
         note = "" if r.get("ok") else f"FAILED: {r.get('failure', '')[:60]}"
-        lines.append(f"{r['design']:<8} {r['rig']:<10} {r.get('variant', ''):<44} {r['vertices']:>6} "
+        lines.append(f"{r['design']:<8} {r['rig']:<10} {r.get('variant', ''):<50} {r['vertices']:>6} "
                      f"{cell(r, 'load_s', '7.2f')} {cell(r, 'latency_ms_median', '8.1f')} "
                      f"{cell(r, 'latency_ms_p90', '8.1f')} {cell(r, 'fps', '6.1f')} "
                      f"{cell(r, 'browser_cpu_ms_per_frame', '9.1f')} {r['bytes_down']:>12} "
@@ -428,8 +435,8 @@ def table(rows: list[dict]) -> str:
         lines += ["", "where the latency goes (page timestamps, medians in ms): queue = input -> sent, wire = sent -> "
                   "received less server, apply = parse + scatter, wait = applied -> animation frame, panels = "
                   "inspector DOM, draw = renderer.render (GL finish not included)",
-                  f"{'rig':<10} {'variant':<44} " + " ".join(f"{k:>7}" for k in keys)]
-        lines += [f"{r['rig']:<10} {r['variant']:<44} " + " ".join(f"{r['phases_ms'][k]:>7.1f}" for k in keys)
+                  f"{'rig':<10} {'variant':<50} " + " ".join(f"{k:>7}" for k in keys)]
+        lines += [f"{r['rig']:<10} {r['variant']:<50} " + " ".join(f"{r['phases_ms'][k]:>7.1f}" for k in keys)
                   for r in phased]
     return "\n".join(lines)
 
