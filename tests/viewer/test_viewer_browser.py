@@ -119,6 +119,20 @@ def test_page_loads_and_draws_the_face(page):
     assert page.locator(".slider").count() == len(page.evaluate("window.dnarigViewer.rig.controls"))
 
 
+def test_changes_are_drawn_at_half_resolution_then_sharp(page):
+    """On a software GL a pose change is drawn at half the drawing-buffer size, and once the
+    page is idle the view has been redrawn at the canvas's full size (CSS size x pixel ratio)."""
+    reduced = page.evaluate("window.dnarigViewer.reducedFrames")
+    set_slider(page, JAW, 0.37)
+    full = page.evaluate("(() => { const c = document.querySelector('#canvas'); return [c.width, c.height, "
+                         "Math.floor(c.parentElement.clientWidth * devicePixelRatio), "
+                         "Math.floor(c.parentElement.clientHeight * devicePixelRatio)]; })()")
+    assert page.evaluate("window.dnarigViewer.reducedFrames") > reduced
+    assert full[:2] == full[2:] and min(full) > 100
+    half = page.evaluate("window.dnarigViewer.reducedSize")
+    assert abs(half[0] - full[2] / 2) <= 1 and abs(half[1] - full[3] / 2) <= 1
+
+
 @pytest.mark.parametrize("controls, name", [({JAW: 1.0}, "jaw-open"), ({SMILE[0]: 1.0, SMILE[1]: 1.0}, "smile")])
 def test_slider_moves_the_mouth(page, server, controls, name):
     board = server[1].state.board

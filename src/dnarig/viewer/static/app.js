@@ -30,6 +30,7 @@ const viewer = {
   ready: false, framesApplied: 0, renders: 0, lastSummary: null, vertexCount: 0, errors: [],
   playbacksFinished: 0,  // clip playbacks that ran to their last frame (tests wait on it)
   framesDrawn: 0,        // framesApplied when the last render ran
+  reducedFrames: 0, reducedSize: null,  // frames drawn at DRAG_SCALE, and the last one's drawing buffer [w, h]
   stats: { latencies: [], server: [], phases: [] },
 };
 window.dnarigViewer = viewer;
@@ -124,6 +125,8 @@ function setResolution(now) {
   if (changing && DRAG_SHADING) { scene.updateMatrixWorld(); updateDragLights(); }
   sharpPending = changing;
   if (changing) {
+    viewer.reducedFrames += 1;
+    viewer.reducedSize = [canvas.width, canvas.height];
     const lat = viewer.stats.latencies, delay = Math.max(SETTLE_MS, 2 * (lat[lat.length - 1] ?? 0));
     clearTimeout(settleTimer);
     requestAnimationFrame(() => {
