@@ -120,8 +120,11 @@ def _parse_layer(cur: Cursor, dna: DNA, layer: LayerSpec, fields: Optional[list]
 
 
 def read_binary(buf: Any, *, path: Optional[str] = None, layers: "str | Iterable[str] | None" = None,
-                unknown_layers: str = "preserve") -> DNA:
-    """Parse a binary DNA held in ``buf`` (bytes, mmap or memoryview)."""
+                unknown_layers: str = "preserve", mapped: bool = False) -> DNA:
+    """Parse a binary DNA held in ``buf`` (bytes, mmap or memoryview).
+
+    ``mapped``: ``buf`` stays valid and unchanged as long as the DNA lives (always so for
+    ``bytes``), so large joint matrices may stay views of it until first used."""
     if unknown_layers not in ("preserve", "ignore"):
         raise ValueError(f"unknown_layers must be 'preserve' or 'ignore', got {unknown_layers!r}")
     flags = resolve_layers(layers)
@@ -136,7 +139,8 @@ def read_binary(buf: Any, *, path: Optional[str] = None, layers: "str | Iterable
     cur.field = "version"
     version = FileVersion(generation, cur.u16())
     layout = version.layout
-    cur.ctx = ReadContext(layout, () if "blend_shapes" in flags else ("blend_shapes",))
+    cur.ctx = ReadContext(layout, () if "blend_shapes" in flags else ("blend_shapes",),
+                          keep=mapped or isinstance(buf, bytes))
     dna = DNA(version=version, descriptor=Descriptor())
     if layout == 1:
         _read_v21(cur, dna, flags)

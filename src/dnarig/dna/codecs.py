@@ -26,13 +26,15 @@ _F32 = struct.Struct(">f")
 
 
 class ReadContext:
-    """Options that change how a layer is parsed (file layout, what to skip)."""
+    """Options that change how a layer is parsed (file layout, what to skip, whether large
+    arrays may stay views of the buffer)."""
 
-    __slots__ = ("layout", "skip")
+    __slots__ = ("layout", "skip", "keep")
 
-    def __init__(self, layout: int = 8, skip: Iterable[str] = ()) -> None:
+    def __init__(self, layout: int = 8, skip: Iterable[str] = (), keep: bool = False) -> None:
         self.layout = layout  # minor version whose field list applies (1..8)
         self.skip = frozenset(skip)  # names of optional field groups not to load
+        self.keep = keep  # the buffer outlives the read, unchanged: see MappedFields
 
 
 class Cursor:
@@ -584,21 +586,70 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     if isinstance(elem, Str):
         cur.pos = end
         return _strings(data, starts[0], counts[0])
-    split = []
-    frombuffer, buf = np.frombuffer, cur.buf
-    for c, (_, dtype) in enumerate(columns):
-        sizes = counts[c].tolist()
-        # one native array per column (byte-swapped as it is joined), each element a view of its part
-        values = np.concatenate([frombuffer(buf, dtype, m, a) for a, m in zip(starts[c].tolist(), sizes)],
-                                dtype=dtype.newbyteorder("="))
-        at = [0]
-        for m in sizes:
-            at.append(at[-1] + m)
+    # records built straight from the columns, when they hold every field
+    mapped = (cur.ctx.keep and isinstance(elem, Record) and issubclass(elem.cls, MappedFields)
+              and [name for name, _ in columns] == [f.name for f in dataclasses.fields(elem.cls)])
+    split, names = [], []
+    for c, (name, dtype) in enumerate(columns):
+        size = dtype.itemsize
+        if mapped and name in elem.cls._mapped_fields and int(counts[c].sum()) * size >= MAPPED_MIN_BYTES:
+            # left in the buffer: each element's stored array is a view of its bytes
+            split.append([data[a:a + m * size].view(dtype) for a, m in zip(starts[c].tolist(), counts[c].tolist())])
+            names.append("_stored_" + name)
+            continue
+        # one native array per column, each element a view of its part
+        values = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
+        at = np.zeros(n + 1, np.int64)
+        np.cumsum(counts[c], out=at[1:])
+        at = at.tolist()
         split.append([values[at[i]:at[i + 1]] for i in range(n)])
+        names.append(name)
     cur.pos = end
     if columns[0][0] is None:
         return split[0]
-    return make_records(elem.cls, [name for name, _ in columns], split)
+    if mapped:
+        new = object.__new__
+        out = []
+        for fields in zip(*split):
+            obj = new(elem.cls)
+            obj.__dict__.update(zip(names, fields))
+            out.append(obj)
+        return out
+    return make_records(elem.cls, names, split)
+
+
+#: a column of :class:`MappedFields` values is left in the buffer when it holds this many bytes
+MAPPED_MIN_BYTES = 1 << 20
+
+
+class MappedFields:
+    """A model dataclass whose fields named in ``_mapped_fields`` may be held, as read, as
+    their stored arrays: read-only big-endian views of the buffer the DNA was read from
+    (``ReadContext.keep``), under ``_stored_<name>``. The first read of such a field turns
+    it into its native-endian array, which is then an attribute like any other; assigning
+    the field drops the stored view. :func:`stored_array` gives the view without converting."""
+
+    _mapped_fields: tuple = ()
+
+    def __getattr__(self, name: str) -> Any:  # called only for attributes not set
+        if name in type(self)._mapped_fields:
+            stored = self.__dict__.pop("_stored_" + name, None)
+            if stored is not None:
+                value = stored.astype(stored.dtype.newbyteorder("="))
+                self.__dict__[name] = value
+                return value
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in type(self)._mapped_fields:
+            self.__dict__.pop("_stored_" + name, None)
+        object.__setattr__(self, name, value)
+
+
+def stored_array(obj: Any, name: str) -> Optional[np.ndarray]:
+    """The stored (big-endian) view that field ``name`` of a :class:`MappedFields` record is
+    still held as, or None when the field is an ordinary attribute."""
+    return obj.__dict__.get("_stored_" + name)
 
 
 def make_records(cls: type, names: Sequence[str], columns: Sequence[Sequence[Any]]) -> list:

@@ -20,6 +20,10 @@ from dnarig.dna.jsonio import read_json, write_json
 from dnarig.dna.lods import filter_lods, lod_constraint, remove_unloaded_blend_shapes
 from dnarig.dna.model import DNA, FileVersion
 
+#: files read by path keep large joint matrices mapped until first used (not on Windows, where a
+#: mapped file cannot be replaced, so writing the DNA back to its own path would fail)
+KEEP_MAPPED = os.name != "nt"
+
 PathLike = Union[str, "os.PathLike[str]"]
 Source = Union[PathLike, bytes, bytearray, memoryview]
 
@@ -48,12 +52,18 @@ def read(source: Source, *, layers: "str | Iterable[str]" = "all", max_lod: Opti
     ``{"axes": ("left", "up", "back"), "rotation_sequence": "zyx", "rotation_sign": (-1, 1, -1),
     "face_winding_order": "cw"}``) converts the DNA to it after loading and LOD filtering, as
     :func:`dnarig.dna.coordsys.transform_coordinate_system` does.
+
+    Large joint matrices of a binary file are not copied at once: each group's ``values``
+    stays a view of the memory-mapped file (of the ``bytes`` given) until it is first used,
+    and :class:`dnarig.Rig` compiles straight from it. Replacing the file (as
+    :func:`write` does) is safe meanwhile; truncating it in place is not.
     """
     with _buffer(source) as (buf, path):
         if _is_json(bytes(buf[:64])):
             dna = read_json(bytes(buf), path=path, layers=layers, unknown_layers=unknown_layers)
         else:
-            dna = read_binary(buf, path=path, layers=layers, unknown_layers=unknown_layers)
+            dna = read_binary(buf, path=path, layers=layers, unknown_layers=unknown_layers,
+                              mapped=path is not None and KEEP_MAPPED)
         if max_lod is not None or min_lod is not None or lods is not None:
             filter_lods(dna, lod_constraint(dna.lod_count, max_lod=max_lod, min_lod=min_lod, lods=lods))
         if unknown_layers == "ignore":
@@ -79,11 +89,11 @@ def _buffer(source: Source) -> Iterator[tuple[Any, Optional[str]]]:
     try:
         yield view, path
     finally:
-        try:  # every array was copied out; only a propagating error's frames may still hold views
+        try:  # arrays still held as views of the map (MappedFields) keep it open until they go
             view.release()
             mm.close()
         except BufferError:
-            pass  # the map is closed when those frames are collected
+            pass  # the map is closed when those arrays (or a propagating error's frames) are collected
 
 
 def to_bytes(dna: DNA, *, version: "str | FileVersion | None" = None, format: str = "binary") -> bytes:

@@ -18,7 +18,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from dnarig.dna.codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
-                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
+                     Columns, Cursor, ListOf, MappedFields, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
                      gather_items, make_records, pack_ragged, spec, walk_ragged)
 from dnarig.errors import DNAFormatError
 
@@ -140,9 +140,14 @@ class Definition:
 # ---------------------------------------------------------------------------------- behavior
 
 @dataclass(eq=False)
-class JointGroup:
+class JointGroup(MappedFields):
     """A dense block of the joint matrix: ``values`` is row-major ``(len(output_indices),
-    len(input_indices))``; LOD ``l`` uses its first ``lods[l]`` rows."""
+    len(input_indices))``; LOD ``l`` uses its first ``lods[l]`` rows.
+
+    Read from a file, ``values`` of a large joint matrix stays in the file's bytes until it is
+    first used (:class:`~dnarig.dna.codecs.MappedFields`; a rig compiles straight from them)."""
+
+    _mapped_fields = ("values",)
 
     lods: np.ndarray = spec("lods", ARR_U16)
     input_indices: np.ndarray = spec("inputIndices", ARR_U16)

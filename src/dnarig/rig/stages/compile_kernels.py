@@ -9,18 +9,55 @@ order of the numpy code it replaces, in float32, so the results are bit for bit 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic, overload
 
 from dnarig.rig import kernels
 
-__all__ = ["split_groups", "lu_inverse_f32", "psd_table"]
+__all__ = ["split_groups", "registered_controls", "lu_inverse_f32", "psd_table"]
+
+
+@intrinsic
+def _f32_from_bits(typingctx, bits):  # pragma: no cover - compiled
+    """The float32 whose IEEE 754 bits are the low 32 bits of the integer ``bits``."""
+    if not isinstance(bits, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        word = args[0]
+        if bits.bitwidth > 32:
+            word = builder.trunc(word, ir.IntType(32))
+        return builder.bitcast(word, ir.FloatType())
+    return types.float32(bits), codegen
+
+
+def matrix_value(flat, base, k):
+    """Value ``k`` of the row-major matrix at ``base`` of ``flat``: ``flat[base + k]`` of a
+    float32 array, or of a ``uint8`` array (a DNA's bytes) the big-endian float32 stored at
+    byte ``base + 4 * k``, byte-swapped as it is loaded. Compiled code only."""
+    raise NotImplementedError("matrix_value is only callable from compiled code")
+
+
+@overload(matrix_value)
+def _matrix_value(flat, base, k):  # pragma: no cover - compiled
+    if isinstance(flat, types.Array) and flat.dtype == types.uint8:
+        def load_stored(flat, base, k):
+            p = base + 4 * k
+            return _f32_from_bits((np.int64(flat[p]) << 24) | (np.int64(flat[p + 1]) << 16)
+                                  | (np.int64(flat[p + 2]) << 8) | np.int64(flat[p + 3]))
+        return load_stored
+
+    def load(flat, base, k):
+        return flat[base + k]
+    return load
 
 
 @njit(cache=True, nogil=True)
 def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod, inputs, outputs, out,
                 at):  # pragma: no cover - compiled
     """One part of a joint group (7.2, 7.3): the rows of the row-major ``(n_rows, n_cols)``
-    float32 matrix at ``flat[base:]`` whose
+    float32 matrix at ``base`` of ``flat`` (:func:`matrix_value`) whose
     ``is_quat`` equals ``want``, pruned where no ``|value| > thr[row]``, and the columns they use,
     reordered so that every LOD uses a prefix (:func:`dnarig.rig.kernels.lod_column_order`).
     ``lods (L,)``: rows per LOD. Only what LODs ``>= first_lod`` use is kept.
@@ -35,9 +72,9 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
         if is_quat[r] != want:
             continue
         t = thr[r]
-        row = base + r * n_cols
+        row = r * n_cols
         for c in range(n_cols):
-            if abs(flat[row + c]) > t:
+            if abs(matrix_value(flat, base, row + c)) > t:
                 idx[kept] = r
                 position[r] = kept
                 kept += 1
@@ -46,7 +83,7 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
     for c in range(n_cols):
         for k in range(kept):
             r = idx[k]
-            if abs(flat[base + r * n_cols + c]) > thr[r]:
+            if abs(matrix_value(flat, base, r * n_cols + c)) > thr[r]:
                 first[c] = k
                 break
     rows = np.zeros(n_lods, np.int64)
@@ -83,10 +120,10 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
         ins[i0 + j] = inputs[ordered[j]]
     for i in range(r_keep):
         outs[o0 + i] = outputs[idx[i]]
-        src = base + idx[i] * n_cols
+        src = idx[i] * n_cols
         dst = v0 + i * c_keep
         for j in range(c_keep):
-            values[dst + j] = flat[src + ordered[j]]
+            values[dst + j] = matrix_value(flat, base, src + ordered[j])
     at[1 if want else 0] += r_keep * c_keep
     at[2] += c_keep
     at[3] += r_keep
@@ -98,7 +135,8 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
                  first_lod, padding):  # pragma: no cover - compiled
     """Split every joint group into its linear and quaternion parts (``_split_part``), in one call.
 
-    Group ``g``: ``values[value_at[g]:value_at[g + 1]]`` row-major ``(n_out[g], inputs)``, its
+    Group ``g``: the row-major ``(n_out[g], inputs)`` matrix at ``value_at[g]`` of ``values``
+    (float32 from that element, or a DNA's stored bytes from that byte: :func:`matrix_value`), its
     input controls ``inputs[input_at[g]:...]``, output slots (``joint * 9 + attribute``)
     ``outputs[output_at[g]:...]``, rows per LOD ``lods[g]``. A row's rotation is a quaternion
     part row when ``quaternion_joint[joint]``; ``thresholds`` (translation, rotation, scale).
@@ -109,7 +147,10 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
     ``present (G, 2)`` (the group has rows of that kind); ``bad >= 0``: a group whose output
     joint is past ``quaternion_joint`` (nothing else is valid then)."""
     n_groups, n_lods = lods.shape
-    out = (np.empty(len(values) + padding, np.float32), np.empty(len(values), np.float32),
+    n_values = 0
+    for g in range(n_groups):
+        n_values += n_out[g] * (input_at[g + 1] - input_at[g])
+    out = (np.empty(n_values + padding, np.float32), np.empty(n_values, np.float32),
            np.empty(2 * len(inputs), np.int64), np.empty(len(outputs), np.int64))
     at = np.zeros(4, np.int64)
     shape = np.zeros((n_groups, 2, 2), np.int64)
@@ -140,6 +181,24 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
                 cols[g, part] = part_cols
     out[0][at[0]:at[0] + padding] = 0
     return (out[0][:at[0] + padding], out[1][:at[1]], out[2][:at[2]], out[3][:at[3]]), shape, rows, cols, present, -1
+
+
+@njit(cache=True, nogil=True)
+def registered_controls(inputs, input_offsets, cols):  # pragma: no cover - compiled
+    """Which controls the joint-group parts read at each LOD (they count for the PSDs, 6.2):
+    part ``p``'s inputs are ``inputs[input_offsets[p]:input_offsets[p + 1]]`` and LOD ``l``
+    reads the first ``cols[p, l]`` of them. Returns ``(L, max(inputs) + 1)`` bool."""
+    n = 0
+    for c in inputs:
+        n = max(n, c + 1)
+    n_lods = cols.shape[1]
+    read = np.zeros((n_lods, n), np.bool_)
+    for p in range(len(input_offsets) - 1):
+        a, b = input_offsets[p], input_offsets[p + 1]
+        for lod in range(n_lods):
+            for e in range(a, min(a + cols[p, lod], b)):
+                read[lod, inputs[e]] = True
+    return read
 
 
 @njit(cache=True, nogil=True)

@@ -15,10 +15,14 @@ from typing import Optional, Sequence
 import numpy as np
 
 from dnarig.rig import joint_kernels, kernels
+from dnarig.dna.codecs import stored_array
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
 from dnarig.rig.stages import compile_kernels
 from dnarig.rig.stages.base import F32, Frame, Layout
+
+
+_STORED_F32 = np.dtype(">f4")
 
 
 def lod_column_order(nonzero: np.ndarray, rows_per_lod: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -75,6 +79,24 @@ def _joined(arrays: list) -> np.ndarray:
     return np.concatenate(arrays, dtype=F32) if arrays else np.zeros(0, F32)
 
 
+def _matrices(groups: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every group's values as :func:`compile_kernels.split_groups` takes them: ``(flat, at,
+    sizes)``. When all are still held as stored in one buffer (a file read by
+    :func:`dnarig.read`, :class:`~dnarig.dna.codecs.MappedFields`), ``flat`` is that buffer's
+    bytes and ``at`` byte offsets, so nothing is converted first; otherwise the float32
+    values one after another (:func:`_joined`) and element offsets."""
+    stored = [stored_array(g, "values") for g in groups]
+    base = stored[0].base if stored and stored[0] is not None else None
+    if base is not None and all(a is not None and a.base is base and a.dtype == _STORED_F32 for a in stored):
+        flat = np.frombuffer(base, np.uint8)
+        origin = flat.__array_interface__["data"][0]
+        at = np.array([a.__array_interface__["data"][0] - origin for a in stored], np.int64)
+        return flat, at, np.array([a.size for a in stored], np.int64)
+    values = [np.asarray(g.values).reshape(-1) for g in groups]
+    sizes = np.array([v.size for v in values], np.int64)
+    return _joined(values), np.concatenate(([0], np.cumsum(sizes))).astype(np.int64), sizes
+
+
 def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod_count: int,
                  thresholds: Sequence[float], first_lod: int = 0,
                  packed: Optional[list] = None) -> list[tuple[GroupPart, GroupPart]]:
@@ -87,7 +109,7 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
     n = len(groups)
     n_out = np.array([len(g.output_indices) for g in groups], np.int64)
     n_in = np.array([len(g.input_indices) for g in groups], np.int64)
-    sizes = np.array([np.size(g.values) for g in groups], np.int64)
+    flat_values, value_at, sizes = _matrices(groups)
     wrong = np.flatnonzero(sizes != n_out * n_in)
     if len(wrong):
         k = int(wrong[0])
@@ -108,7 +130,7 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
         raise IndexError(f"first LOD {first_lod} out of range for {lod_count} LODs")
     quaternion_joint = np.asarray(quaternion_joint, np.bool_)
     (*values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
-        _joined([np.asarray(g.values).reshape(-1) for g in groups]), starts(sizes), n_out,
+        flat_values, value_at, n_out,
         flat([g.input_indices for g in groups], np.int64), starts(n_in),
         flat([g.output_indices for g in groups], np.int64), starts(n_out), lods, quaternion_joint,
         np.asarray(thresholds, F32), first_lod, joint_kernels.JOINT_VALUE_PADDING)
@@ -193,10 +215,8 @@ class LinearGroups:
         self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
         self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
         self.lods = lods
-        # part of every input, and its position in the part (LOD l registers those < cols[part, l])
-        n_in = np.diff(self.input_offsets)
-        self._input_part = np.repeat(np.arange(len(ps)), n_in)
-        self._input_position = np.arange(len(self.inputs)) - np.repeat(self.input_offsets[:-1], n_in)
+        # (L, controls) bool: the controls some part reads at each LOD
+        self._registered = compile_kernels.registered_controls(self.inputs, self.input_offsets, self.cols)
         # spread the parts over threads where a LOD has enough work, if outputs are disjoint
         # (else "the later group wins" needs the serial order) and the machine allows it
         disjoint = len(np.unique(self.targets)) == len(self.targets)
@@ -217,8 +237,9 @@ class LinearGroups:
                                for lod in range(lods)]
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
-        """The controls the parts read at ``lod`` (one array; they count for the PSDs, 6.2)."""
-        return [self.inputs[self._input_position < self.cols[self._input_part, lod]]]
+        """The distinct controls the parts read at ``lod``, ascending (one array; they count
+        for the PSDs, 6.2)."""
+        return [np.flatnonzero(self._registered[lod])]
 
     def kernel_arguments(self) -> tuple:
         """The packed arrays the kernel takes after ``(controls, out, out_offset, lod, lods, begin, end)``."""
