@@ -11,12 +11,34 @@ This module loads numba, so the codecs import it only when they actually meet su
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from dnarig.dna.codecs import COUNT_CUT, ITEMS_CUT, OK, TAIL_CUT  # ``walk`` status codes
 
-__all__ = ["walk", "gather", "scatter"]
+__all__ = ["walk", "read_targets", "gather", "gather_separated", "scatter", "load_be_f32"]
+
+
+@intrinsic
+def load_be_f32(typingctx, data, at):  # pragma: no cover - compiled
+    """The big-endian float32 stored at byte ``at`` of the ``uint8`` array ``data`` (one
+    unaligned 32-bit load, byte-swapped on little-endian machines). Compiled code only; ``at``
+    is not bounds-checked."""
+    if not (isinstance(data, types.Array) and data.dtype == types.uint8 and isinstance(at, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        offset = context.cast(builder, args[1], signature.args[1], types.intp)
+        word = builder.load(builder.bitcast(builder.gep(array.data, [offset]), ir.IntType(32).as_pointer()), align=1)
+        if sys.byteorder == "little":
+            word = builder.bswap(word)
+        return builder.bitcast(word, ir.FloatType())
+    return types.float32(data, at), codegen
 
 
 @njit(cache=True, nogil=True)
@@ -55,6 +77,57 @@ def walk(data: np.ndarray, pos: int, end: int, n: int, sizes: np.ndarray, tail: 
 
 
 @njit(cache=True, nogil=True)
+def read_targets(data: np.ndarray, pos: int, end: int, n: int) -> tuple:
+    """``n`` blend shape targets from byte ``pos``, each ``xs, ys, zs`` (``f32[]`` of one
+    length), ``vertexIndices`` (``u32[]``) and a ``u16`` channel, walked and decoded
+    native-endian in one pass that never reads at or past ``end``.
+
+    Returns ``(deltas (D, 3) float32, vertices (V,) uint32, channels (n,) uint16,
+    delta_counts (n,), vertex_counts (n,), end, ok)``; ``ok`` is False (and nothing else
+    valid) where a count runs past ``end`` or ``xs``, ``ys``, ``zs`` differ in length."""
+    at = np.empty((4, n), np.int64)
+    delta_counts = np.zeros(n, np.int64)
+    vertex_counts = np.zeros(n, np.int64)
+    n_deltas = n_vertices = 0
+    p = pos
+    for i in range(n):
+        for c in range(4):
+            m = _u32(data, p) if p + 4 <= end else -1
+            if m < 0 or p + 4 + 4 * m > end or (0 < c < 3 and m != delta_counts[i]):
+                return (np.empty((0, 3), np.float32), np.empty(0, np.uint32), np.empty(0, np.uint16),
+                        delta_counts, vertex_counts, p, False)
+            at[c, i] = p + 4
+            p += 4 + 4 * m
+            if c == 0:
+                delta_counts[i] = m
+            elif c == 3:
+                vertex_counts[i] = m
+        if p + 2 > end:
+            return (np.empty((0, 3), np.float32), np.empty(0, np.uint32), np.empty(0, np.uint16),
+                    delta_counts, vertex_counts, p, False)
+        p += 2
+        n_deltas += delta_counts[i]
+        n_vertices += vertex_counts[i]
+    deltas = np.empty((n_deltas, 3), np.float32)
+    vertices = np.empty(n_vertices, np.uint32)
+    channels = np.empty(n, np.uint16)
+    d = v = 0
+    for i in range(n):
+        for c in range(3):
+            q = at[c, i]
+            for k in range(delta_counts[i]):
+                deltas[d + k, c] = load_be_f32(data, q + 4 * k)
+        d += delta_counts[i]
+        q = at[3, i]
+        for k in range(vertex_counts[i]):
+            vertices[v + k] = _u32(data, q + 4 * k)
+        v += vertex_counts[i]
+        q += 4 * vertex_counts[i]
+        channels[i] = (np.int64(data[q]) << 8) | data[q + 1]
+    return deltas, vertices, channels, delta_counts, vertex_counts, p, True
+
+
+@njit(cache=True, nogil=True)
 def gather(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, size: int, out: np.ndarray) -> None:
     """Copy every element's items, as stored, into the byte array ``out``, one after another:
     element ``i`` has ``counts[i]`` items of ``size`` bytes from byte ``starts[i]`` (positions
@@ -64,6 +137,18 @@ def gather(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, size: int, 
         m = counts[i] * size
         out[j:j + m] = data[starts[i]:starts[i] + m]
         j += m
+
+
+@njit(cache=True, nogil=True)
+def gather_separated(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, out: np.ndarray) -> None:
+    """Copy every element's bytes into ``out``, each followed by one zero byte: element ``i``
+    is ``counts[i]`` bytes from byte ``starts[i]`` (positions already checked by :func:`walk`)."""
+    j = 0
+    for i in range(starts.shape[0]):
+        m = counts[i]
+        out[j:j + m] = data[starts[i]:starts[i] + m]
+        out[j + m] = 0
+        j += m + 1
 
 
 @njit(cache=True, nogil=True)

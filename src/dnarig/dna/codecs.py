@@ -482,30 +482,6 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
 
 #: ``walk`` status codes (as :mod:`dnarig.dna.codec_kernels` returns them)
 OK, COUNT_CUT, ITEMS_CUT, TAIL_CUT = 0, 1, 2, 3
-#: lists of at most this many elements are walked in Python (a compiled call costs more)
-SMALL_WALK = 32
-
-
-def _walk_small(buf: Any, pos: int, end: int, n: int, sizes: Sequence[int], tail: int) -> tuple:
-    """:func:`dnarig.dna.codec_kernels.walk` for short lists, in Python (same results)."""
-    k = len(sizes)
-    starts = np.zeros((k, n), np.int64)
-    counts = np.zeros((k, n), np.int64)
-    unpack = _U32.unpack_from
-    for i in range(n):
-        for c in range(k):
-            if pos + 4 > end:
-                return starts, counts, pos, COUNT_CUT, pos, 0, c
-            (m,) = unpack(buf, pos)
-            if pos + 4 + m * sizes[c] > end:
-                return starts, counts, pos, ITEMS_CUT, pos, m, c
-            starts[c, i] = pos + 4
-            counts[c, i] = m
-            pos += 4 + m * sizes[c]
-        if pos + tail > end:
-            return starts, counts, pos, TAIL_CUT, pos, 0, k
-        pos += tail
-    return starts, counts, pos, OK, pos, 0, 0
 
 
 def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
@@ -516,12 +492,9 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
     Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
     of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
     Raises :class:`DNAFormatError` at the first count the data cannot hold."""
+    from dnarig.dna.codec_kernels import walk
     data = np.frombuffer(cur.buf, np.uint8)
-    if n <= SMALL_WALK:
-        starts, counts, end, status, at, m, c = _walk_small(cur.buf, cur.pos, cur.end, n, sizes, tail)
-    else:
-        from dnarig.dna.codec_kernels import walk
-        starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
+    starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
     if status == COUNT_CUT:
         raise cur.fail("expected an element count, reached the end of the data", at)
     if status == ITEMS_CUT:
@@ -533,10 +506,6 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
 
 def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
-    if len(starts) <= SMALL_WALK:
-        size = dtype.itemsize
-        parts = [data[a:a + m * size] for a, m in zip(starts.tolist(), counts.tolist())]
-        return (np.concatenate(parts) if parts else np.zeros(0, np.uint8)).view(dtype)
     from dnarig.dna.codec_kernels import gather
     raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
     gather(data, starts, counts, dtype.itemsize, raw)
@@ -560,13 +529,13 @@ def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
 def _strings(data: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> list:
     """The strings at ``data[starts[i]:starts[i] + counts[i]]``: ASCII ones (the usual case)
     decoded in one go and sliced, others one by one as :class:`Str` does."""
-    blob = gather_items(data, starts, counts, np.dtype("u1"))
-    if not (blob >= 0x80).any():
-        text = blob.tobytes().decode("ascii")
-        at = np.zeros(len(counts) + 1, np.int64)
-        np.cumsum(counts, out=at[1:])
-        at = at.tolist()
-        return [text[at[i]:at[i + 1]] for i in range(len(counts))]
+    from dnarig.dna.codec_kernels import gather_separated
+    blob = np.empty(int(counts.sum()) + len(counts), np.uint8)
+    gather_separated(data, starts, counts, blob)
+    if not (blob >= 0x80).any():  # ASCII, each string followed by a NUL: split where none holds one
+        strings = blob[:-1].tobytes().decode("ascii").split("\0")
+        if len(strings) == len(counts):
+            return strings
     return [_decode(data[a:a + m].tobytes()) for a, m in zip(starts.tolist(), counts.tolist())]
 
 
@@ -844,9 +813,31 @@ class Record(Codec):
         rename = rename or {}
         self.specs = [dataclasses.replace(f, json=rename.get(f.json, f.json)) for f in field_specs(cls)]
         self.min_size = (4 if sized else 0) + sum(f.codec.min_size for f in self.specs)
+        self._unread_cache: dict = {}
+
+    def _unread(self, ctx: ReadContext) -> list:
+        """``(name, default, factory)`` of the fields a read under ``ctx`` leaves unset (newer
+        than its layout, skipped, or not stored), cached per layout and skip set."""
+        key = (ctx.layout, ctx.skip)
+        cached = self._unread_cache.get(key)
+        if cached is None:
+            read: set = set()
+            for f in self.specs:
+                if f.since > ctx.layout:
+                    continue
+                if f.skip is not None and f.skip in ctx.skip:
+                    break
+                read.add(f.name)
+            cached = [(f.name, f.default, f.default_factory) for f in dataclasses.fields(self.cls)
+                      if f.name not in read]
+            self._unread_cache[key] = cached
+        return cached
 
     def read(self, cur: Cursor) -> Any:
-        obj = self.cls()
+        # built without __init__: every field is read or set to its default here
+        obj = object.__new__(self.cls)
+        for name, default, factory in self._unread(cur.ctx):
+            setattr(obj, name, factory() if default is dataclasses.MISSING else default)
         if not self.sized:
             read_fields(cur, obj, self.specs)
             return obj

@@ -19,7 +19,7 @@ import numpy as np
 
 from dnarig.dna.codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
                      Columns, Cursor, ListOf, MappedFields, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
-                     gather_items, make_records, pack_ragged, spec, walk_ragged)
+                     make_records, pack_ragged, spec)
 from dnarig.errors import DNAFormatError
 
 VEC3 = Columns(("xs", "ys", "zs"))
@@ -236,37 +236,29 @@ class PendingTargets:
 
 class _TargetList(ListOf):
     """``BlendShapeTarget[]`` in one compiled pass each way. Reading walks every target's
-    counts and decodes all deltas, vertex indices and channels at once (a
+    counts and decodes all deltas, vertex indices and channels at once
+    (:func:`dnarig.dna.codec_kernels.read_targets`; a
     :class:`PendingTargets`, which the mesh turns into targets when they are first used);
     writing encodes all targets into one buffer. Malformed data is left to the generic
     reader, which names the exact field."""
 
-    #: deltas xs, ys, zs (f32) and vertexIndices (u32), then a u16 channel index per target
-    _SIZES, _TAIL, _F4, _U4 = (4, 4, 4, 4), 2, np.dtype(">f4"), np.dtype(">u4")
+    #: written: deltas xs, ys, zs (f32) and vertexIndices (u32), then a u16 channel index per target
+    _TAIL, _F4, _U4 = 2, np.dtype(">f4"), np.dtype(">u4")
 
     def __init__(self) -> None:
         super().__init__(Record(BlendShapeTarget))
 
     def read(self, cur: Cursor) -> list:
+        from dnarig.dna.codec_kernels import read_targets
         start = cur.pos
         n = cur.count(self.elem.min_size)
-        try:
-            data, starts, counts, pos = walk_ragged(cur, n, self._SIZES, self._TAIL)
-            k = counts[0]
-            well_formed = (counts[1] == k).all() and (counts[2] == k).all()
-        except DNAFormatError:
-            well_formed = False
-        if not well_formed:
+        deltas, vertices, channels, k, m, pos, ok = read_targets(np.frombuffer(cur.buf, np.uint8), cur.pos,
+                                                                 cur.end, n)
+        if not ok:
             cur.pos = start
             return super().read(cur)
-        deltas = np.empty((int(k.sum()), 3), np.float32)
-        for c in range(3):
-            deltas[:, c] = gather_items(data, starts[c], k, self._F4)
-        vertices = gather_items(data, starts[3], counts[3], self._U4).astype(np.uint32)
-        chan_at = starts[3] + 4 * counts[3]
-        channels = (data[chan_at].astype(np.uint16) << 8) | data[chan_at + 1]
         cur.pos = pos
-        return PendingTargets(deltas, vertices, channels, k, counts[3])
+        return PendingTargets(deltas, vertices, channels, k, m)
 
     def write(self, out: bytearray, value: list) -> None:
         channels = np.array([int(t.blend_shape_channel_index) for t in value], np.int64)

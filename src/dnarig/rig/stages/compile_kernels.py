@@ -9,27 +9,13 @@ order of the numpy code it replaces, in float32, so the results are bit for bit 
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import ir
 from numba import njit, types
-from numba.extending import intrinsic, overload
+from numba.extending import overload
 
+from dnarig.dna.codec_kernels import load_be_f32
 from dnarig.rig import kernels
 
 __all__ = ["split_groups", "registered_controls", "lu_inverse_f32", "psd_table"]
-
-
-@intrinsic
-def _f32_from_bits(typingctx, bits):  # pragma: no cover - compiled
-    """The float32 whose IEEE 754 bits are the low 32 bits of the integer ``bits``."""
-    if not isinstance(bits, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, args):
-        word = args[0]
-        if bits.bitwidth > 32:
-            word = builder.trunc(word, ir.IntType(32))
-        return builder.bitcast(word, ir.FloatType())
-    return types.float32(bits), codegen
 
 
 def matrix_value(flat, base, k):
@@ -43,9 +29,7 @@ def matrix_value(flat, base, k):
 def _matrix_value(flat, base, k):  # pragma: no cover - compiled
     if isinstance(flat, types.Array) and flat.dtype == types.uint8:
         def load_stored(flat, base, k):
-            p = base + 4 * k
-            return _f32_from_bits((np.int64(flat[p]) << 24) | (np.int64(flat[p + 1]) << 16)
-                                  | (np.int64(flat[p + 2]) << 8) | np.int64(flat[p + 3]))
+            return load_be_f32(flat, base + 4 * k)
         return load_stored
 
     def load(flat, base, k):
