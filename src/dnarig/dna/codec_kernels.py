@@ -1,4 +1,4 @@
-"""Numba kernels behind the ragged geometry codecs of :mod:`dnarig.dna.codecs`.
+"""Numba kernels behind the bulk list codecs (:mod:`dnarig.dna.bulk`, :mod:`dnarig.dna.codecs`).
 
 Skin weights, face corner lists and blend shape targets are long runs of count-prefixed
 big-endian arrays: where an element starts depends on every count before it, so the walk
@@ -18,9 +18,9 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from dnarig.dna.codecs import COUNT_CUT, ITEMS_CUT, OK, TAIL_CUT  # ``walk`` status codes
+from dnarig.dna.bulk import COUNT_CUT, ITEMS_CUT, OK, TAIL_CUT  # ``walk`` status codes
 
-__all__ = ["walk", "read_targets", "gather", "gather_separated", "scatter", "load_be_f32"]
+__all__ = ["walk", "walk_gather", "read_targets", "gather", "gather_separated", "scatter", "load_be_f32"]
 
 
 @intrinsic
@@ -74,6 +74,33 @@ def walk(data: np.ndarray, pos: int, end: int, n: int, sizes: np.ndarray, tail: 
             return starts, counts, pos, TAIL_CUT, pos, 0, k
         pos += tail
     return starts, counts, pos, OK, pos, 0, 0
+
+
+@njit(cache=True, nogil=True)
+def walk_gather(data: np.ndarray, pos: int, end: int, n: int, sizes: np.ndarray, swap: bool) -> tuple:
+    """:func:`walk` (no tail), then every column's items copied out one after another into
+    one byte array, each item byte-reversed when ``swap`` (big-endian to a little-endian
+    machine's order). Column ``c`` starts at byte ``at_column[c]`` (a multiple of 8).
+
+    Returns ``(blob, at_column (k + 1,), counts (k, n), pos, status, at, count, column)``;
+    on ``status != OK`` as :func:`walk` (``blob`` then empty)."""
+    k = sizes.shape[0]
+    starts, counts, pos, status, at, m, col = walk(data, pos, end, n, sizes, 0)
+    at_column = np.zeros(k + 1, np.int64)
+    if status != OK:
+        return np.empty(0, np.uint8), at_column, counts, pos, status, at, m, col
+    for c in range(k):
+        at_column[c + 1] = at_column[c] + (counts[c].sum() * sizes[c] + 7) // 8 * 8
+    blob = np.empty(at_column[k], np.uint8)
+    for c in range(k):
+        size = sizes[c]
+        j = at_column[c]
+        for i in range(n):
+            a = starts[c, i]
+            for b in range(counts[c, i] * size):
+                blob[j + b] = data[a + b - b % size + size - 1 - b % size] if swap else data[a + b]
+            j += counts[c, i] * size
+    return blob, at_column, counts, pos, status, at, m, col
 
 
 @njit(cache=True, nogil=True)

@@ -17,6 +17,8 @@ from typing import Any, Callable, Iterable, Optional, Sequence
 
 import numpy as np
 
+from dnarig.dna.bulk import (MappedFields, as_stored, build_mapped, decode_columns, make_records, pack_ragged,
+                             read_columns, walk_ragged)
 from dnarig.errors import DNAFormatError
 
 _U16 = struct.Struct(">H")
@@ -480,38 +482,6 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.repeat(starts - offsets[:-1], lengths) + np.arange(offsets[-1])
 
 
-#: ``walk`` status codes (as :mod:`dnarig.dna.codec_kernels` returns them)
-OK, COUNT_CUT, ITEMS_CUT, TAIL_CUT = 0, 1, 2, 3
-
-
-def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
-    """Walk ``n`` elements from the cursor, each ``len(sizes)`` count-prefixed arrays (items
-    of ``sizes[c]`` bytes) then ``tail`` fixed bytes, in one compiled pass bounds-checked
-    against ``cur.end`` (so no count is trusted before the bytes behind it are there).
-
-    Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
-    of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
-    Raises :class:`DNAFormatError` at the first count the data cannot hold."""
-    from dnarig.dna.codec_kernels import walk
-    data = np.frombuffer(cur.buf, np.uint8)
-    starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
-    if status == COUNT_CUT:
-        raise cur.fail("expected an element count, reached the end of the data", at)
-    if status == ITEMS_CUT:
-        raise cur.fail(f"expected {m} element(s) of {sizes[c]} byte(s), past the end of the data", at)
-    if status:
-        raise cur.fail(f"expected {tail} more byte(s), only {max(cur.end - at, 0)} left", at)
-    return data, starts, counts, end
-
-
-def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
-    """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
-    from dnarig.dna.codec_kernels import gather
-    raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
-    gather(data, starts, counts, dtype.itemsize, raw)
-    return raw.view(dtype)
-
-
 def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
     """The count-prefixed columns of ``elem`` as ``(name, big-endian dtype)`` (name ``None`` for
     a string or a bare array), or None when it is not made of them alone."""
@@ -543,8 +513,8 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     """``n`` elements of ``elem`` from the cursor, decoded at once, or None (cursor unmoved past
     the count) when ``elem`` is not made of count-prefixed arrays alone or the data is malformed.
 
-    One compiled walk finds (and bounds-checks) every array; each is then copied out,
-    native-endian, in one numpy call (an array of its own, as the element-wise reader gives)."""
+    One compiled walk finds (and bounds-checks) every array; each column is then copied out,
+    native-endian, at once (:func:`dnarig.dna.bulk.decode_columns`)."""
     columns = _bulk_columns(elem, cur.ctx.layout)
     if columns is None:
         return None
@@ -555,119 +525,24 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     if isinstance(elem, Str):
         cur.pos = end
         return _strings(data, starts[0], counts[0])
-    # records built straight from the columns, when they hold every field
-    mapped = (cur.ctx.keep and isinstance(elem, Record) and issubclass(elem.cls, MappedFields)
-              and [name for name, _ in columns] == [f.name for f in dataclasses.fields(elem.cls)])
-    split, names = [], []
-    for c, (name, dtype) in enumerate(columns):
-        size = dtype.itemsize
-        if mapped and name in elem.cls._mapped_fields and int(counts[c].sum()) * size >= MAPPED_MIN_BYTES:
-            # left in the buffer: each element's stored array is a view of its bytes
-            split.append([data[a:a + m * size].view(dtype) for a, m in zip(starts[c].tolist(), counts[c].tolist())])
-            names.append("_stored_" + name)
-            continue
-        # one native array per column, each element a view of its part
-        values = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
-        at = np.zeros(n + 1, np.int64)
-        np.cumsum(counts[c], out=at[1:])
-        at = at.tolist()
-        split.append([values[at[i]:at[i + 1]] for i in range(n)])
-        names.append(name)
     cur.pos = end
     if columns[0][0] is None:
-        return split[0]
-    if mapped:
-        new = object.__new__
-        out = []
-        for fields in zip(*split):
-            obj = new(elem.cls)
-            obj.__dict__.update(zip(names, fields))
-            out.append(obj)
-        return out
-    return make_records(elem.cls, names, split)
-
-
-#: a column of :class:`MappedFields` values is left in the buffer when it holds this many bytes
-MAPPED_MIN_BYTES = 1 << 20
-
-
-class MappedFields:
-    """A model dataclass whose fields named in ``_mapped_fields`` may be held, as read, as
-    their stored arrays: read-only big-endian views of the buffer the DNA was read from
-    (``ReadContext.keep``), under ``_stored_<name>``. The first read of such a field turns
-    it into its native-endian array, which is then an attribute like any other; assigning
-    the field drops the stored view. :func:`stored_array` gives the view without converting."""
-
-    _mapped_fields: tuple = ()
-
-    def __getattr__(self, name: str) -> Any:  # called only for attributes not set
-        if name in type(self)._mapped_fields:
-            stored = self.__dict__.pop("_stored_" + name, None)
-            if stored is not None:
-                value = stored.astype(stored.dtype.newbyteorder("="))
-                self.__dict__[name] = value
-                return value
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in type(self)._mapped_fields:
-            self.__dict__.pop("_stored_" + name, None)
-        object.__setattr__(self, name, value)
-
-
-def stored_array(obj: Any, name: str) -> Optional[np.ndarray]:
-    """The stored (big-endian) view that field ``name`` of a :class:`MappedFields` record is
-    still held as, or None when the field is an ordinary attribute."""
-    return obj.__dict__.get("_stored_" + name)
-
-
-def make_records(cls: type, names: Sequence[str], columns: Sequence[Sequence[Any]]) -> list:
-    """``cls`` instances (model dataclasses) whose fields ``names`` take the values of
-    ``columns`` (one sequence per name, element ``i`` for instance ``i``); fields not named
-    keep their defaults."""
-    if tuple(names) == tuple(f.name for f in dataclasses.fields(cls)):
-        return [cls(*fields) for fields in zip(*columns)]
-    out = []
-    for fields in zip(*columns):
-        obj = cls()
-        for name, value in zip(names, fields):
-            setattr(obj, name, value)
-        out.append(obj)
-    return out
-
-
-def as_stored(a: Any, dtype: np.dtype) -> np.ndarray:
-    """``a`` flattened and converted to the big-endian ``dtype`` it is written as."""
-    return np.ascontiguousarray(np.asarray(a).reshape(-1).astype(dtype, copy=False))
-
-
-def pack_ragged(counts: Sequence[Any], items: Sequence[np.ndarray], tail: int = 0) -> tuple:
-    """Encode elements of count-prefixed arrays: element ``i`` is, for every column ``c``,
-    ``u32 counts[c][i]`` then that many items taken in order from ``items[c]`` (contiguous,
-    big-endian), then ``tail`` bytes that the caller fills in. Returns the bytes and where
-    each element's tail starts."""
-    from dnarig.dna.codec_kernels import scatter
-    counts = [np.asarray(c, np.int64) for c in counts]
-    for c, w in zip(counts, items):
-        if len(c) and (c.min() < 0 or c.sum() != len(w)):
-            raise ValueError(f"expected {int(c.sum())} item(s) in runs of non-negative length, got {len(w)}")
-    lens = [4 + c * w.itemsize for c, w in zip(counts, items)]
-    at = np.zeros(len(counts[0]) + 1, np.int64)
-    np.cumsum(sum(lens) + tail, out=at[1:])
-    blob = np.empty(int(at[-1]), np.uint8)
-    part = at[:-1].copy()
-    for c, w, n in zip(counts, items, lens):
-        scatter(blob, part, c, w.itemsize, w.view(np.uint8))
-        part += n
-    return blob, part
+        return decode_columns(data, starts, counts, columns)[1][0]
+    cls = elem.cls
+    # records built straight from the columns (no __init__) when they hold every field
+    mapped = cur.ctx.keep and issubclass(cls, MappedFields) and \
+        [name for name, _ in columns] == [f.name for f in dataclasses.fields(cls)]
+    keys, split = decode_columns(data, starts, counts, columns, cls._mapped_fields if mapped else ())
+    return build_mapped(cls, keys, split) if mapped else make_records(cls, keys, split)
 
 
 class RaggedList(Codec):
     """A list of records that each hold only ``T[]`` columns (``{weights f32[], joints u16[]}``
     per vertex, ``{layoutIndices u32[]}`` per face), held as one :class:`Ragged` per column.
 
-    Reading walks the element counts in one compiled pass and decodes every column with
-    one more; writing encodes the counts and values straight into one preallocated buffer.
+    Reading walks the element counts and decodes every column in one compiled call
+    (:func:`~dnarig.dna.bulk.read_columns`); writing encodes the counts and values straight
+    into one preallocated buffer.
     """
 
     min_size = 4
@@ -676,17 +551,16 @@ class RaggedList(Codec):
                  split: Callable[[Any], Sequence[Ragged]]) -> None:
         self.keys = [k for k, _ in columns]
         self.dtypes = [np.dtype(">" + c) for _, c in columns]
-        self.sizes = [d.itemsize for d in self.dtypes]
+        self.sizes = np.array([d.itemsize for d in self.dtypes], np.int64)
         self.build, self.split = build, split
 
     def read(self, cur: Cursor) -> Any:
         n = cur.count(4 * len(self.dtypes))
-        data, starts, counts, cur.pos = walk_ragged(cur, n, self.sizes)
+        values, counts, cur.pos = read_columns(cur, n, self.sizes, self.dtypes)
         raggeds = []
-        for c, dtype in enumerate(self.dtypes):
+        for vals, count in zip(values, counts):
             offsets = np.zeros(n + 1, np.int64)
-            np.cumsum(counts[c], out=offsets[1:])
-            vals = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
+            np.cumsum(count, out=offsets[1:])
             raggeds.append(Ragged(vals, offsets))
         return self.build(*raggeds)
 

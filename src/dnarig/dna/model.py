@@ -17,10 +17,9 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from dnarig.dna.bulk import MappedFields, make_records, pack_ragged
 from dnarig.dna.codecs import (ARR_F32, ARR_U16, ARR_U32, F32, I32, STR, STR_LIST, U8, U16, U16_MATRIX, U32,
-                     Columns, Cursor, ListOf, MappedFields, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped,
-                     make_records, pack_ragged, spec)
-from dnarig.errors import DNAFormatError
+                     Columns, Cursor, ListOf, Ragged, RaggedList, Record, StrPair, StructArray, Tuple, Wrapped, spec)
 
 VEC3 = Columns(("xs", "ys", "zs"))
 UV = Columns(("us", "vs"))
@@ -145,7 +144,7 @@ class JointGroup(MappedFields):
     len(input_indices))``; LOD ``l`` uses its first ``lods[l]`` rows.
 
     Read from a file, ``values`` of a large joint matrix stays in the file's bytes until it is
-    first used (:class:`~dnarig.dna.codecs.MappedFields`; a rig compiles straight from them)."""
+    first used (:class:`~dnarig.dna.bulk.MappedFields`; a rig compiles straight from them)."""
 
     _mapped_fields = ("values",)
 

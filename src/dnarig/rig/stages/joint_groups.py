@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from dnarig.rig import joint_kernels, kernels
-from dnarig.dna.codecs import stored_array
+from dnarig.dna.bulk import stored_array
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
 from dnarig.rig.stages import compile_kernels
@@ -82,7 +82,7 @@ def _joined(arrays: list) -> np.ndarray:
 def _matrices(groups: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every group's values as :func:`compile_kernels.split_groups` takes them: ``(flat, at,
     sizes)``. When all are still held as stored in one buffer (a file read by
-    :func:`dnarig.read`, :class:`~dnarig.dna.codecs.MappedFields`), ``flat`` is that buffer's
+    :func:`dnarig.read`, :class:`~dnarig.dna.bulk.MappedFields`), ``flat`` is that buffer's
     bytes and ``at`` byte offsets, so nothing is converted first; otherwise the float32
     values one after another (:func:`_joined`) and element offsets."""
     stored = [stored_array(g, "values") for g in groups]
