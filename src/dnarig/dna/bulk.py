@@ -85,7 +85,7 @@ def decode_columns(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, col
             continue
         values = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
         at = np.zeros(n + 1, np.int64)
-        np.cumsum(counts[c], out=at[1:])
+        counts[c].cumsum(out=at[1:])
         at = at.tolist()
         keys.append(name)
         split.append([values[at[i]:at[i + 1]] for i in range(n)])

@@ -72,9 +72,11 @@ class Cursor:
         return int(v)
 
     def _scalar(self, s: struct.Struct) -> Any:
-        self.need(s.size)
-        (v,) = s.unpack_from(self.buf, self.pos)
-        self.pos += s.size
+        pos = self.pos
+        if pos + s.size > self.end:
+            self.need(s.size)  # raises
+        (v,) = s.unpack_from(self.buf, pos)
+        self.pos = pos + s.size
         return v
 
     def u16(self) -> int:
@@ -92,7 +94,10 @@ class Cursor:
     def count(self, min_item_size: int) -> int:
         """Read an element count and check that the remaining bytes can hold it."""
         start = self.pos
-        n = self.u32()
+        if start + 4 > self.end:
+            self.need(4)  # raises
+        (n,) = _U32.unpack_from(self.buf, start)
+        self.pos = start + 4
         left = self.end - self.pos
         if n * max(min_item_size, 1) > left:
             raise self.fail(f"expected a count that fits the {left} byte(s) left "
@@ -153,7 +158,7 @@ class Scalar(Codec):
         self.min_size = 1 if kind == "u8" else self.struct.size
 
     def read(self, cur: Cursor) -> Any:
-        return cur.u8() if self.kind == "u8" else cur._scalar(self.struct)
+        return cur.u8() if self.struct is None else cur._scalar(self.struct)
 
     def write(self, out: bytearray, value: Any) -> None:
         if self.kind == "u8":
@@ -560,7 +565,7 @@ class RaggedList(Codec):
         raggeds = []
         for vals, count in zip(values, counts):
             offsets = np.zeros(n + 1, np.int64)
-            np.cumsum(count, out=offsets[1:])
+            count.cumsum(out=offsets[1:])
             raggeds.append(Ragged(vals, offsets))
         return self.build(*raggeds)
 
