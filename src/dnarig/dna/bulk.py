@@ -38,17 +38,18 @@ def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tup
 
 def read_columns(cur: Cursor, n: int, sizes: np.ndarray, dtypes: Sequence[np.dtype]) -> tuple[list, np.ndarray, int]:
     """:func:`walk_ragged` (no tail) and every column's items copied out native-endian, in one
-    compiled call. Returns ``(values, counts, end)``: per column one array of ``dtypes[c]``
-    (big-endian, as stored: ``sizes[c]`` bytes each) turned native, ``counts (k, n)``."""
+    compiled call. Returns ``(values, offsets, end)``: per column one array of ``dtypes[c]``
+    (big-endian as stored, ``sizes[c]`` bytes each) made native, and ``offsets (k, n + 1)``
+    int64 (element ``i``'s items are ``values[c][offsets[c, i]:offsets[c, i + 1]]``)."""
     from dnarig.dna.codec_kernels import walk_gather
     data = np.frombuffer(cur.buf, np.uint8)
-    swap = sys.byteorder == "little"
-    blob, at_column, counts, end, status, at, m, c = walk_gather(data, cur.pos, cur.end, n, sizes, swap)
+    blob, at_column, offsets, end, status, at, m, c = walk_gather(data, cur.pos, cur.end, n, sizes,
+                                                                  sys.byteorder == "little")
     _check_walk(cur, status, at, m, c, sizes, 0)
-    at_column = at_column.tolist()
-    values = [blob[at_column[c]:at_column[c] + int(counts[c].sum()) * d.itemsize].view(d.newbyteorder("="))
+    at_column, totals = at_column.tolist(), offsets[:, n].tolist()
+    values = [blob[at_column[c]:at_column[c] + totals[c] * d.itemsize].view(d.newbyteorder("="))
               for c, d in enumerate(dtypes)]
-    return values, counts, end
+    return values, offsets, end
 
 
 def _check_walk(cur: Cursor, status: int, at: int, m: int, c: int, sizes: Sequence[int], tail: int) -> None:
@@ -119,10 +120,11 @@ class MappedFields:
 
     def __getattr__(self, name: str) -> Any:  # called only for attributes not set
         if name in type(self)._mapped_fields:
-            stored = self.__dict__.pop("_stored_" + name, None)
-            if stored is not None:
-                value = stored.astype(stored.dtype.newbyteorder("="))
-                self.__dict__[name] = value
+            held = self.__dict__
+            stored = held.get("_stored_" + name)
+            if stored is not None:  # converted before the view is dropped: another thread may be here too
+                value = held[name] = stored.astype(stored.dtype.newbyteorder("="))
+                held.pop("_stored_" + name, None)
                 return value
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 

@@ -82,15 +82,19 @@ def walk_gather(data: np.ndarray, pos: int, end: int, n: int, sizes: np.ndarray,
     one byte array, each item byte-reversed when ``swap`` (big-endian to a little-endian
     machine's order). Column ``c`` starts at byte ``at_column[c]`` (a multiple of 8).
 
-    Returns ``(blob, at_column (k + 1,), counts (k, n), pos, status, at, count, column)``;
-    on ``status != OK`` as :func:`walk` (``blob`` then empty)."""
+    Returns ``(blob, at_column (k + 1,), offsets (k, n + 1), pos, status, at, count, column)``:
+    element ``i``'s items of column ``c`` are items ``offsets[c, i]:offsets[c, i + 1]`` of that
+    column. On ``status != OK`` as :func:`walk` (``blob`` then empty)."""
     k = sizes.shape[0]
     starts, counts, pos, status, at, m, col = walk(data, pos, end, n, sizes, 0)
     at_column = np.zeros(k + 1, np.int64)
+    offsets = np.zeros((k, n + 1), np.int64)
     if status != OK:
-        return np.empty(0, np.uint8), at_column, counts, pos, status, at, m, col
+        return np.empty(0, np.uint8), at_column, offsets, pos, status, at, m, col
     for c in range(k):
-        at_column[c + 1] = at_column[c] + (counts[c].sum() * sizes[c] + 7) // 8 * 8
+        for i in range(n):
+            offsets[c, i + 1] = offsets[c, i] + counts[c, i]
+        at_column[c + 1] = at_column[c] + (offsets[c, n] * sizes[c] + 7) // 8 * 8
     blob = np.empty(at_column[k], np.uint8)
     for c in range(k):
         size = sizes[c]
@@ -100,7 +104,7 @@ def walk_gather(data: np.ndarray, pos: int, end: int, n: int, sizes: np.ndarray,
             for b in range(counts[c, i] * size):
                 blob[j + b] = data[a + b - b % size + size - 1 - b % size] if swap else data[a + b]
             j += counts[c, i] * size
-    return blob, at_column, counts, pos, status, at, m, col
+    return blob, at_column, offsets, pos, status, at, m, col
 
 
 @njit(cache=True, nogil=True)

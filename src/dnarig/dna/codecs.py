@@ -561,13 +561,8 @@ class RaggedList(Codec):
 
     def read(self, cur: Cursor) -> Any:
         n = cur.count(4 * len(self.dtypes))
-        values, counts, cur.pos = read_columns(cur, n, self.sizes, self.dtypes)
-        raggeds = []
-        for vals, count in zip(values, counts):
-            offsets = np.zeros(n + 1, np.int64)
-            count.cumsum(out=offsets[1:])
-            raggeds.append(Ragged(vals, offsets))
-        return self.build(*raggeds)
+        values, offsets, cur.pos = read_columns(cur, n, self.sizes, self.dtypes)
+        return self.build(*[Ragged(v, o) for v, o in zip(values, offsets)])
 
     def write(self, out: bytearray, value: Any) -> None:
         cols = self.split(value)
