@@ -17,6 +17,8 @@ from typing import Any, Callable, Iterable, Optional, Sequence
 
 import numpy as np
 
+from dnarig.dna.bulk import (MappedFields, as_stored, build_mapped, decode_columns, make_records, pack_ragged,
+                             read_columns, walk_ragged)
 from dnarig.errors import DNAFormatError
 
 _U16 = struct.Struct(">H")
@@ -26,13 +28,15 @@ _F32 = struct.Struct(">f")
 
 
 class ReadContext:
-    """Options that change how a layer is parsed (file layout, what to skip)."""
+    """Options that change how a layer is parsed (file layout, what to skip, whether large
+    arrays may stay views of the buffer)."""
 
-    __slots__ = ("layout", "skip")
+    __slots__ = ("layout", "skip", "keep")
 
-    def __init__(self, layout: int = 8, skip: Iterable[str] = ()) -> None:
+    def __init__(self, layout: int = 8, skip: Iterable[str] = (), keep: bool = False) -> None:
         self.layout = layout  # minor version whose field list applies (1..8)
         self.skip = frozenset(skip)  # names of optional field groups not to load
+        self.keep = keep  # the buffer outlives the read, unchanged: see MappedFields
 
 
 class Cursor:
@@ -68,9 +72,11 @@ class Cursor:
         return int(v)
 
     def _scalar(self, s: struct.Struct) -> Any:
-        self.need(s.size)
-        (v,) = s.unpack_from(self.buf, self.pos)
-        self.pos += s.size
+        pos = self.pos
+        if pos + s.size > self.end:
+            self.need(s.size)  # raises
+        (v,) = s.unpack_from(self.buf, pos)
+        self.pos = pos + s.size
         return v
 
     def u16(self) -> int:
@@ -88,7 +94,10 @@ class Cursor:
     def count(self, min_item_size: int) -> int:
         """Read an element count and check that the remaining bytes can hold it."""
         start = self.pos
-        n = self.u32()
+        if start + 4 > self.end:
+            self.need(4)  # raises
+        (n,) = _U32.unpack_from(self.buf, start)
+        self.pos = start + 4
         left = self.end - self.pos
         if n * max(min_item_size, 1) > left:
             raise self.fail(f"expected a count that fits the {left} byte(s) left "
@@ -149,7 +158,7 @@ class Scalar(Codec):
         self.min_size = 1 if kind == "u8" else self.struct.size
 
     def read(self, cur: Cursor) -> Any:
-        return cur.u8() if self.kind == "u8" else cur._scalar(self.struct)
+        return cur.u8() if self.struct is None else cur._scalar(self.struct)
 
     def write(self, out: bytearray, value: Any) -> None:
         if self.kind == "u8":
@@ -478,69 +487,6 @@ def segment_indices(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.repeat(starts - offsets[:-1], lengths) + np.arange(offsets[-1])
 
 
-#: ``walk`` status codes (as :mod:`dnarig.dna.codec_kernels` returns them)
-OK, COUNT_CUT, ITEMS_CUT, TAIL_CUT = 0, 1, 2, 3
-#: lists of at most this many elements are walked in Python (a compiled call costs more)
-SMALL_WALK = 32
-
-
-def _walk_small(buf: Any, pos: int, end: int, n: int, sizes: Sequence[int], tail: int) -> tuple:
-    """:func:`dnarig.dna.codec_kernels.walk` for short lists, in Python (same results)."""
-    k = len(sizes)
-    starts = np.zeros((k, n), np.int64)
-    counts = np.zeros((k, n), np.int64)
-    unpack = _U32.unpack_from
-    for i in range(n):
-        for c in range(k):
-            if pos + 4 > end:
-                return starts, counts, pos, COUNT_CUT, pos, 0, c
-            (m,) = unpack(buf, pos)
-            if pos + 4 + m * sizes[c] > end:
-                return starts, counts, pos, ITEMS_CUT, pos, m, c
-            starts[c, i] = pos + 4
-            counts[c, i] = m
-            pos += 4 + m * sizes[c]
-        if pos + tail > end:
-            return starts, counts, pos, TAIL_CUT, pos, 0, k
-        pos += tail
-    return starts, counts, pos, OK, pos, 0, 0
-
-
-def walk_ragged(cur: Cursor, n: int, sizes: Sequence[int], tail: int = 0) -> tuple:
-    """Walk ``n`` elements from the cursor, each ``len(sizes)`` count-prefixed arrays (items
-    of ``sizes[c]`` bytes) then ``tail`` fixed bytes, in one compiled pass bounds-checked
-    against ``cur.end`` (so no count is trusted before the bytes behind it are there).
-
-    Returns ``(data, starts, counts, end)``: the buffer as bytes, where each element's items
-    of column ``c`` start (``starts[c]``) and how many there are, and where the list ends.
-    Raises :class:`DNAFormatError` at the first count the data cannot hold."""
-    data = np.frombuffer(cur.buf, np.uint8)
-    if n <= SMALL_WALK:
-        starts, counts, end, status, at, m, c = _walk_small(cur.buf, cur.pos, cur.end, n, sizes, tail)
-    else:
-        from dnarig.dna.codec_kernels import walk
-        starts, counts, end, status, at, m, c = walk(data, cur.pos, cur.end, n, np.asarray(sizes, np.int64), tail)
-    if status == COUNT_CUT:
-        raise cur.fail("expected an element count, reached the end of the data", at)
-    if status == ITEMS_CUT:
-        raise cur.fail(f"expected {m} element(s) of {sizes[c]} byte(s), past the end of the data", at)
-    if status:
-        raise cur.fail(f"expected {tail} more byte(s), only {max(cur.end - at, 0)} left", at)
-    return data, starts, counts, end
-
-
-def gather_items(data: np.ndarray, starts: np.ndarray, counts: np.ndarray, dtype: np.dtype) -> np.ndarray:
-    """The items of walked elements (``dtype`` big-endian, as stored), copied into one array."""
-    if len(starts) <= SMALL_WALK:
-        size = dtype.itemsize
-        parts = [data[a:a + m * size] for a, m in zip(starts.tolist(), counts.tolist())]
-        return (np.concatenate(parts) if parts else np.zeros(0, np.uint8)).view(dtype)
-    from dnarig.dna.codec_kernels import gather
-    raw = np.empty(int(counts.sum()) * dtype.itemsize, np.uint8)
-    gather(data, starts, counts, dtype.itemsize, raw)
-    return raw.view(dtype)
-
-
 def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
     """The count-prefixed columns of ``elem`` as ``(name, big-endian dtype)`` (name ``None`` for
     a string or a bare array), or None when it is not made of them alone."""
@@ -558,13 +504,13 @@ def _bulk_columns(elem: Codec, layout: int) -> Optional[list]:
 def _strings(data: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> list:
     """The strings at ``data[starts[i]:starts[i] + counts[i]]``: ASCII ones (the usual case)
     decoded in one go and sliced, others one by one as :class:`Str` does."""
-    blob = gather_items(data, starts, counts, np.dtype("u1"))
-    if not (blob >= 0x80).any():
-        text = blob.tobytes().decode("ascii")
-        at = np.zeros(len(counts) + 1, np.int64)
-        np.cumsum(counts, out=at[1:])
-        at = at.tolist()
-        return [text[at[i]:at[i + 1]] for i in range(len(counts))]
+    from dnarig.dna.codec_kernels import gather_separated
+    blob = np.empty(int(counts.sum()) + len(counts), np.uint8)
+    gather_separated(data, starts, counts, blob)
+    if not (blob >= 0x80).any():  # ASCII, each string followed by a NUL: split where none holds one
+        strings = blob[:-1].tobytes().decode("ascii").split("\0")
+        if len(strings) == len(counts):
+            return strings
     return [_decode(data[a:a + m].tobytes()) for a, m in zip(starts.tolist(), counts.tolist())]
 
 
@@ -572,8 +518,8 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     """``n`` elements of ``elem`` from the cursor, decoded at once, or None (cursor unmoved past
     the count) when ``elem`` is not made of count-prefixed arrays alone or the data is malformed.
 
-    One compiled walk finds (and bounds-checks) every array; each is then copied out,
-    native-endian, in one numpy call (an array of its own, as the element-wise reader gives)."""
+    One compiled walk finds (and bounds-checks) every array; each column is then copied out,
+    native-endian, at once (:func:`dnarig.dna.bulk.decode_columns`)."""
     columns = _bulk_columns(elem, cur.ctx.layout)
     if columns is None:
         return None
@@ -584,70 +530,24 @@ def read_bulk(cur: Cursor, elem: Codec, n: int) -> Optional[list]:
     if isinstance(elem, Str):
         cur.pos = end
         return _strings(data, starts[0], counts[0])
-    split = []
-    frombuffer, buf = np.frombuffer, cur.buf
-    for c, (_, dtype) in enumerate(columns):
-        sizes = counts[c].tolist()
-        # one native array per column (byte-swapped as it is joined), each element a view of its part
-        values = np.concatenate([frombuffer(buf, dtype, m, a) for a, m in zip(starts[c].tolist(), sizes)],
-                                dtype=dtype.newbyteorder("="))
-        at = [0]
-        for m in sizes:
-            at.append(at[-1] + m)
-        split.append([values[at[i]:at[i + 1]] for i in range(n)])
     cur.pos = end
     if columns[0][0] is None:
-        return split[0]
-    return make_records(elem.cls, [name for name, _ in columns], split)
-
-
-def make_records(cls: type, names: Sequence[str], columns: Sequence[Sequence[Any]]) -> list:
-    """``cls`` instances (model dataclasses) whose fields ``names`` take the values of
-    ``columns`` (one sequence per name, element ``i`` for instance ``i``); fields not named
-    keep their defaults."""
-    if tuple(names) == tuple(f.name for f in dataclasses.fields(cls)):
-        return [cls(*fields) for fields in zip(*columns)]
-    out = []
-    for fields in zip(*columns):
-        obj = cls()
-        for name, value in zip(names, fields):
-            setattr(obj, name, value)
-        out.append(obj)
-    return out
-
-
-def as_stored(a: Any, dtype: np.dtype) -> np.ndarray:
-    """``a`` flattened and converted to the big-endian ``dtype`` it is written as."""
-    return np.ascontiguousarray(np.asarray(a).reshape(-1).astype(dtype, copy=False))
-
-
-def pack_ragged(counts: Sequence[Any], items: Sequence[np.ndarray], tail: int = 0) -> tuple:
-    """Encode elements of count-prefixed arrays: element ``i`` is, for every column ``c``,
-    ``u32 counts[c][i]`` then that many items taken in order from ``items[c]`` (contiguous,
-    big-endian), then ``tail`` bytes that the caller fills in. Returns the bytes and where
-    each element's tail starts."""
-    from dnarig.dna.codec_kernels import scatter
-    counts = [np.asarray(c, np.int64) for c in counts]
-    for c, w in zip(counts, items):
-        if len(c) and (c.min() < 0 or c.sum() != len(w)):
-            raise ValueError(f"expected {int(c.sum())} item(s) in runs of non-negative length, got {len(w)}")
-    lens = [4 + c * w.itemsize for c, w in zip(counts, items)]
-    at = np.zeros(len(counts[0]) + 1, np.int64)
-    np.cumsum(sum(lens) + tail, out=at[1:])
-    blob = np.empty(int(at[-1]), np.uint8)
-    part = at[:-1].copy()
-    for c, w, n in zip(counts, items, lens):
-        scatter(blob, part, c, w.itemsize, w.view(np.uint8))
-        part += n
-    return blob, part
+        return decode_columns(data, starts, counts, columns)[1][0]
+    cls = elem.cls
+    # records built straight from the columns (no __init__) when they hold every field
+    mapped = cur.ctx.keep and issubclass(cls, MappedFields) and \
+        [name for name, _ in columns] == [f.name for f in dataclasses.fields(cls)]
+    keys, split = decode_columns(data, starts, counts, columns, cls._mapped_fields if mapped else ())
+    return build_mapped(cls, keys, split) if mapped else make_records(cls, keys, split)
 
 
 class RaggedList(Codec):
     """A list of records that each hold only ``T[]`` columns (``{weights f32[], joints u16[]}``
     per vertex, ``{layoutIndices u32[]}`` per face), held as one :class:`Ragged` per column.
 
-    Reading walks the element counts in one compiled pass and decodes every column with
-    one more; writing encodes the counts and values straight into one preallocated buffer.
+    Reading walks the element counts and decodes every column in one compiled call
+    (:func:`~dnarig.dna.bulk.read_columns`); writing encodes the counts and values straight
+    into one preallocated buffer.
     """
 
     min_size = 4
@@ -656,19 +556,13 @@ class RaggedList(Codec):
                  split: Callable[[Any], Sequence[Ragged]]) -> None:
         self.keys = [k for k, _ in columns]
         self.dtypes = [np.dtype(">" + c) for _, c in columns]
-        self.sizes = [d.itemsize for d in self.dtypes]
+        self.sizes = np.array([d.itemsize for d in self.dtypes], np.int64)
         self.build, self.split = build, split
 
     def read(self, cur: Cursor) -> Any:
         n = cur.count(4 * len(self.dtypes))
-        data, starts, counts, cur.pos = walk_ragged(cur, n, self.sizes)
-        raggeds = []
-        for c, dtype in enumerate(self.dtypes):
-            offsets = np.zeros(n + 1, np.int64)
-            np.cumsum(counts[c], out=offsets[1:])
-            vals = gather_items(data, starts[c], counts[c], dtype).astype(dtype.newbyteorder("="))
-            raggeds.append(Ragged(vals, offsets))
-        return self.build(*raggeds)
+        values, offsets, cur.pos = read_columns(cur, n, self.sizes, self.dtypes)
+        return self.build(*[Ragged(v, o) for v, o in zip(values, offsets)])
 
     def write(self, out: bytearray, value: Any) -> None:
         cols = self.split(value)
@@ -793,9 +687,31 @@ class Record(Codec):
         rename = rename or {}
         self.specs = [dataclasses.replace(f, json=rename.get(f.json, f.json)) for f in field_specs(cls)]
         self.min_size = (4 if sized else 0) + sum(f.codec.min_size for f in self.specs)
+        self._unread_cache: dict = {}
+
+    def _unread(self, ctx: ReadContext) -> list:
+        """``(name, default, factory)`` of the fields a read under ``ctx`` leaves unset (newer
+        than its layout, skipped, or not stored), cached per layout and skip set."""
+        key = (ctx.layout, ctx.skip)
+        cached = self._unread_cache.get(key)
+        if cached is None:
+            read: set = set()
+            for f in self.specs:
+                if f.since > ctx.layout:
+                    continue
+                if f.skip is not None and f.skip in ctx.skip:
+                    break
+                read.add(f.name)
+            cached = [(f.name, f.default, f.default_factory) for f in dataclasses.fields(self.cls)
+                      if f.name not in read]
+            self._unread_cache[key] = cached
+        return cached
 
     def read(self, cur: Cursor) -> Any:
-        obj = self.cls()
+        # built without __init__: every field is read or set to its default here
+        obj = object.__new__(self.cls)
+        for name, default, factory in self._unread(cur.ctx):
+            setattr(obj, name, factory() if default is dataclasses.MISSING else default)
         if not self.sized:
             read_fields(cur, obj, self.specs)
             return obj
