@@ -26,37 +26,19 @@ def _kept(mapping: LODMapping, keep: Sequence[int], n: int) -> np.ndarray:
 _MLP = 3
 
 
-def _merge(first: list, second: list) -> list:
-    """One sequence holding both, in ``first``'s order and, where that does not conflict,
-    ``second``'s."""
-    in_first, in_second = set(first), set(second)
-    out, done, i, j = [], set(), 0, 0
-    while i < len(second) or j < len(first):
-        if i < len(second) and second[i] in done:
-            i += 1
-        elif j < len(first) and (i >= len(second) or first[j] not in in_second or first[j] == second[i]):
-            out.append(first[j]); done.add(first[j]); j += 1
-            if i < len(second) and out[-1] == second[i]:
-                i += 1
-        elif i < len(second) and second[i] not in in_first:
-            out.append(second[i]); done.add(second[i]); i += 1
-        else:  # second[i] comes later in first: first's order wins
-            i += 1
-    return out
-
-
 def freeze_column_order(dna: DNA, lod_count: int) -> None:
     """Store each joint group's columns in the order RigLogic evaluates them at the current
     LODs. That order (a LOD-prefix order) survives dropping LODs, so the quaternion joints,
-    whose per-column rotations are multiplied in column order, evaluate as they did."""
+    whose per-column rotations are multiplied in column order, evaluate as they did. (Linear
+    rows sum in an order fixed by their control indices: any column order evaluates alike.)"""
     d = dna.definition
     quaternion = dna.joint_behavior_metadata.rotation_representation(len(d.joint_names)) == 1
     for g in dna.behavior.joint_groups:
         if len(g.input_indices) < 2:
             continue
-        linear, quat = split_group(g, quaternion, lod_count, (0.0, 0.0, 0.0))
+        quat = split_group(g, quaternion, lod_count, (0.0, 0.0, 0.0))[1]
         position = {int(c): k for k, c in enumerate(np.asarray(g.input_indices))}
-        order = _merge([position[int(c)] for c in quat.inputs], [position[int(c)] for c in linear.inputs])
+        order = [position[int(c)] for c in quat.inputs]
         placed = set(order)
         order += [k for k in range(len(g.input_indices)) if k not in placed]
         if order != list(range(len(order))):

@@ -11,6 +11,14 @@ partial sums, sum l taking the columns j = l, l + LANES, ... in ascending order,
 multiply-add each (``s_l = M[r, j] * v[input j] + s_l``, from s_l = 0), then a pairwise tree
 over l: ``s_l + s_(l + LANES/2)``, then halves again down to one value.
 
+The compile pass puts a column reading control x at a position j = x (mod LANES), the columns
+of a lane in ascending x (``compile_kernels._lane_slots``), and fills the gaps with padding
+columns: zero values, input -1, which reads 0 (never a control, which may not be finite). A
+zero term leaves a sum as it is (a -0 becomes +0), so a row's value depends only on its own
+non-zero terms: any partition of the joint matrix into parts gives the same float32 outputs.
+In a lane the padding comes after the columns; the tile path stops there and adds one zero
+term instead, as the frame path's first padding column does.
+
 * Frame by frame it is a vectorised dot product: lane l of one vector holds s_l, the tree is
   the horizontal sum; blocks of FRAME_ROWS rows (8 independent FMA chains) share the frame's
   gathered inputs.
@@ -251,18 +259,23 @@ def _frame_block(xs, out, f, ob, values, row_at, nc, c, targets, tg, n):  # prag
 
 
 @numba.njit(**_J)
-def _tile_block(xt, part, i0, sums, values, row_at, nc, c, inputs, ib, n):  # pragma: no cover - compiled
+def _tile_block(xt, part, i0, sums, values, row_at, nc, c, inputs, ib, n, zero_at):  # pragma: no cover - compiled
     ptr = _tile_acc()
     half = LANES // 2
     r1 = row_at + min(1, n - 1) * nc
     r2 = row_at + min(2, n - 1) * nc
     r3 = row_at + min(3, n - 1) * nc
+    nothing = np.float32(0)
     for l in range(LANES):
         for sub in range(TILE_SUBS):
             tile_zero(ptr)
             so = np.uint64(sub * SUB_FRAMES)
             for j in range(l, c, LANES):
-                xat = np.uint64(inputs[np.uint64(ib + j)]) * np.uint64(TILE_FRAMES) + so
+                x = inputs[np.uint64(ib + j)]
+                if x < 0:  # padding from here on in this lane: one zero term, as the frame path adds
+                    tile_step(ptr, xt, np.uint64(zero_at) + so, nothing, nothing, nothing, nothing)
+                    break
+                xat = np.uint64(x) * np.uint64(TILE_FRAMES) + so
                 tile_step(ptr, xt, xat, widen(values, np.uint64(row_at + j)), widen(values, np.uint64(r1 + j)),
                           widen(values, np.uint64(r2 + j)), widen(values, np.uint64(r3 + j)))
             tile_fold(ptr, sums, l % half, sub, 1 if l < half else 0)
@@ -293,7 +306,7 @@ def _linear(controls, out, ob, lod, n_lods, part_begin, part_end, values, value_
         for s in numba.prange(n_tiles):
             f0 = s * TILE_FRAMES
             tile = min(TILE_FRAMES, n_frames - f0)
-            xt = np.zeros(n_controls * TILE_FRAMES + LANES, np.float32)
+            xt = np.zeros((n_controls + 1) * TILE_FRAMES + LANES, np.float32)  # + a zero control
             for t in range(tile):
                 for x in range(n_controls):
                     xt[x * TILE_FRAMES + t] = controls[f0 + t, x]
@@ -303,7 +316,8 @@ def _linear(controls, out, ob, lod, n_lods, part_begin, part_end, values, value_
                 r = rows[p * n_lods + lod]
                 for i in range(0, r, TILE_ROWS):
                     _tile_block(xt, part, i, sums, values, value_offsets[p] + i * n_cols[p], n_cols[p],
-                                cols[p * n_lods + lod], inputs, input_offsets[p], min(TILE_ROWS, r - i))
+                                cols[p * n_lods + lod], inputs, input_offsets[p], min(TILE_ROWS, r - i),
+                                n_controls * TILE_FRAMES)
                 tg = target_offsets[p]
                 for t in range(tile):
                     for i in range(r):
@@ -320,7 +334,8 @@ def _linear(controls, out, ob, lod, n_lods, part_begin, part_end, values, value_
             for f in range(first, n_frames):
                 row = controls[f]
                 for j in range(c):  # unsigned indices: no negative-index wraparound in the gather
-                    xs[j] = row[np.uint64(inputs[ib + j])]
+                    x = inputs[ib + j]
+                    xs[j] = row[np.uint64(x)] if x >= 0 else np.float32(0)  # padding reads 0
                 for i in range(0, r, FRAME_ROWS):
                     _frame_block(xs, out, f, ob, values, value_offsets[p] + i * n_cols[p], n_cols[p], c, targets,
                                  target_offsets[p] + i, min(FRAME_ROWS, r - i))

@@ -54,7 +54,8 @@ class LinearGroups(nn.Module):
             if rows == 0:
                 continue
             block = np.zeros((rows, layout.controls), np.float32)
-            np.add.at(block.T, np.asarray(part.inputs[:cols], np.int64), part.matrix[:rows, :cols].T)
+            real = np.asarray(part.inputs[:cols], np.int64) >= 0  # not the padding columns
+            np.add.at(block.T, np.asarray(part.inputs[:cols], np.int64)[real], part.matrix[:rows, :cols].T[real])
             blocks.append(block)
             targets.append(layout.output_attribute(part.outputs[:rows]))
         targets = np.concatenate(targets) if targets else np.zeros(0, np.int64)

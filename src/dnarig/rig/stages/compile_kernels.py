@@ -12,8 +12,45 @@ import numpy as np
 from numba import njit
 
 from dnarig.rig import kernels
+from dnarig.rig.joint_kernels import LANES
 
 __all__ = ["split_groups", "lu_inverse_f32", "psd_table"]
+
+
+@njit(cache=True, nogil=True)
+def _lane_slots(inputs, used_by, n_lods, first_lod):  # pragma: no cover - compiled
+    """The lane layout of a linear part's columns (:mod:`dnarig.rig.joint_kernels` sums slot
+    ``s`` into lane ``s % LANES``): a column reading control ``x`` goes to lane ``x % LANES``,
+    the columns of a lane in ascending ``x``, one after another (slots ``l``, ``l + LANES``, ...).
+    Each row's lane sums then take its non-zero terms in an order fixed by the control indices
+    alone, whatever else the part holds, so any partition of a joint matrix into groups gives
+    the same float32 sums. ``inputs (C,)``, ``used_by (C,)``: the used columns' controls and how
+    many leading LODs use each; only columns LOD ``first_lod`` uses are placed.
+
+    Returns ``(columns placed (K,), their slots (K,), slots used per LOD (L,))``: LOD ``l``
+    reads the slots up to its last column (empty slots between are padding)."""
+    n = 0
+    for c in range(len(inputs)):
+        if used_by[c] > first_lod:
+            n += 1
+    placed = np.empty(n, np.int64)
+    k = 0
+    for c in range(len(inputs)):
+        if used_by[c] > first_lod:
+            placed[k] = c
+            k += 1
+    placed = placed[np.argsort(inputs[placed], kind="mergesort")]
+    count = np.zeros(LANES, np.int64)
+    slot = np.empty(n, np.int64)
+    cols = np.zeros(n_lods, np.int64)
+    for k in range(n):
+        c = placed[k]
+        lane = inputs[c] % LANES
+        slot[k] = count[lane] * LANES + lane
+        count[lane] += 1
+        for lod in range(min(used_by[c], n_lods)):
+            cols[lod] = max(cols[lod], slot[k] + 1)
+    return placed, slot, cols
 
 
 @njit(cache=True, nogil=True)
@@ -21,12 +58,17 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
                 at):  # pragma: no cover - compiled
     """One part of a joint group (7.2, 7.3): the rows of the row-major ``(n_rows, n_cols)``
     float32 matrix at ``flat[base:]`` whose
-    ``is_quat`` equals ``want``, pruned where no ``|value| > thr[row]``, and the columns they use,
-    reordered so that every LOD uses a prefix (:func:`dnarig.rig.kernels.lod_column_order`).
+    ``is_quat`` equals ``want``, pruned where no ``|value| > thr[row]``, and the columns they use.
     ``lods (L,)``: rows per LOD. Only what LODs ``>= first_lod`` use is kept.
 
-    Appends to the flat arrays of ``out`` (linear and quaternion values, input controls, output
-    slots) at positions ``at`` (advanced in place) and returns ``(R, C, rows (L,), cols (L,))``."""
+    Quaternion columns are reordered so that every LOD uses a prefix
+    (:func:`dnarig.rig.kernels.lod_column_order`: RigLogic's order, which the rotations are
+    multiplied in). Linear columns go to lane slots (:func:`_lane_slots`); a LOD uses a prefix
+    of the slots, padding included.
+
+    Appends to the flat arrays of ``out`` (linear and quaternion values, input controls (-1: a
+    padding slot), output slots, per column the number of leading LODs that use it (0:
+    padding)) at positions ``at`` (advanced in place) and returns ``(R, C, rows (L,), cols (L,))``."""
     n_lods = len(lods)
     idx = np.empty(n_rows, np.int64)
     position = np.full(n_rows, -1, np.int64)  # among the kept rows
@@ -69,24 +111,34 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
                 if rows[lod] > first[c]:
                     used_by[k] += 1
             k += 1
-    order, cols = kernels.lod_column_order(used_by, n_lods)
-    r_keep, c_keep = rows[first_lod], cols[first_lod]
+    r_keep = rows[first_lod]
+    if want:
+        order, cols = kernels.lod_column_order(used_by, n_lods)
+        c_keep = cols[first_lod]
+        slot = np.arange(c_keep)
+    else:
+        order, slot, cols = _lane_slots(inputs[col_idx], used_by, n_lods, first_lod)
+        c_keep = cols[0] if n_lods else 0
     for lod in range(n_lods):
         rows[lod] = min(rows[lod], r_keep)
         cols[lod] = min(cols[lod], c_keep)
     values = out[1] if want else out[0]
-    ins, outs = out[2], out[3]
+    ins, outs, used = out[2], out[3], out[4]
     v0, i0, o0 = at[1 if want else 0], at[2], at[3]
-    ordered = np.empty(c_keep, np.int64)
-    for j in range(c_keep):
+    ins[i0:i0 + c_keep] = -1
+    used[i0:i0 + c_keep] = 0
+    ordered = np.empty(len(slot), np.int64)
+    for j in range(len(slot)):
         ordered[j] = col_idx[order[j]]
-        ins[i0 + j] = inputs[ordered[j]]
+        ins[i0 + slot[j]] = inputs[ordered[j]]
+        used[i0 + slot[j]] = used_by[order[j]]
     for i in range(r_keep):
         outs[o0 + i] = outputs[idx[i]]
         src = base + idx[i] * n_cols
         dst = v0 + i * c_keep
-        for j in range(c_keep):
-            values[dst + j] = flat[src + ordered[j]]
+        values[dst:dst + c_keep] = 0
+        for j in range(len(slot)):
+            values[dst + slot[j]] = flat[src + ordered[j]]
     at[1 if want else 0] += r_keep * c_keep
     at[2] += c_keep
     at[3] += r_keep
@@ -104,13 +156,21 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
     part row when ``quaternion_joint[joint]``; ``thresholds`` (translation, rotation, scale).
 
     Returns the parts' flat values (float32: the linear parts', then ``padding`` zeros, and the
-    quaternion parts'), ``inputs`` and ``outputs``, and per group and
+    quaternion parts'), ``inputs``, ``outputs`` and the columns' LOD counts (``used``, beside
+    ``inputs``), and per group and
     part (linear 0, quaternion 1) ``shape (G, 2, 2)``, ``rows``/``cols (G, 2, L)`` and
     ``present (G, 2)`` (the group has rows of that kind); ``bad >= 0``: a group whose output
     joint is past ``quaternion_joint`` (nothing else is valid then)."""
     n_groups, n_lods = lods.shape
-    out = (np.empty(len(values) + padding, np.float32), np.empty(len(values), np.float32),
-           np.empty(2 * len(inputs), np.int64), np.empty(len(outputs), np.int64))
+    linear_size, slot_size = padding, len(inputs)  # bounds: a group's lane slots are at most
+    for g in range(n_groups):  # LANES x the most of its inputs in one lane
+        count = np.zeros(LANES, np.int64)
+        for c in range(input_at[g], input_at[g + 1]):
+            count[inputs[c] % LANES] += 1
+        linear_size += n_out[g] * LANES * count.max()
+        slot_size += LANES * count.max()
+    out = (np.empty(linear_size, np.float32), np.empty(len(values), np.float32),
+           np.empty(slot_size, np.int64), np.empty(len(outputs), np.int64), np.empty(slot_size, np.int64))
     at = np.zeros(4, np.int64)
     shape = np.zeros((n_groups, 2, 2), np.int64)
     rows = np.zeros((n_groups, 2, n_lods), np.int64)
@@ -139,7 +199,8 @@ def split_groups(values, value_at, n_out, inputs, input_at, outputs, output_at, 
                 rows[g, part] = part_rows
                 cols[g, part] = part_cols
     out[0][at[0]:at[0] + padding] = 0
-    return (out[0][:at[0] + padding], out[1][:at[1]], out[2][:at[2]], out[3][:at[3]]), shape, rows, cols, present, -1
+    return ((out[0][:at[0] + padding], out[1][:at[1]], out[2][:at[2]], out[3][:at[3]], out[4][:at[2]]), shape, rows,
+            cols, present, -1)
 
 
 @njit(cache=True, nogil=True)

@@ -3,8 +3,10 @@
 Each group is split into a *linear* part (translations, scales, and rotations of Euler
 joints: ``out[row] = M[row] . v[inputs]``) and a *quaternion* part (rotation rows of joints
 whose rotation representation is quaternion: one quaternion per column, blended by the
-column's control and multiplied up). Both parts are pruned and their columns reordered so
-that every LOD uses a prefix of rows and columns: switching LOD only changes two counts.
+column's control and multiplied up). Both parts are pruned, and every LOD uses a prefix of
+rows and columns: switching LOD only changes two counts. Quaternion columns are in RigLogic's
+LOD order; linear columns sit in lane slots by control index (``compile_kernels._lane_slots``),
+so that a value's float32 sum does not depend on how the joint matrix is cut into groups.
 """
 
 from __future__ import annotations
@@ -39,13 +41,15 @@ class GroupPart:
     """One pruned, column-ordered part of a joint group."""
 
     matrix: np.ndarray  # (rows, cols) float32, rows and columns in evaluation order
-    inputs: np.ndarray  # (cols,) control indices
+    inputs: np.ndarray  # (cols,) control indices (-1: a padding column, all zeros)
     outputs: np.ndarray  # (rows,) joint * 9 + attribute
     rows: np.ndarray  # (lods,) rows used per LOD
-    cols: np.ndarray  # (lods,) columns used per LOD
+    cols: np.ndarray  # (lods,) columns used per LOD (padding included)
+    used: np.ndarray  # (cols,) how many leading LODs use each column (0: padding)
 
     def registered_inputs(self, lod: int) -> np.ndarray:
-        return self.inputs[:self.cols[lod]]
+        """The controls LOD ``lod`` reads (its rows have a value in their column)."""
+        return self.inputs[self.used > lod]
 
 
 def split_group(group: JointGroup, quaternion_joint: np.ndarray, lod_count: int,
@@ -107,7 +111,7 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
     if lod_count and not 0 <= first_lod < lod_count and (np.minimum(lods[:, 0], n_out) > 0).any():
         raise IndexError(f"first LOD {first_lod} out of range for {lod_count} LODs")
     quaternion_joint = np.asarray(quaternion_joint, np.bool_)
-    (*values, inputs, outputs), shape, rows, cols, present, bad = compile_kernels.split_groups(
+    (*values, inputs, outputs, used), shape, rows, cols, present, bad = compile_kernels.split_groups(
         _joined([np.asarray(g.values).reshape(-1) for g in groups]), starts(sizes), n_out,
         flat([g.input_indices for g in groups], np.int64), starts(n_in),
         flat([g.output_indices for g in groups], np.int64), starts(n_out), lods, quaternion_joint,
@@ -127,12 +131,12 @@ def split_groups(groups: Sequence[JointGroup], quaternion_joint: np.ndarray, lod
             if not present_l[g][part]:  # nothing of this kind: an empty part
                 empty = np.zeros(0, np.intp)
                 zeros = np.zeros(lod_count, np.intp)
-                pair.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros))
+                pair.append(GroupPart(np.zeros((0, 0), F32), empty, empty, zeros, zeros, empty))
                 continue
             r, c = shape_l[g][part]
             v = at_v[part]
             pair.append(GroupPart(values[part][v:v + r * c].reshape(r, c), inputs[at_i:at_i + c],
-                                  outputs[at_o:at_o + r], rows[g, part], cols[g, part]))
+                                  outputs[at_o:at_o + r], rows[g, part], cols[g, part], used[at_i:at_i + c]))
             at_v[part], at_i, at_o = v + r * c, at_i + c, at_o + r
         out.append((pair[0], pair[1]))
     return out
@@ -193,10 +197,7 @@ class LinearGroups:
         self.rows = np.array([p.rows for p in ps], np.int64).reshape(len(ps), lods)
         self.cols = np.array([p.cols for p in ps], np.int64).reshape(len(ps), lods)
         self.lods = lods
-        # part of every input, and its position in the part (LOD l registers those < cols[part, l])
-        n_in = np.diff(self.input_offsets)
-        self._input_part = np.repeat(np.arange(len(ps)), n_in)
-        self._input_position = np.arange(len(self.inputs)) - np.repeat(self.input_offsets[:-1], n_in)
+        self._used = np.concatenate([p.used for p in ps]) if ps else np.zeros(0, np.int64)
         # spread the parts over threads where a LOD has enough work, if outputs are disjoint
         # (else "the later group wins" needs the serial order) and the machine allows it
         disjoint = len(np.unique(self.targets)) == len(self.targets)
@@ -218,7 +219,7 @@ class LinearGroups:
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
         """The controls the parts read at ``lod`` (one array; they count for the PSDs, 6.2)."""
-        return [self.inputs[self._input_position < self.cols[self._input_part, lod]]]
+        return [self.inputs[self._used > lod]]
 
     def kernel_arguments(self) -> tuple:
         """The packed arrays the kernel takes after ``(controls, out, out_offset, lod, lods, begin, end)``."""
