@@ -55,7 +55,7 @@ def _group_only_outputs(dna):
     return mask.reshape(-1)
 
 
-@pytest.mark.parametrize("name", RIGS)
+@pytest.mark.parametrize("name", RIGS + ["metahuman_scale_behavior"])
 def test_rebuild_at_threshold_zero(name):
     dna = rig_file(name)
     dense = _dense_from_groups(dna)
@@ -85,20 +85,18 @@ def test_rebuild_at_threshold_zero(name):
         # the spec's sums accumulated in float64 and rounded once: the same outputs exactly
         a, b = _joint_group_stage(dna, v, lod), _joint_group_stage(out, v, lod)
         assert np.array_equal(a, b, equal_nan=True)
-        # float32 evaluation (any summation order): within the dot-product bound
-        # gamma_n * sum |m v| of the exact sums, for the original and the rebuilt groups alike
+        # float32 evaluation: within the dot-product bound gamma_n * sum |m v| of the exact sums
         exact = v.astype(np.float64) @ dense.T.astype(np.float64)
         terms = np.abs(v).astype(np.float64) @ np.abs(dense).T.astype(np.float64)
         n = np.count_nonzero(dense, axis=1)
         gamma = n * 2.0 ** -24 / (1 - n * 2.0 ** -24)
         written = ~np.isnan(a) & linear
-        for got in (e.joints.reshape(len(x), -1), f.joints.reshape(len(x), -1)):
-            err = np.abs(got.astype(np.float64) - exact)
-            assert (err <= gamma * terms + 1e-30)[written].all()
-        # quaternion-represented joints keep their multiplication order: float32 rounding only
-        ok = np.isfinite(e.joints[:, quaternion])
-        assert np.array_equal(ok, np.isfinite(f.joints[:, quaternion]))
-        assert (np.abs(e.joints[:, quaternion] - f.joints[:, quaternion])[ok] <= 2e-6).all()
+        err = np.abs(e.joints.reshape(len(x), -1).astype(np.float64) - exact)
+        assert (err <= gamma * terms + 1e-30)[written].all()
+        # and the same float32 numbers from both groupings: a row's sum order is fixed by its
+        # controls, not its group; quaternion joints keep their multiplication order
+        assert np.array_equal(e.joints.view(np.uint32), f.joints.view(np.uint32))
+        assert quaternion.any() == (name != "metahuman_scale_behavior")  # the quaternion path is covered
     round_trip(out)
 
 
