@@ -54,6 +54,26 @@ def _lane_slots(inputs, used_by, n_lods, first_lod):  # pragma: no cover - compi
 
 
 @njit(cache=True, nogil=True)
+def _lanes_keep_sums(flat, base, n_cols, thr, idx, r_keep, rows, col_idx, used_by, first_lod):  # pragma: no cover
+    """Whether a linear part can take lane slots: lane slots make a LOD read every column up to
+    its last, which is right unless a row holds a value ``0 < |v| <= thr`` in a column that a
+    LOD of the row does not use (7.3: such a value counts only at the LODs that use its
+    column). Never so with thresholds of 0; otherwise the part keeps RigLogic's LOD order."""
+    for i in range(r_keep):
+        r = idx[i]
+        if thr[r] <= 0:
+            continue
+        lods = 0  # LODs that evaluate the row
+        for lod in range(len(rows)):
+            if rows[lod] > i:
+                lods += 1
+        for k in range(len(col_idx)):
+            if first_lod < used_by[k] < lods and flat[base + r * n_cols + col_idx[k]] != 0:
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod, inputs, outputs, out,
                 at):  # pragma: no cover - compiled
     """One part of a joint group (7.2, 7.3): the rows of the row-major ``(n_rows, n_cols)``
@@ -63,8 +83,8 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
 
     Quaternion columns are reordered so that every LOD uses a prefix
     (:func:`dnarig.rig.kernels.lod_column_order`: RigLogic's order, which the rotations are
-    multiplied in). Linear columns go to lane slots (:func:`_lane_slots`); a LOD uses a prefix
-    of the slots, padding included.
+    multiplied in). Linear columns go to lane slots (:func:`_lane_slots`; a LOD uses a prefix
+    of the slots, padding included) where :func:`_lanes_keep_sums` allows, else RigLogic's order.
 
     Appends to the flat arrays of ``out`` (linear and quaternion values, input controls (-1: a
     padding slot), output slots, per column the number of leading LODs that use it (0:
@@ -112,7 +132,8 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
                     used_by[k] += 1
             k += 1
     r_keep = rows[first_lod]
-    if want:
+    quaternion = want
+    if quaternion or not _lanes_keep_sums(flat, base, n_cols, thr, idx, r_keep, rows, col_idx, used_by, first_lod):
         order, cols = kernels.lod_column_order(used_by, n_lods)
         c_keep = cols[first_lod]
         slot = np.arange(c_keep)
@@ -122,9 +143,9 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
     for lod in range(n_lods):
         rows[lod] = min(rows[lod], r_keep)
         cols[lod] = min(cols[lod], c_keep)
-    values = out[1] if want else out[0]
+    values = out[1] if quaternion else out[0]
     ins, outs, used = out[2], out[3], out[4]
-    v0, i0, o0 = at[1 if want else 0], at[2], at[3]
+    v0, i0, o0 = at[1 if quaternion else 0], at[2], at[3]
     ins[i0:i0 + c_keep] = -1
     used[i0:i0 + c_keep] = 0
     ordered = np.empty(len(slot), np.int64)
@@ -139,7 +160,7 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
         values[dst:dst + c_keep] = 0
         for j in range(len(slot)):
             values[dst + slot[j]] = flat[src + ordered[j]]
-    at[1 if want else 0] += r_keep * c_keep
+    at[1 if quaternion else 0] += r_keep * c_keep
     at[2] += c_keep
     at[3] += r_keep
     return r_keep, c_keep, rows, cols
