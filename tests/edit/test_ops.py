@@ -106,25 +106,30 @@ def _world_positions(dna, x):
     return sk.world_matrices(sk.local_matrices(evaluate(dna, x).joints))[..., :3, 3]
 
 
-@pytest.mark.parametrize("name, joint, exact", [
-    ("small.v25", "FACIAL_C_neck2", True),  # rest rotation the identity: every kept joint stays
-    ("small.v25", "FACIAL_C_tongue4", False),  # turned 100.6 degrees at rest: its child stays
-    ("medium", None, False)])
-def test_removed_joint_leaves_the_posed_skeleton_where_it_was(name, joint, exact):
+@pytest.mark.parametrize("name, joint, rest, exact", [
+    ("small.v25", "FACIAL_C_neck2", None, True),  # rest rotation the identity: every kept joint stays
+    # turned about z at rest, the outermost axis of small's xyz sequence: every kept joint stays
+    ("small.v25", "FACIAL_C_neck2", [0, 0, 35], True),
+    ("small.v25", "FACIAL_C_neck2", [0, 35, 0], False),  # about y: its children's rotation rows are approximate
+    ("small.v25", "FACIAL_C_tongue4", None, False),  # turned 100.6 degrees at rest: its child stays
+    ("medium", None, None, False)])
+def test_removed_joint_leaves_the_posed_skeleton_where_it_was(name, joint, rest, exact):
     """Posed before and after the removal of a still joint, the kept joints land at the same
     world positions: the children exactly (translation rows turned into the parent's frame),
-    their descendants too when the removed joint's rest rotation is the identity."""
+    their descendants too when the removed joint's rest rotation turns only about the outermost
+    axis of the rotation sequence (then the children's Euler rotation rows map exactly)."""
     dna = rig_file(name)
+    if rest is not None:
+        dna = edited(dna, {"op": "set_neutral_joint", "name": joint, "rotation": rest})
     d = dna.definition
     parents = np.asarray(d.joint_hierarchy, np.int64)
-    rest = Skeleton.from_dna(dna).local_matrices()[:, :3, :3]
+    rest_rotations = Skeleton.from_dna(dna).local_matrices()[:, :3, :3]
     if joint is None:  # the turned joint whose children move most
         animated = np.unique(np.concatenate([np.asarray(g.output_indices) // 9 for g in dna.behavior.joint_groups]))
-        cands = [j for j in range(len(parents)) if parents[j] != j and not np.allclose(rest[j], np.eye(3))
+        cands = [j for j in range(len(parents)) if parents[j] != j and not np.allclose(rest_rotations[j], np.eye(3))
                  and np.isin(np.nonzero(parents == j)[0], animated).any()]
         joint = d.joint_names[cands[0]]
     j = d.joint_names.index(joint)
-    assert np.array_equal(rest[j], np.eye(3)) == exact
     still = edited(dna, {"op": "remove_joint_animation", "name": joint})
     out = edited(still, {"op": "remove_joint", "name": joint})
     kept = np.delete(np.arange(len(parents)), j)
@@ -136,8 +141,7 @@ def test_removed_joint_leaves_the_posed_skeleton_where_it_was(name, joint, exact
     moved = np.abs(evaluate(still, x).joints[:, children, :3]).max()
     assert moved > 0.1  # the children's translation rows do move them
     assert err[:, np.isin(kept, children)].max() <= 4e-8 * scale  # float32 rounding
-    if exact:
-        assert err.max() <= 4e-8 * scale
+    assert (err.max() <= 4e-8 * scale) == exact
 
 
 def test_removing_a_root_joint_is_refused():

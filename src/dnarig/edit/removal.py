@@ -137,7 +137,16 @@ def _reexpress_child_rows(dna: DNA, j: int, children: np.ndarray, new_rotations:
     """The joint-group rows of ``children``, re-expressed in the frame of ``j``'s parent: the
     translation deltas turned by ``j``'s rest rotation (exact), the Euler rotation deltas
     mapped so that they turn the child about the same axes at rest (exact to first order in
-    the delta; exact when ``j``'s rest rotation is the identity)."""
+    the delta).
+
+    The rotation rows are exact only when ``j``'s rest rotation ``R_j`` turns about the
+    outermost axis of the rotation sequence (the last one applied, e.g. z for xyz), the
+    identity included: then ``R_j R(e) = R(e')`` with only that angle shifted, and the map is
+    the identity. For any other ``R_j`` the child's new angles ``e'(e) = euler(R_j R(e))`` are
+    not a linear function of ``e``, so no joint-group rows (linear in the controls) can hold
+    them: the child's orientation is off by a second-order term in its rotation delta, and its
+    descendants by that angle times their distance (on small, whose joints reach 1.65 m: 3.7 cm
+    with 35 degrees about y at rest and 33 degrees of animation; up to 23.5 cm on medium)."""
     if dna.behavior is None or not len(children):
         return
     desc = dna.descriptor
@@ -159,7 +168,8 @@ def _reexpress_child_rows(dna: DNA, j: int, children: np.ndarray, new_rotations:
 def remove_joint(dna: DNA, name: str) -> DNA:
     """Remove joint ``name`` (in place; returns ``dna``): its children are re-parented to its
     parent with their rest pose kept in world space and their joint-group rows re-expressed in
-    the parent's frame (translations exactly, Euler rotation deltas to first order: see
+    the parent's frame (translations exactly; Euler rotation deltas exactly when the joint's
+    rest rotation turns only about the sequence's outermost axis, else to first order: see
     :func:`_reexpress_child_rows`); its joint-group rows, LOD entries,
     twist/swing and ML outputs and skin weights go (each vertex's remaining weights are
     re-normalised; a vertex left with none is bound to the parent); every joint index is
