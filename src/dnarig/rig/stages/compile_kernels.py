@@ -39,7 +39,22 @@ def _lane_slots(inputs, used_by, n_lods, first_lod):  # pragma: no cover - compi
         if used_by[c] > first_lod:
             placed[k] = c
             k += 1
-    placed = placed[np.argsort(inputs[placed], kind="mergesort")]
+    top = 0  # sorted by control through a table by control (numba's argsort costs more than the rest)
+    for k in range(n):
+        top = max(top, inputs[placed[k]] + 1)
+    column_of = np.full(top, -1, np.int64)
+    twice = False
+    for k in range(n):
+        twice = twice or column_of[inputs[placed[k]]] >= 0
+        column_of[inputs[placed[k]]] = placed[k]
+    if twice:  # a control read by two columns: unique keys (control, column)
+        placed = placed[np.argsort(inputs[placed] * len(inputs) + placed)]
+    else:
+        k = 0
+        for x in range(top):
+            if column_of[x] >= 0:
+                placed[k] = column_of[x]
+                k += 1
     count = np.zeros(LANES, np.int64)
     slot = np.empty(n, np.int64)
     cols = np.zeros(n_lods, np.int64)
@@ -146,20 +161,21 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
     values = out[1] if quaternion else out[0]
     ins, outs, used = out[2], out[3], out[4]
     v0, i0, o0 = at[1 if quaternion else 0], at[2], at[3]
-    ins[i0:i0 + c_keep] = -1
-    used[i0:i0 + c_keep] = 0
-    ordered = np.empty(len(slot), np.int64)
+    ordered = np.full(c_keep, -1, np.int64)  # the source column of each slot (-1: padding)
+    for j in range(c_keep):
+        ins[i0 + j] = -1
+        used[i0 + j] = 0
     for j in range(len(slot)):
-        ordered[j] = col_idx[order[j]]
-        ins[i0 + slot[j]] = inputs[ordered[j]]
+        ordered[slot[j]] = col_idx[order[j]]
+        ins[i0 + slot[j]] = inputs[ordered[slot[j]]]
         used[i0 + slot[j]] = used_by[order[j]]
     for i in range(r_keep):
         outs[o0 + i] = outputs[idx[i]]
         src = base + idx[i] * n_cols
         dst = v0 + i * c_keep
-        values[dst:dst + c_keep] = 0
-        for j in range(len(slot)):
-            values[dst + slot[j]] = flat[src + ordered[j]]
+        for j in range(c_keep):
+            k = ordered[j]
+            values[dst + j] = flat[src + k] if k >= 0 else np.float32(0)
     at[1 if quaternion else 0] += r_keep * c_keep
     at[2] += c_keep
     at[3] += r_keep
