@@ -143,7 +143,7 @@ def measure(args: argparse.Namespace) -> dict:
     ref = None
     if args.reference is not None and (args.reference / "riglogic.py").exists():
         ref = Reference(args.reference, args.dna, x)
-    values = int((rig.linear_groups.rows * rig.linear_groups.cols)[:, 0].sum())
+    values = sum(int(p.rows[0]) * int((p.inputs[:p.cols[0]] >= 0).sum()) for p in rig.linear_groups.parts)  # no padding
     r = args.repeat
     ours: dict[str, list] = {k: [] for k in GOALS}
     theirs: dict[str, list] = {k: [] for k in GOALS}

@@ -148,3 +148,38 @@ def test_lanes_past_the_columns_are_masked_off() -> None:
             np.testing.assert_array_equal(frame.joints[:n].view(np.uint32), clean[:n].view(np.uint32))
     finally:
         lg.values[:] = values
+
+
+def test_columns_sit_in_lanes_by_control_and_padding_reads_zero() -> None:
+    """Every linear column reading control x sits at a position = x (mod LANES), a lane's
+    columns in ascending x; padding (input -1, all-zero values) reads 0: a part's rows stay
+    the same bits when every control the part does not read is NaN, tile and frame paths."""
+    rig = scale_rig(False)
+    lg, lanes = rig.linear_groups, joint_kernels.LANES
+    for p in lg.parts:
+        at = np.arange(len(p.inputs))
+        real = p.inputs >= 0
+        assert ((p.inputs[real] - at[real]) % lanes == 0).all()
+        for lane in range(lanes):
+            x = p.inputs[at % lanes == lane]
+            pad = x < 0
+            assert (np.diff(x[~pad]) > 0).all()
+            assert not pad.any() or pad[np.argmax(pad):].all()  # padding after the lane's columns
+        assert not p.matrix[:, ~real].any() and (p.used[~real] == 0).all()
+    padded = [k for k, p in enumerate(lg.parts) if (p.inputs[:p.cols[0]] < 0).any()]
+    assert len(padded) > len(lg.parts) // 2
+    k = padded[0]
+    part = lg.parts[k]
+    read = np.zeros(rig.layout.controls, bool)
+    read[part.inputs[part.inputs >= 0]] = True
+    x = np.random.default_rng(3).random((TILE + MIN_TILE + 3, rig.layout.raw)).astype(np.float32)
+    slots = rig.layout.output_attribute(part.outputs[:part.rows[0]])
+    for n in (1, len(x)):
+        frame = rig.new_frame(n)
+        frame.controls[:, :rig.layout.raw] = x[:n]
+        lg.run(frame, 0)
+        clean = frame.joints[:, slots].copy()
+        frame.controls[:, ~read] = np.nan
+        frame.joints[:] = 0
+        lg.run(frame, 0)
+        np.testing.assert_array_equal(frame.joints[:, slots].view(np.uint32), clean.view(np.uint32))
