@@ -335,7 +335,8 @@ def _linear(controls, out, ob, lod, n_lods, part_begin, part_end, values, value_
                 row = controls[f]
                 for j in range(c):  # unsigned indices: no negative-index wraparound in the gather
                     x = inputs[ib + j]
-                    xs[j] = row[np.uint64(x)] if x >= 0 else np.float32(0)  # padding reads 0
+                    v = row[np.uint64(max(x, 0))]  # always in bounds, so the choice below is branch-free
+                    xs[j] = v if x >= 0 else np.float32(0)  # padding reads 0
                 for i in range(0, r, FRAME_ROWS):
                     _frame_block(xs, out, f, ob, values, value_offsets[p] + i * n_cols[p], n_cols[p], c, targets,
                                  target_offsets[p] + i, min(FRAME_ROWS, r - i))
