@@ -147,8 +147,7 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
                     used_by[k] += 1
             k += 1
     r_keep = rows[first_lod]
-    quaternion = want
-    if quaternion or not _lanes_keep_sums(flat, base, n_cols, thr, idx, r_keep, rows, col_idx, used_by, first_lod):
+    if want or not _lanes_keep_sums(flat, base, n_cols, thr, idx, r_keep, rows, col_idx, used_by, first_lod):
         order, cols = kernels.lod_column_order(used_by, n_lods)
         c_keep = cols[first_lod]
         slot = np.arange(c_keep)
@@ -158,9 +157,9 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
     for lod in range(n_lods):
         rows[lod] = min(rows[lod], r_keep)
         cols[lod] = min(cols[lod], c_keep)
-    values = out[1] if quaternion else out[0]
+    values = out[1] if want else out[0]
     ins, outs, used = out[2], out[3], out[4]
-    v0, i0, o0 = at[1 if quaternion else 0], at[2], at[3]
+    v0, i0, o0 = at[1 if want else 0], at[2], at[3]
     ordered = np.full(c_keep, -1, np.int64)  # the source column of each slot (-1: padding)
     for j in range(c_keep):
         ins[i0 + j] = -1
@@ -176,7 +175,7 @@ def _split_part(flat, base, n_rows, n_cols, thr, is_quat, want, lods, first_lod,
         for j in range(c_keep):
             k = ordered[j]
             values[dst + j] = flat[src + k] if k >= 0 else np.float32(0)
-    at[1 if quaternion else 0] += r_keep * c_keep
+    at[1 if want else 0] += r_keep * c_keep
     at[2] += c_keep
     at[3] += r_keep
     return r_keep, c_keep, rows, cols
