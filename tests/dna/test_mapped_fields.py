@@ -61,7 +61,10 @@ def test_the_rig_compiles_the_same_from_stored_and_converted_values() -> None:
     for name in ("values", "value_offsets", "n_cols", "inputs", "targets", "rows", "cols"):
         x, y = getattr(a.linear_groups, name), getattr(b.linear_groups, name)
         assert x.dtype == y.dtype and np.array_equal(x, y), name
-    assert a.linear_groups.values.size == 2_000_386  # pruned values plus the kernel's padding
+    # every non-zero of the file's matrices reaches the kernel (zero rows, columns and lane
+    # padding are the only values dropped or added)
+    assert np.count_nonzero(a.linear_groups.values) == sum(np.count_nonzero(g.values)
+                                                           for g in converted.behavior.joint_groups)
     raw = np.random.default_rng(0).random((3, a.layout.raw)).astype(np.float32)
     assert np.array_equal(a.evaluate(raw=raw).joints, b.evaluate(raw=raw).joints)
 
