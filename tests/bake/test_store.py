@@ -51,3 +51,17 @@ def test_chunks_are_the_objects_zarr_writes(tmp_path: Path) -> None:
     codecs = json.loads((ours / "dna/take/joints/zarr.json").read_text())["codecs"]
     assert [c["name"] for c in codecs] == ["transpose", "bytes", "blosc"]     # compressed, frames last
     assert codecs[0]["configuration"]["order"] == [1, 2, 0]
+
+
+def test_partial_writes_of_killed_workers_are_swept(tmp_path: Path) -> None:
+    from dnarig.bake.store import sweep_partial_writes
+    chunk_dir = tmp_path / "store.zarr" / "head" / "take" / "joints" / "c"
+    chunk_dir.mkdir(parents=True)
+    (chunk_dir / "0").write_bytes(b"chunk")
+    (chunk_dir / ".dnarig-abc123.tmp").write_bytes(b"torn")   # what a SIGKILL mid-write leaves
+    other = tmp_path / "store.zarr" / "head" / "other" / "c"
+    other.mkdir(parents=True)
+    (other / ".dnarig-def456.tmp").write_bytes(b"not this run's")
+    assert sweep_partial_writes(str(tmp_path / "store.zarr"), ["head/take"]) == 1
+    assert sorted(p.name for p in chunk_dir.iterdir()) == ["0"]
+    assert (other / ".dnarig-def456.tmp").exists()

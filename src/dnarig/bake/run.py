@@ -12,7 +12,8 @@ from typing import Any, Optional, Sequence
 
 from dnarig.anim.bake import OUTPUTS
 from dnarig.bake.inputs import Character, load_character, load_take, stem
-from dnarig.bake.store import GroupSpec, done_chunks, group_path, open_store, prepare_group, store_bytes
+from dnarig.bake.store import (GroupSpec, done_chunks, group_path, open_store, prepare_group, store_bytes,
+                               sweep_partial_writes)
 from dnarig.bake.tasks import VERTICES, Chunk, bake_chunk, clip_info, describe, prepare_clip
 from dnarig.errors import ClipError
 
@@ -140,6 +141,7 @@ def bake_store(takes: Sequence[str], dnas: Sequence[str], url: str, *, cluster: 
                 summary.bytes_written += result["bytes"]
                 summary.chunks += 1
                 bar.update(n)
+        sweep_partial_writes(url, sorted({path for _, path, _, _ in futures.values()}))
     finally:
         client.close()
         if local is not None:

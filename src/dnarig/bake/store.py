@@ -24,7 +24,8 @@ import functools
 import json
 import os
 from dataclasses import dataclass
-from typing import Any, Optional
+from pathlib import Path
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -232,6 +233,25 @@ def write_chunk(url: str, path: str, chunk: int, start: int, buffers: dict[str, 
     record = json.dumps({"chunk": chunk, "start": start, "frames": frames, "bytes": nbytes}).encode()
     _put(fs, f"{root}/{MANIFEST}/{path}/{chunk}.json", record)
     return nbytes
+
+
+def sweep_partial_writes(url: str, paths: Sequence[str]) -> int:
+    """Remove the temporary files that workers killed mid-write left in groups ``paths`` (on a
+    local disk; object stores leave none), once the run's tasks for them are all finished: their
+    chunks were then redone and renamed into place. Returns how many were removed."""
+    from fsspec.implementations.local import LocalFileSystem
+    fs, root = _fs(url)
+    if not isinstance(fs, LocalFileSystem):
+        return 0
+    removed = 0
+    for path in paths:
+        for stale in Path(root, path).rglob(".dnarig-*.tmp"):
+            try:
+                stale.unlink()
+                removed += 1
+            except FileNotFoundError:
+                pass
+    return removed
 
 
 def store_bytes(url: str) -> Optional[int]:
