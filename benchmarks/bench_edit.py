@@ -22,9 +22,8 @@ import numpy as np
 
 import dnarig
 from dnarig.edit import apply_commands
-from dnarig.dna.derived import ml_joint_attribute_count
 from dnarig.edit.joint_groups import (joint_groups_from_matrix, joint_matrix, lod_joint_lists, quaternion_column_orders,
-                                    quaternion_joints)
+                                    linear_joint_outputs, quaternion_joints)
 from dnarig.rig.rig import Rig
 from harness import RIG, median_seconds
 
@@ -44,19 +43,6 @@ def float64_sums(dna, v: np.ndarray) -> np.ndarray:
         out[:, np.asarray(g.output_indices[:len(m)], np.int64)[live]] = \
             v[:, np.asarray(g.input_indices, np.int64)].astype(np.float64) @ m[live].T
     return out.astype(np.float32)
-
-
-def linear_outputs(dna) -> np.ndarray:
-    """``(joints * 9,)`` bool: outputs only the joint groups' linear sums write (not rotations
-    of quaternion-represented joints, not twist/swing or ML joints)."""
-    mask = np.ones((len(dna.definition.joint_names), 9), bool)
-    mask[quaternion_joints(dna), 3:6] = False
-    ts = dna.twist_swing
-    for setup in (ts.twists + ts.swings) if ts is not None else []:
-        mask[np.asarray(setup.output_joint_indices, np.int64)] = False
-    if dna.ml is not None and len(dna.ml.joint_output_indices):
-        mask[np.asarray(dna.ml.joint_output_indices, np.int64) // (ml_joint_attribute_count(dna.ml) or 9)] = False
-    return mask.reshape(-1)
 
 
 def bound_ratio(got: np.ndarray, v: np.ndarray, dense, linear: np.ndarray) -> float:
@@ -88,7 +74,7 @@ def main() -> None:
     base_fps = args.frames / median_seconds(lambda: base_rig.evaluate(raw=x), args.repeat)
     matrix, lods = joint_matrix(dna), lod_joint_lists(dna)
     dense64 = matrix.astype(np.float64).tocsr()
-    linear = linear_outputs(dna)
+    linear = linear_joint_outputs(dna)
     rows = [{"threshold": "original", "groups": len(dna.behavior.joint_groups),
              "stored_values": sum(g.values.size for g in dna.behavior.joint_groups),
              "bytes": group_bytes(dna.behavior.joint_groups), "nonzero": int(matrix.nnz), "author_s": None,

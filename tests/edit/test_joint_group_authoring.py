@@ -7,10 +7,9 @@ import pytest
 import scipy.sparse as sp
 
 import dnarig
-from dnarig.dna.derived import ml_joint_attribute_count
 from dnarig.rig.rig import Rig
 from dnarig.edit.joint_groups import (joint_groups_from_matrix, joint_matrix, lod_joint_lists, quaternion_column_orders,
-                                    quaternion_joints)
+                                    linear_joint_outputs, quaternion_joints)
 from support.edits import evaluate, rig_file, round_trip
 
 RIGS = ["tiny", "small", "medium", "ml_ext"]
@@ -41,20 +40,6 @@ def _joint_group_stage(dna, controls, lod):
     return out.astype(np.float32)
 
 
-def _group_only_outputs(dna):
-    """``(joints * 9,)`` bool: outputs that only joint groups write, summed linearly (not the
-    rotations of quaternion-represented joints, not twist/swing or ML joints)."""
-    joints = len(dna.definition.joint_names)
-    mask = np.ones((joints, 9), bool)
-    mask[quaternion_joints(dna), 3:6] = False
-    ts = dna.twist_swing
-    for s in (ts.twists + ts.swings) if ts is not None else []:
-        mask[np.asarray(s.output_joint_indices, np.int64)] = False
-    if dna.ml is not None and len(dna.ml.joint_output_indices):
-        mask[np.asarray(dna.ml.joint_output_indices, np.int64) // (ml_joint_attribute_count(dna.ml) or 9)] = False
-    return mask.reshape(-1)
-
-
 @pytest.mark.parametrize("name", RIGS + ["metahuman_scale_behavior"])
 def test_rebuild_at_threshold_zero(name):
     dna = rig_file(name)
@@ -76,7 +61,7 @@ def test_rebuild_at_threshold_zero(name):
     assert authored.report.values_kept == authored.report.values_in == np.count_nonzero(dense)
     assert authored.report.error.max() == 0
     quaternion = quaternion_joints(dna)
-    linear = _group_only_outputs(dna)
+    linear = linear_joint_outputs(dna)
     x = np.random.default_rng(1).uniform(-0.2, 1.2, (32, dna.raw_control_count)).astype(np.float32)
     before, after = Rig(dna), Rig(out)
     for lod in range(dna.lod_count):

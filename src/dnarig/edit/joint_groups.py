@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 import numpy as np
 
+from dnarig.dna.derived import ml_joint_attribute_count
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.errors import EditError
 from dnarig.edit.indices import ATTRS
@@ -57,6 +58,19 @@ def quaternion_joints(dna: DNA) -> np.ndarray:
     """``(joints,)`` bool: the joints whose rotation representation is quaternion (``jbmd``)."""
     jbmd, n = dna.joint_behavior_metadata, len(dna.definition.joint_names)
     return (jbmd.rotation_representation(n) == 1) if jbmd is not None else np.zeros(n, bool)
+
+
+def linear_joint_outputs(dna: DNA) -> np.ndarray:
+    """``(joints * 9,)`` bool: the joint outputs only the joint groups' linear sums write (not
+    the rotations of quaternion-represented joints, not twist/swing or ML output joints)."""
+    mask = np.ones((len(dna.definition.joint_names), 9), bool)
+    mask[quaternion_joints(dna), 3:6] = False
+    ts = dna.twist_swing
+    for setup in (ts.twists + ts.swings) if ts is not None else []:
+        mask[np.asarray(setup.output_joint_indices, np.int64)] = False
+    if dna.ml is not None and len(dna.ml.joint_output_indices):
+        mask[np.asarray(dna.ml.joint_output_indices, np.int64) // (ml_joint_attribute_count(dna.ml) or 9)] = False
+    return mask.reshape(-1)
 
 
 def quaternion_column_orders(dna: DNA) -> dict[int, np.ndarray]:
