@@ -14,7 +14,8 @@ page got is printed with the results.
   deforms the meshes and sends the vertex positions and normals that moved. It is measured
   once per :data:`VARIANTS` entry, each adding one of issue 12's changes (moved vertices only,
   changed-range uploads, two requests in flight, no per-message deflate, no MSAA on a
-  software GL, half resolution while dragging, a cheap Lambert while dragging), with the page's
+  software GL, half resolution while dragging, a cheap Lambert while dragging, inspector panels
+  rebuilt at most 4 times a second while dragging, int16 vertices), with the page's
   own split of each latency sample (``stats.phases``). ``--rounds N`` measures every variant once
   per round, interleaved.
 * **gpu**: ``benchmarks/viewer_gpu/`` served by :func:`gpu_app`; the page loads
@@ -316,10 +317,10 @@ def measure_page(browser: Browser, url: str, design: str, lo: float, hi: float, 
     return result
 
 
-def stream_replies(app: Starlette, poses: list[dict], deltas: bool) -> Callable[[], bytes]:
+def stream_replies(app: Starlette, poses: list[dict], deltas: bool, quantise: bool) -> Callable[[], bytes]:
     """A function giving the board's next WebSocket reply as the slider alternates between
-    ``poses`` (after a first, full frame: a delta frame when ``deltas``)."""
-    stream, board, k = FrameStream(deltas), app.state.board, [0]
+    ``poses`` (after a first, full frame: a delta frame when ``deltas``; int16 when ``quantise``)."""
+    stream, board, k = FrameStream(deltas, quantise), app.state.board, [0]
 
     def reply() -> bytes:
         ev = board.evaluate(poses[k[0] % len(poses)], 0)
@@ -331,16 +332,18 @@ def stream_replies(app: Starlette, poses: list[dict], deltas: bool) -> Callable[
 
 
 #: the streaming variants measured, each adding one change to the one before:
-#: (label, create_app frame_deltas, page query, WebSocket per-message deflate)
+#: (label, create_app frame_deltas, create_app frame_quantise, page query, WebSocket per-message deflate)
 VARIANTS = [
-    ("full frames, whole upload, 1 in flight", False, "?inflight=1&ranges=0&aa=1", True),
-    ("+ moved vertices only", True, "?inflight=1&ranges=0&aa=1", True),
-    ("+ changed ranges uploaded", True, "?inflight=1&aa=1", True),
-    ("+ 2 requests in flight", True, "?aa=1", True),
-    ("+ no per-message deflate", True, "?aa=1", False),
-    ("+ no MSAA on software GL", True, "?dragscale=1", False),
-    ("+ half resolution while dragging", True, "?dragshading=0", False),
-    ("+ cheap Lambert shading while dragging (shipped)", True, "", False),
+    ("full frames, whole upload, 1 in flight", False, False, "?inflight=1&ranges=0&aa=1&panelms=0", True),
+    ("+ moved vertices only", True, False, "?inflight=1&ranges=0&aa=1&panelms=0", True),
+    ("+ changed ranges uploaded", True, False, "?inflight=1&aa=1&panelms=0", True),
+    ("+ 2 requests in flight", True, False, "?aa=1&panelms=0", True),
+    ("+ no per-message deflate", True, False, "?aa=1&panelms=0", False),
+    ("+ no MSAA on software GL", True, False, "?dragscale=1&panelms=0", False),
+    ("+ half resolution while dragging", True, False, "?dragshading=0&panelms=0", False),
+    ("+ cheap Lambert shading while dragging", True, False, "?panelms=0", False),
+    ("+ inspector panels at most 4 times a second while dragging", True, False, "", False),
+    ("+ int16 vertices (shipped)", True, True, "", False),
 ]
 
 
@@ -369,10 +372,10 @@ def bench_rig(browser: Browser, name: str, args: argparse.Namespace) -> list[dic
     chosen = [k for k in range(len(VARIANTS)) if args.variants == "all" or str(k) in args.variants.split(",")]
     for round_ in range(args.rounds):  # interleaved: each round measures every variant once
         for k in chosen:
-            label, deltas, query, deflate = VARIANTS[k]
-            app = create_app(dna, frame_deltas=deltas)
+            label, deltas, quantise, query, deflate = VARIANTS[k]
+            app = create_app(dna, frame_deltas=deltas, frame_quantise=quantise)
             app.state.board.evaluate(probe, 0)
-            reply = stream_replies(app, [probe, step], deltas)
+            reply = stream_replies(app, [probe, step], deltas, quantise)
             down = len(reply())
             server = server_ms(reply)
             with serving(app, deflate) as url:

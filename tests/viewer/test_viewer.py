@@ -53,6 +53,26 @@ def receive(ws) -> dict:
     return ws.last_frame
 
 
+def on_grid(frame) -> tuple:
+    """The documented error bounds of a quantised frame (protocol.py): positions within half a
+    grid step plus float32 rounding, normals within half a snorm16 step."""
+    grid = frame["grid"]
+    assert grid is not None
+    scale = np.abs(frame["positions"]).max(initial=1)
+    return grid.step / 2 + 4 * np.finfo(np.float32).eps * scale, 0.5 / 32767 + 1e-7
+
+
+def same_grid(a, b) -> bool:
+    return np.array_equal(a.origin, b.origin) and np.array_equal(a.step, b.step)
+
+
+def quantised(grid, positions, normals):
+    """``positions``/``normals`` as the int16 values the grid's formula gives (written out here,
+    from the protocol's documentation, not taken from the server's code)."""
+    q = np.rint((positions.astype(np.float64) - grid.origin) / grid.step) - 32768
+    return q, np.rint(np.clip(normals, -1, 1) * 32767.0)
+
+
 def expected(dna, rig, controls, lod):
     """Outputs, joined positions/normals and LOD joint world positions computed directly."""
     g = np.zeros(len(rig.gui_names), np.float32)
@@ -200,8 +220,9 @@ def test_frames_equal_rig_and_deform(client, dna, rig, expression):
             frame = pose(ws, controls, lod=lod, id=40 + lod, skeleton=True)
         out, positions, normals, joints = expected(dna, rig, controls, lod)
         assert frame["id"] == 40 + lod
-        assert np.array_equal(frame["positions"], positions)
-        assert np.array_equal(frame["normals"], normals)
+        p_err, n_err = on_grid(frame)
+        assert (np.abs(frame["positions"] - positions) <= p_err).all()
+        assert (np.abs(frame["normals"] - normals) <= n_err).all()
         assert np.array_equal(frame["joints"], joints)
         s = frame["summary"]
         assert s["lod"] == lod and s["vertex_count"] == len(positions)
@@ -233,13 +254,48 @@ def test_later_frames_carry_only_the_moved_vertices(client, dna, rig):
         fresh = pose(ws, {JAW: 0.6}, id=5, lod=1, epoch=1)  # the page's new, empty buffers
     _, rest, rest_n, _ = expected(dna, rig, {}, 0)
     _, open_, open_n, _ = expected(dna, rig, {JAW: 0.6}, 0)
-    moved = np.flatnonzero((open_ != rest).any(axis=1) | (open_n != rest_n).any(axis=1))
+    grid = first["grid"]
+    assert same_grid(jaw["grid"], grid)  # the jaw pose stays on the grid the first frame set
+    (qr, nr), (qo, no) = quantised(grid, rest, rest_n), quantised(grid, open_, open_n)
+    moved = np.flatnonzero((qo != qr).any(axis=1) | (no != nr).any(axis=1))
     assert first["full"] and not jaw["full"] and 0 < len(moved) < len(rest)
     assert np.array_equal(jaw["indices"], moved) and jaw["summary"]["vertices_sent"] == len(moved)
-    assert np.array_equal(jaw["positions"], open_) and np.array_equal(jaw["normals"], open_n)
-    assert len(same["indices"]) == 0 and np.array_equal(same["positions"], open_)
+    p_err, n_err = on_grid(jaw)
+    assert (np.abs(jaw["positions"] - open_) <= p_err).all() and (np.abs(jaw["normals"] - open_n) <= n_err).all()
+    assert len(same["indices"]) == 0 and np.array_equal(same["positions"], jaw["positions"])
     assert lod1["full"] and fresh["full"] and fresh["epoch"] == 1  # a new LOD or epoch starts over
-    assert np.array_equal(fresh["positions"], expected(dna, rig, {JAW: 0.6}, 1)[1])
+    assert (np.abs(fresh["positions"] - expected(dna, rig, {JAW: 0.6}, 1)[1]) <= on_grid(fresh)[0]).all()
+
+
+def test_float32_frames_are_exact_and_carry_the_moved_vertices(dna, rig):
+    with TestClient(create_app(dna, frame_quantise=False)) as c, c.websocket_connect("/ws") as ws:
+        first = pose(ws, {})
+        jaw = pose(ws, {JAW: 0.6}, id=2, skeleton=True)
+    _, rest, rest_n, _ = expected(dna, rig, {}, 0)
+    _, open_, open_n, joints = expected(dna, rig, {JAW: 0.6}, 0)
+    moved = np.flatnonzero((open_ != rest).any(axis=1) | (open_n != rest_n).any(axis=1))
+    assert first["grid"] is None and first["full"] and np.array_equal(first["positions"], rest)
+    assert not jaw["full"] and np.array_equal(jaw["indices"], moved)
+    assert np.array_equal(jaw["positions"], open_) and np.array_equal(jaw["normals"], open_n)
+    assert np.array_equal(jaw["joints"], joints)
+
+
+def test_a_pose_off_the_grid_gets_a_full_frame_on_a_new_grid():
+    stream, v = FrameStream(), 10
+    rest = np.zeros((v, 3), np.float32)
+    rest[:, 0] = np.arange(v)  # a 9-unit box: the grid spans -4.5 .. 13.5 in x
+    normals = np.tile(np.float32([0, 0, 1]), (v, 1))
+    first = decode_frame(stream.encode(1, 0, 0, {}, rest, normals, None))
+    near = rest.copy()
+    near[2, 0] = 13.0  # still on the grid: a delta
+    far = near.copy()
+    far[3, 0] = 20.0  # off it
+    inside = decode_frame(stream.encode(2, 0, 0, {}, near, normals, None), first)
+    outside = decode_frame(stream.encode(3, 0, 0, {}, far, normals, None), inside)
+    assert np.allclose(first["grid"].origin, [-4.5, -0.5, -0.5]) and not inside["full"]
+    assert inside["indices"].tolist() == [2] and abs(inside["positions"][2, 0] - 13.0) <= first["grid"].step[0] / 2
+    assert outside["full"] and not same_grid(outside["grid"], first["grid"])
+    assert abs(outside["positions"][3, 0] - 20.0) <= outside["grid"].step[0] / 2
 
 
 BAD_MESSAGES = [
@@ -313,7 +369,7 @@ def test_burst_is_coalesced_to_the_latest_state(dna, rig):
         last = pose(ws, {JAW: 0.5}, id=100)
     assert ids in ([9], [0, 9])  # the stale states 1..8 were dropped, never queued
     assert last["id"] == 100
-    assert np.array_equal(last["positions"], expected(dna, rig, {JAW: 0.5}, 0)[1])
+    assert (np.abs(last["positions"] - expected(dna, rig, {JAW: 0.5}, 0)[1]) <= on_grid(last)[0]).all()
 
 
 def test_non_finite_rig_outputs_are_reported_not_sent_as_nan(dna):
@@ -350,16 +406,24 @@ def test_behavior_only_dna_serves_outputs_and_skeleton(dna, rig):
 
 
 def test_a_frame_where_most_vertices_moved_goes_full():
-    stream, v = FrameStream(), 100
-    rest = np.zeros((v, 3), np.float32)
-    normals = np.tile(np.float32([0, 0, 1]), (v, 1))
-    first = decode_frame(stream.encode(1, 0, 0, {}, rest, normals, None))
-    few = rest.copy()
-    few[[3, 50]] = 1  # 2 of 100 moved: a delta of 2 vertices
-    delta = decode_frame(stream.encode(2, 0, 0, {}, few, normals, None), first)
-    many = few.copy()
-    many[:86] += 2  # 86 moved: 86 * 28 bytes with indices >= 100 * 24 bytes in full
-    most = decode_frame(stream.encode(3, 0, 0, {}, many, normals, None), delta)
-    assert first["full"] and not delta["full"] and delta["indices"].tolist() == [3, 50]
-    assert np.array_equal(delta["positions"], few)
-    assert most["full"] and most["summary"]["vertices_sent"] == v and np.array_equal(most["positions"], many)
+    for quantise, vertex in ((True, 12), (False, 24)):
+        stream, v = FrameStream(quantise=quantise), 100
+        rest = np.random.default_rng(0).random((v, 3)).astype(np.float32)  # the grid spans -0.5 .. 1.5
+        normals = np.tile(np.float32([0, 0, 1]), (v, 1))
+        first = decode_frame(stream.encode(1, 0, 0, {}, rest, normals, None))
+        few = rest.copy()
+        few[[3, 50], 1] += 0.1  # 2 of 100 moved: a delta of 2 vertices
+        delta = decode_frame(stream.encode(2, 0, 0, {}, few, normals, None), first)
+        moved = -(-vertex * v // (vertex + 4))  # with its index a vertex costs vertex + 4 bytes
+        many = few.copy()
+        many[:moved, 2] += 0.1  # as many bytes with indices as a full frame
+        most = decode_frame(stream.encode(3, 0, 0, {}, many, normals, None), delta)
+        fewer_moved = many.copy()
+        fewer_moved[:moved - 1, 2] += 0.1
+        fewer = decode_frame(stream.encode(4, 0, 0, {}, fewer_moved, normals, None), most)
+        assert first["full"] and not delta["full"] and delta["indices"].tolist() == [3, 50]
+        assert (first["grid"] is not None) == quantise
+        tol = first["grid"].step / 2 + 1e-6 if quantise else 0
+        assert (np.abs(delta["positions"] - few) <= tol).all()
+        assert most["full"] and most["summary"]["vertices_sent"] == v and (np.abs(most["positions"] - many) <= tol).all()
+        assert not fewer["full"] and len(fewer["indices"]) == moved - 1

@@ -138,11 +138,12 @@ def _export(board: Board, lod: int, clip: Clip) -> bytes:
 
 
 def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes: int = 16 * 1024 * 1024,
-               livelink_port: Optional[int] = None, frame_deltas: bool = True) -> Starlette:
+               livelink_port: Optional[int] = None, frame_deltas: bool = True, frame_quantise: bool = True) -> Starlette:
     """The viewer app for ``dna`` (needs its definition and behavior layers; meshes are drawn
     when it has geometry). WebSocket messages over ``max_message_bytes`` and uploads over
     ``max_upload_bytes`` are refused with an error. ``frame_deltas=False`` sends every frame
-    full instead of only the vertices that moved (for comparison, ``benchmarks/bench_viewer.py``)."""
+    full instead of only the vertices that moved, and ``frame_quantise=False`` float32 vertices
+    instead of int16 (both for comparison, ``benchmarks/bench_viewer.py``)."""
     board = Board(dna)
     ranges = {c.name: (c.minimum, c.maximum) for c in board.controls}
     evaluate_lock = threading.Lock()  # one evaluation at a time: the numba kernels share their thread pool
@@ -228,7 +229,7 @@ def create_app(dna: DNA, *, max_message_bytes: int = 64 * 1024, max_upload_bytes
         send_lock = asyncio.Lock()
         pending: dict = {}
         wake = asyncio.Event()
-        stream = FrameStream(frame_deltas)  # the vertices this page was last sent: later frames carry what moved
+        stream = FrameStream(frame_deltas, frame_quantise)  # the vertices this page was last sent: later frames carry what moved
 
         async def send_error(message: str, id: Optional[int]) -> None:
             async with send_lock:

@@ -19,6 +19,7 @@ import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 const $ = (id) => document.getElementById(id);
 const HEADER_WORDS = 8;  // version, id, epoch, flags, json bytes, vertex count, vertices sent, joints
 const FULL = 1;         // header flag: every vertex, no index block (protocol.py)
+const QUANTISED = 2;    // header flag: int16 vertices on the grid (origin, step) after the summary
 const OPTIONS = new URLSearchParams(location.search);
 const MAX_IN_FLIGHT = Math.max(1, Number(OPTIONS.get("inflight") ?? 2));
 const UPDATE_RANGES = OPTIONS.get("ranges") !== "0";
@@ -56,6 +57,10 @@ const ANTIALIAS = OPTIONS.has("aa") ? OPTIONS.get("aa") !== "0" : !SOFTWARE_GL;
 // size on the page.
 const DRAG_SCALE = Number(OPTIONS.get("dragscale") ?? (SOFTWARE_GL ? 0.5 : 1));
 const SETTLE_MS = 250;
+// ?panelms=T: while dragging, the inspector panels are rebuilt at most every T ms (default 250;
+// each rebuild costs Chromium a layout and a repaint of the panels, several ms on a software GL)
+const PANEL_MS = Number(OPTIONS.get("panelms") ?? 250);
+let panelsShown = -Infinity;  // when the panels last showed a summary
 const DRAG_SHADING = OPTIONS.has("dragshading") ? OPTIONS.get("dragshading") !== "0" : SOFTWARE_GL;
 const PIXEL_RATIO = window.devicePixelRatio || 1;
 const renderer = new THREE.WebGLRenderer({ canvas, antialias: ANTIALIAS });
@@ -113,9 +118,12 @@ function requestRender() {
 /** Draw at DRAG_SCALE while the pose or the view is changing (a pose reply being drawn, one
  * pending, or a change in the last SETTLE_MS), else at full resolution; once the changes stop,
  * the view is drawn sharp. */
-function setResolution(now) {
-  const changing = DRAG_SCALE < 1 && (latencyMark !== null || inFlight.size > 0 || dirtySince !== null ||
+function dragging(now) {
+  return DRAG_SCALE < 1 && (latencyMark !== null || inFlight.size > 0 || dirtySince !== null ||
     now - lastChange < SETTLE_MS);
+}
+
+function setResolution(now, changing) {
   const ratio = changing ? PIXEL_RATIO * DRAG_SCALE : PIXEL_RATIO;
   if (renderer.getPixelRatio() !== ratio) {
     renderer.setPixelRatio(ratio);
@@ -138,10 +146,15 @@ function setResolution(now) {
 
 function render() {
   renderQueued = false;
-  const start = performance.now();
-  if (!summaryShown) { showSummary(viewer.lastSummary); summaryShown = true; }  // the newest only
+  const start = performance.now(), changing = dragging(start);
+  // the newest summary only, and while dragging at most every PANEL_MS (the settled redraw shows the last)
+  if (!summaryShown && (!changing || start - panelsShown >= PANEL_MS)) {
+    showSummary(viewer.lastSummary);
+    summaryShown = true;
+    panelsShown = start;
+  }
   const drawStart = performance.now();
-  setResolution(drawStart);
+  setResolution(drawStart, changing);
   renderer.render(scene, camera);
   if (mesh) mesh.userData.fullUpload = false;  // uploaded (never culled, see loadLod)
   viewer.renders += 1;
@@ -295,31 +308,35 @@ function applyFrame(buffer) {
   const request = requestDone(id);
   // a reply for buffers we dropped (a LOD we left): the next one for the current epoch is full
   if (!mesh || frameEpoch !== epoch || summary.lod !== viewer.lod || v !== viewer.vertexCount) return;
-  const full = (flags & FULL) !== 0;
+  const full = (flags & FULL) !== 0, quantised = (flags & QUANTISED) !== 0;
+  const grid = quantised ? new Float32Array(buffer, at, 6) : null;
+  if (quantised) at += 24;
   const indices = full ? null : new Uint32Array(buffer, at, k);
   if (!full) at += 4 * k;
-  const floats = new Float32Array(buffer, at);
+  // the k sent vertices: float32, or int16 grid indices and snorm16 normals (protocol.py)
+  const sent = quantised ? new Int16Array(buffer, at, 6 * k) : new Float32Array(buffer, at, 6 * k);
+  at += quantised ? 12 * k : 24 * k;
   const pos = mesh.geometry.attributes.position, nrm = mesh.geometry.attributes.normal;
-  if (full) {
-    pos.array.set(floats.subarray(0, v * 3));
-    nrm.array.set(floats.subarray(v * 3, v * 6));
-    pos.clearUpdateRanges(); nrm.clearUpdateRanges();  // the whole buffers go up at the next render
-    pos.needsUpdate = nrm.needsUpdate = true;
-    mesh.userData.fullUpload = true;
-  } else if (k > 0) {
-    const p = pos.array, n = nrm.array;
-    for (let s = 0; s < k; s++) {
-      const d = indices[s] * 3, o = s * 3, q = (k + s) * 3;
-      p[d] = floats[o]; p[d + 1] = floats[o + 1]; p[d + 2] = floats[o + 2];
-      n[d] = floats[q]; n[d + 1] = floats[q + 1]; n[d + 2] = floats[q + 2];
-    }
-    if (UPDATE_RANGES && !mesh.userData.fullUpload) markRanges([pos, nrm], indices);
-    pos.needsUpdate = nrm.needsUpdate = true;
+  const p = pos.array, n = nrm.array;
+  const ox = quantised ? grid[0] : 0, oy = quantised ? grid[1] : 0, oz = quantised ? grid[2] : 0;
+  const sx = quantised ? grid[3] : 1, sy = quantised ? grid[4] : 1, sz = quantised ? grid[5] : 1;
+  const ns = quantised ? 1 / 32767 : 1, bias = quantised ? 32768 : 0;
+  for (let s = 0; s < k; s++) {
+    const d = full ? s * 3 : indices[s] * 3, o = s * 3, q = (k + s) * 3;
+    p[d] = ox + (sent[o] + bias) * sx; p[d + 1] = oy + (sent[o + 1] + bias) * sy; p[d + 2] = oz + (sent[o + 2] + bias) * sz;
+    n[d] = sent[q] * ns; n[d + 1] = sent[q + 1] * ns; n[d + 2] = sent[q + 2] * ns;
   }
+  if (full) {
+    pos.clearUpdateRanges(); nrm.clearUpdateRanges();  // the whole buffers go up at the next render
+    mesh.userData.fullUpload = true;
+  } else if (k > 0 && UPDATE_RANGES && !mesh.userData.fullUpload) {
+    markRanges([pos, nrm], indices);
+  }
+  if (full || k > 0) pos.needsUpdate = nrm.needsUpdate = true;
   mesh.visible = v > 0;
   if (!framed && v > 0) frameCamera(pos);
   if (bones) {
-    const joints = floats.subarray(k * 6, k * 6 + j * 3);
+    const joints = new Float32Array(buffer, at, j * 3);
     bones.visible = viewer.skeleton && j > 0;
     if (bones.visible) {
       const line = bones.geometry.attributes.position;
@@ -657,9 +674,10 @@ viewer.projectBox = (indices) => {
   return box;
 };
 
-/** True when every change has been sent, answered, applied and drawn at full resolution (tests wait on it). */
+/** True when every change has been sent, answered, applied and drawn at full resolution, with the
+ * inspector panels showing the newest summary (tests wait on it). */
 viewer.idle = () => inFlight.size === 0 && dirtySince === null && !renderQueued && !sharpPending &&
-  viewer.framesDrawn === viewer.framesApplied;
+  summaryShown && viewer.framesDrawn === viewer.framesApplied;
 
 /** Set every GUI control (those left out to their default) and send the pose (for layers.js). */
 viewer.setControls = (values) => {
