@@ -241,7 +241,8 @@ async function loadLod(lod) {
   const geo = new THREE.BufferGeometry();
   const v = info.vertex_count;
   geo.setAttribute("position", new THREE.BufferAttribute(new Float32Array(v * 3), 3).setUsage(THREE.DynamicDrawUsage));
-  geo.setAttribute("normal", new THREE.BufferAttribute(new Float32Array(v * 3), 3).setUsage(THREE.DynamicDrawUsage));
+  // normals as snorm16 (normalised int16, half the bytes to upload of float32; the frames' own precision)
+  geo.setAttribute("normal", new THREE.BufferAttribute(new Int16Array(v * 3), 3, true).setUsage(THREE.DynamicDrawUsage));
   geo.setIndex(new THREE.BufferAttribute(indices, 1));
   const colors = info.meshes.map((m, k) => {
     geo.addGroup(m.first_triangle * 3, m.triangle_count * 3, k);
@@ -320,11 +321,11 @@ function applyFrame(buffer) {
   const p = pos.array, n = nrm.array;
   const ox = quantised ? grid[0] : 0, oy = quantised ? grid[1] : 0, oz = quantised ? grid[2] : 0;
   const sx = quantised ? grid[3] : 1, sy = quantised ? grid[4] : 1, sz = quantised ? grid[5] : 1;
-  const ns = quantised ? 1 / 32767 : 1, bias = quantised ? 32768 : 0;
+  const ns = quantised ? 1 : 32767, bias = quantised ? 32768 : 0;  // the normal attribute holds snorm16
   for (let s = 0; s < k; s++) {
     const d = full ? s * 3 : indices[s] * 3, o = s * 3, q = (k + s) * 3;
     p[d] = ox + (sent[o] + bias) * sx; p[d + 1] = oy + (sent[o + 1] + bias) * sy; p[d + 2] = oz + (sent[o + 2] + bias) * sz;
-    n[d] = sent[q] * ns; n[d + 1] = sent[q + 1] * ns; n[d + 2] = sent[q + 2] * ns;
+    n[d] = Math.round(sent[q] * ns); n[d + 1] = Math.round(sent[q + 1] * ns); n[d + 2] = Math.round(sent[q + 2] * ns);
   }
   if (full) {
     pos.clearUpdateRanges(); nrm.clearUpdateRanges();  // the whole buffers go up at the next render
