@@ -21,7 +21,7 @@ Vertices are *quantised* to int16 by default (12 bytes a vertex instead of 24): 
 grid ``origin + (q + 32768) * step`` per axis that the stream fixes on a full frame (the pose's
 bounding box widened by :data:`GRID_MARGIN` of its size each way; a pose that leaves it gets a
 full frame on a new grid), normals as ``q / 32767``. A position is then within ``step / 2``
-(plus float32 rounding) of the evaluated one, about 2 micrometres on a 25 cm head, and a normal
+(plus float32 rounding) of the evaluated one, at most 3.4 micrometres on the 22 cm MetaHuman-scale head, and a normal
 within ``0.5 / 32767`` per component; "moved" means a quantised value changed. Poses with a
 non-finite position or normal, and streams made with ``quantise=False``, send float32.
 
