@@ -5,6 +5,7 @@ plans and random access."""
 from __future__ import annotations
 
 import dataclasses
+import struct
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from dnarig.anim.codec import decode_curves, encode_curves
-from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS
+from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS, PAIRS, PLANES
 from dnarig.errors import ClipFormatError
 from support.takes import llf_take
 
@@ -118,13 +119,39 @@ def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
     """The plan inside a chunk's zstd frame (decoding order, orders, references) is checked."""
     _, take = llf_take()
     enc = encode_curves(take, 0.0)
-    body = bytearray(zstandard.ZstdDecompressor().decompress(enc.chunks[0]))
+    assert enc.chunks[0][0] == PLANES              # lossless residuals are large: byte planes
+    body = bytearray(zstandard.ZstdDecompressor().decompress(enc.chunks[0][1:]))
     C = len(enc.coded)
     perm = np.frombuffer(body, "<u2", count=C).copy()
     orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C).copy()
     refs = np.frombuffer(body, "<u2", count=C, offset=3 * C).copy()
     edit(perm, orders, refs)
     body[:5 * C] = perm.tobytes() + orders.tobytes() + refs.tobytes()
-    bad = dataclasses.replace(enc, chunks=(zstandard.ZstdCompressor().compress(bytes(body)),))
+    bad = dataclasses.replace(enc, chunks=(bytes([PLANES]) + zstandard.ZstdCompressor().compress(bytes(body)),))
     with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
         decode_curves(bad)
+
+
+def test_pair_bytes_and_their_escapes_must_agree() -> None:
+    """A lattice chunk is pair bytes (two small residuals a byte) and the residuals that escape
+    them; pair bytes calling for more or fewer escapes than the chunk holds, or a bad layout
+    byte, are a ClipFormatError."""
+    _, take = llf_take()
+    enc = encode_curves(take, 1e-3)
+    blob = enc.chunks[0]
+    assert blob[0] == PAIRS
+    head = struct.unpack_from("<I", blob, 1)[0]
+    body = bytearray(zstandard.ZstdDecompressor().decompress(blob[5:5 + head]))
+    C, n = len(enc.coded), take.shape[0]
+    assert len(body) == 5 * C + (C * n + 1) // 2
+    codes = np.frombuffer(bytes(body[5 * C:]), np.uint8)
+    assert np.mean(codes < 225) > 0.8                # both residuals of most pairs are below 15
+    zero = int(np.flatnonzero(codes == 0)[0])
+    body[5 * C + zero] = 255                        # two more escapes than the chunk holds
+    frame = zstandard.ZstdCompressor().compress(bytes(body))
+    bad = dataclasses.replace(enc, chunks=(blob[:1] + struct.pack("<I", len(frame)) + frame + blob[5 + head:],))
+    with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to \d+ bytes"):
+        decode_curves(bad)
+    for wrong in (bytes([2]) + blob[1:], blob[:1] + struct.pack("<I", len(blob)) + blob[5:]):
+        with pytest.raises(ClipFormatError, match="chunk 0: the payload does not start with layout"):
+            decode_curves(dataclasses.replace(enc, chunks=(wrong,)))

@@ -33,7 +33,7 @@ def packed(take) -> bytes:
 def test_header_fields_at_documented_offsets(packed: bytes, take) -> None:
     names, values = take
     assert packed[:8] == b"DNACLIP\0"
-    assert struct.unpack_from("<HHddIIIB", packed, 8) == (2, 0, 60.0, 0.0, 180, 61, 48, 0)
+    assert struct.unpack_from("<HHddIIIB", packed, 8) == (3, 0, 60.0, 0.0, 180, 61, 48, 0)
     assert packed[41:44] == b"\0\0\0"
     length, = struct.unpack_from("<H", packed, 44)
     assert packed[46:46 + length].decode() == names[0] == "EyeBlinkLeft"
@@ -81,11 +81,11 @@ def test_truncated_at_any_length_names_file_and_offset(packed: bytes) -> None:
 
 
 def test_wrong_version_and_corrupt_payload(packed: bytes) -> None:
-    for version in (1, 3):                          # version 1 had no decoding plan; 3 is the future
+    for version in (2, 4):                          # version 2 had no pair bytes; 4 is the future
         other = bytearray(packed)
         other[8:10] = struct.pack("<H", version)
         with pytest.raises(ClipFormatError, match=rf"x\.dnaclip: offset 8: format version {version}, this reader "
-                                                  r"knows version 2"):
+                                                  r"knows version 3"):
             unpack(bytes(other), "x.dnaclip")
     corrupt = bytearray(packed)
     corrupt[-10] ^= 0x40                            # inside the last chunk's payload

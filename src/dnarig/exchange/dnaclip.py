@@ -52,7 +52,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from dnarig.anim.clip import KINDS, Clip
-from dnarig.anim.codec.curves import (DEFAULT_CHUNK_FRAMES, MODES, PLAN_BYTES, EncodedCurves, decode_curves,
+from dnarig.anim.codec.curves import (DEFAULT_CHUNK_FRAMES, MODES, EncodedCurves, chunk_min_bytes, decode_curves,
                                       encode_curves)
 from dnarig.dna.io import atomic_write
 from dnarig.errors import ClipError, ClipFormatError
@@ -62,7 +62,7 @@ __all__ = ["MAGIC", "VERSION", "PackedClip", "pack_values", "pack_clip", "unpack
 
 PathLike = Union[str, os.PathLike]
 MAGIC = b"DNACLIP\0"
-VERSION = 2
+VERSION = 3
 _HEAD = struct.Struct("<8sHHddIIIB3x")
 _CURVE = np.dtype([("mode", "u1"), ("constant", "<f4"), ("step", "<f8")])
 _CHUNK = np.dtype([("offset", "<u8"), ("size", "<u4"), ("crc", "<u4")])
@@ -229,7 +229,7 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
         if offset != expected:
             raise r.fail(f"chunk {i} starts at {offset}, expected {expected} (right after chunk {i - 1})", at)
         n = min(chunk_frames, frames - i * chunk_frames)
-        if (coded == 0) != (size == 0) or (PLAN_BYTES + 4 * n) * coded > _MAX_EXPANSION * int(size):
+        if (coded == 0) != (size == 0) or chunk_min_bytes(coded, n) > _MAX_EXPANSION * int(size):
             raise r.fail(f"chunk {i} of {size} bytes cannot hold {n} frames of {coded} curves", at)
         expected += int(size)
     if expected != len(data):

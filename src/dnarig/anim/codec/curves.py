@@ -21,6 +21,7 @@ How a clip is coded
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Optional
 
@@ -39,6 +40,24 @@ DEFAULT_LEVEL = 6
 PLAN_FRAMES = 256
 #: bytes of a chunk's plan per coded curve: decoding order u16, order u8, reference u16
 PLAN_BYTES = 5
+#: a chunk's layout (its payload's first byte): residuals as four byte planes (lossless curves,
+#: most residuals large), or pair bytes and escapes (lattice curves, most residuals small)
+PLANES, PAIRS = 0, 1
+#: the encoder lays a chunk out as planes when more than this share of its residuals escape
+PLANES_ABOVE = 0.5
+#: a pairs chunk's layout byte and the byte size of its first zstd frame
+_LAYOUT_SIZE = struct.Struct("<BI")
+
+
+def chunk_min_bytes(curves: int, frames: int) -> int:
+    """The fewest bytes a chunk of ``curves`` coded curves over ``frames`` decompresses to (a
+    pairs chunk without escapes: its plan and pair bytes)."""
+    return PLAN_BYTES * curves + (curves * frames + 1) // 2
+
+
+def _planes(z: np.ndarray) -> bytes:
+    """``z`` ``(T,)`` uint32 as four byte planes: all low bytes, then all second bytes, ..."""
+    return z.astype("<u4").view(np.uint8).reshape(z.size, 4).T.tobytes()
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,42 +151,73 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
         block = np.ascontiguousarray(ints[:, start:start + chunk_frames])
         perm, orders, refs = np.empty(n, "<u2"), np.empty(n, np.uint8), np.empty(n, "<u2")
         kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), perm, orders, refs)
-        planes = np.empty(4 * block.size, np.uint8)
-        kernels.encode_chunk(block, perm, orders, refs, planes)
-        chunks.append(compressor.compress(perm.tobytes() + orders.tobytes() + refs.tobytes() + planes.tobytes()))
+        z = np.empty(block.size, np.uint32)
+        kernels.encode_chunk(block, perm, orders, refs, z)
+        codes, escapes = np.empty((z.size + 1) // 2, np.uint8), np.empty(z.size, np.uint32)
+        e = kernels.pack_pairs(z, codes, escapes)
+        plan = perm.tobytes() + orders.tobytes() + refs.tobytes()
+        if e > PLANES_ABOVE * z.size:
+            chunks.append(bytes([PLANES]) + compressor.compress(plan + _planes(z)))
+        else:
+            head = compressor.compress(plan + codes.tobytes())
+            chunks.append(_LAYOUT_SIZE.pack(PAIRS, len(head)) + head + compressor.compress(_planes(escapes[:e])))
     return EncodedCurves(F, chunk_frames, float(error), modes, constants, steps, tuple(chunks))
 
 
-def _decode_chunk(enc: EncodedCurves, index: int, out: np.ndarray, dctx: zstandard.ZstdDecompressor) -> None:
+def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.ndarray, out: np.ndarray,
+                  dctx: zstandard.ZstdDecompressor) -> None:
     """Chunk ``index`` into ``out`` ``(its frames, curves)`` float32; a bad payload raises
     :class:`ClipFormatError` at its byte offset (in the file, when ``chunk_offsets`` says)."""
     start, stop = enc.chunk_range(index)
     n = stop - start
-    coded = enc.coded
     blob = enc.chunks[index]
     base = 0 if enc.chunk_offsets is None else int(enc.chunk_offsets[index])
     C = len(coded)
     out[:] = enc.constants
     if C == 0:
         return
-    expected = PLAN_BYTES * C + 4 * C * n
-    try:
-        body = dctx.decompress(blob, max_output_size=expected)
-    except zstandard.ZstdError as exc:
-        body = str(exc)
-    if isinstance(body, str) or len(body) != expected:
-        found = body if isinstance(body, str) else f"{len(body)} bytes"
-        raise ClipFormatError(f"chunk {index}: the payload does not decompress to {expected} bytes ({found})",
-                              offset=base)
+    layout = blob[0] if blob else -1
+    if layout == PLANES:
+        body = _decompress(dctx, blob[1:], PLAN_BYTES * C + 4 * C * n, index, "plan and residual planes", base + 1)
+    elif layout == PAIRS and len(blob) >= _LAYOUT_SIZE.size and \
+            _LAYOUT_SIZE.unpack_from(blob)[1] <= len(blob) - _LAYOUT_SIZE.size:
+        split = _LAYOUT_SIZE.size + _LAYOUT_SIZE.unpack_from(blob)[1]
+        body = _decompress(dctx, blob[_LAYOUT_SIZE.size:split], PLAN_BYTES * C + (C * n + 1) // 2, index,
+                           "plan and pair bytes", base + _LAYOUT_SIZE.size)
+    else:
+        raise ClipFormatError(f"chunk {index}: the payload does not start with layout {PLANES} (planes) or "
+                              f"{PAIRS} (pairs and the size of their frame)", offset=base)
     perm = np.frombuffer(body, "<u2", count=C)
     orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C)
     refs = np.frombuffer(body, "<u2", count=C, offset=3 * C)
     problem = kernels.plan_problem(perm, orders, refs)
     if problem:       # the plan sits inside the zstd frame: the chunk's offset is the nearest
         raise ClipFormatError(f"chunk {index}: {kernels.PLAN_PROBLEMS[problem]}", offset=base)
-    ints = np.empty((C, n), np.uint32)
-    kernels.decode_chunk(np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C), perm, orders, refs,
-                         enc.steps[coded], coded, ints, out)
+    if layout == PLANES:
+        z = np.empty(C * n, np.uint32)
+        kernels.unpack_planes(np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C).reshape(4, C * n), z)
+    else:
+        codes = np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C)
+        e = kernels.count_escapes(codes)
+        escapes = _decompress(dctx, blob[split:], 4 * e, index, "escapes", base + split)
+        z = np.empty(2 * codes.size, np.uint32)
+        kernels.unpack_pairs(codes, np.frombuffer(escapes, np.uint8).reshape(4, e), z)
+    kernels.decode_chunk(perm, orders, refs, steps, coded, z[:C * n].reshape(C, n), out)
+
+
+def _decompress(dctx: zstandard.ZstdDecompressor, frame: bytes, expected: int, index: int, what: str,
+                offset: int) -> bytes:
+    """The ``expected`` bytes one zstd ``frame`` of chunk ``index`` must hold, or a
+    :class:`ClipFormatError` at ``offset``."""
+    try:
+        body = dctx.decompress(frame, max_output_size=max(expected, 1))
+    except zstandard.ZstdError as exc:
+        body = str(exc)
+    if isinstance(body, str) or len(body) != expected:
+        found = body if isinstance(body, str) else f"{len(body)} bytes"
+        raise ClipFormatError(f"chunk {index}: the {what} do not decompress to {expected} bytes ({found})",
+                              offset=offset)
+    return body
 
 
 def decode_curves(enc: EncodedCurves, start: int = 0, stop: "int | None" = None) -> np.ndarray:
@@ -181,7 +231,9 @@ def decode_curves(enc: EncodedCurves, start: int = 0, stop: "int | None" = None)
     out = np.empty((min(last * enc.chunk_frames + enc.chunk_frames, enc.frame_count) - lo, enc.curve_count),
                    np.float32)
     dctx = zstandard.ZstdDecompressor()
+    coded = enc.coded
+    steps = enc.steps[coded]
     for index in range(first, last + 1):
         a, b = enc.chunk_range(index)
-        _decode_chunk(enc, index, out[a - lo:b - lo], dctx)
+        _decode_chunk(enc, index, coded, steps, out[a - lo:b - lo], dctx)
     return out[start - lo:stop - lo]

@@ -125,13 +125,10 @@ def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarr
 
 
 @njit(cache=True, nogil=True)
-def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray,
-                 planes: np.ndarray) -> None:
+def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, z: np.ndarray) -> None:
     """Residuals of one chunk ``ints`` ``(C, n)`` uint32 as planned by :func:`plan_chunk`, into
-    ``planes`` ``(4 * C * n,)`` uint8: curves in decoding order, each value's zigzag residual
-    split over four byte planes."""
+    ``z`` ``(C * n,)`` uint32: curves in decoding order, each value's zigzag residual."""
     C, n = ints.shape
-    total = C * n
     for i in range(C):
         c = perm[i]
         k = orders[c]
@@ -140,12 +137,54 @@ def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: n
             r = _own_residual(ints[c], t, k)
             if d != NO_REF:
                 r = np.uint32(r - _own_residual(ints[d], t, k))
-            z = _zigzag(r)
-            at = i * n + t
-            planes[at] = z & np.uint32(0xFF)
-            planes[total + at] = (z >> np.uint32(8)) & np.uint32(0xFF)
-            planes[2 * total + at] = (z >> np.uint32(16)) & np.uint32(0xFF)
-            planes[3 * total + at] = z >> np.uint32(24)
+            z[i * n + t] = _zigzag(r)
+
+
+#: zigzag residuals below this share a pair byte (``PAIR_SMALL**2`` codes); larger ones escape
+PAIR_SMALL = 15
+#: pair byte codes: ``a * 15 + b`` (both small), ``225 + a`` (``b`` escapes), ``240 + b`` (``a``
+#: escapes), 255 (both escape)
+ONE_SMALL, OTHER_SMALL, BOTH_ESCAPE = PAIR_SMALL * PAIR_SMALL, PAIR_SMALL * PAIR_SMALL + PAIR_SMALL, 255
+
+
+@njit(cache=True, nogil=True)
+def pack_pairs(z: np.ndarray, codes: np.ndarray, escapes: np.ndarray) -> int:
+    """The zigzag residuals ``z`` ``(T,)`` uint32 as pair bytes ``codes`` ``(ceil(T / 2),)``
+    uint8 (values ``2 j`` and ``2 j + 1``; a missing last value is 0) and, in order, the
+    escaping values less :data:`PAIR_SMALL` into ``escapes`` ``(T,)`` uint32. Returns how many
+    escaped. Small residuals are most of a lattice curve's: one byte for two of them lets
+    zstd's Huffman stage spend less than a bit per residual."""
+    T = z.size
+    e = 0
+    L = np.uint32(PAIR_SMALL)
+    for j in range(codes.size):
+        a = z[2 * j]
+        b = z[2 * j + 1] if 2 * j + 1 < T else np.uint32(0)
+        if a < L and b < L:
+            codes[j] = a * L + b
+        elif a < L:
+            codes[j] = ONE_SMALL + a
+            escapes[e] = b - L
+            e += 1
+        elif b < L:
+            codes[j] = OTHER_SMALL + b
+            escapes[e] = a - L
+            e += 1
+        else:
+            codes[j] = BOTH_ESCAPE
+            escapes[e] = a - L
+            escapes[e + 1] = b - L
+            e += 2
+    return e
+
+
+@njit(cache=True, nogil=True)
+def count_escapes(codes: np.ndarray) -> int:
+    """How many escaped values the pair bytes ``codes`` (uint8) call for."""
+    e = 0
+    for j in range(codes.size):
+        e += (codes[j] >= ONE_SMALL) + (codes[j] == BOTH_ESCAPE)
+    return e
 
 
 #: what :func:`plan_problem` finds wrong with a chunk's plan (index 0: nothing)
@@ -172,37 +211,87 @@ def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> int:
 
 
 @njit(cache=True, nogil=True)
-def decode_chunk(planes: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray,
-                 steps: np.ndarray, columns: np.ndarray, ints: np.ndarray, out: np.ndarray) -> None:
-    """Inverse of :func:`encode_chunk`: ``planes`` ``(4 * C * n,)`` uint8 and a checked plan
-    (``perm`` a permutation, every reference decoded before its curve) -> the integers ``ints``
-    ``(C, n)`` uint32 and their values in ``out[:, columns[c]]`` of ``out`` ``(n, curves)``
-    float32: ordered float bits where ``steps[c]`` is 0 (lossless), else
+def _escape(escapes: np.ndarray, e: int) -> np.uint32:
+    """Escaped value ``e`` of the four byte planes ``escapes`` ``(4, count)`` uint8, plus :data:`PAIR_SMALL`."""
+    return (np.uint32(escapes[0, e]) | (np.uint32(escapes[1, e]) << np.uint32(8))
+            | (np.uint32(escapes[2, e]) << np.uint32(16)) | (np.uint32(escapes[3, e]) << np.uint32(24))) \
+        + np.uint32(PAIR_SMALL)
+
+
+@njit(cache=True, nogil=True)
+def unpack_pairs(codes: np.ndarray, escapes: np.ndarray, z: np.ndarray) -> None:
+    """Inverse of :func:`pack_pairs`: pair bytes ``codes`` ``(m,)`` uint8 and their escapes as
+    four byte planes ``(4, count_escapes(codes))`` uint8 -> the residuals, unzigzagged, into
+    ``z`` ``(2 m,)`` uint32."""
+    L = np.uint32(PAIR_SMALL)
+    e = 0
+    for j in range(codes.size):
+        code = np.uint32(codes[j])
+        if code < ONE_SMALL:
+            a, b = code // L, code % L
+        elif code < OTHER_SMALL:
+            a, b = code - np.uint32(ONE_SMALL), _escape(escapes, e)
+            e += 1
+        elif code < BOTH_ESCAPE:
+            a, b = _escape(escapes, e), code - np.uint32(OTHER_SMALL)
+            e += 1
+        else:
+            a, b = _escape(escapes, e), _escape(escapes, e + 1)
+            e += 2
+        z[2 * j] = _unzigzag(a)
+        z[2 * j + 1] = _unzigzag(b)
+
+
+@njit(cache=True, nogil=True)
+def unpack_planes(planes: np.ndarray, z: np.ndarray) -> None:
+    """Four byte planes ``planes`` ``(4, T)`` uint8 of zigzag residuals -> ``z[:T]`` uint32, unzigzagged."""
+    for t in range(planes.shape[1]):
+        z[t] = _unzigzag(np.uint32(planes[0, t]) | (np.uint32(planes[1, t]) << np.uint32(8))
+                         | (np.uint32(planes[2, t]) << np.uint32(16)) | (np.uint32(planes[3, t]) << np.uint32(24)))
+
+
+@njit(cache=True, nogil=True)
+def decode_chunk(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, steps: np.ndarray, columns: np.ndarray,
+                 ints: np.ndarray, out: np.ndarray) -> None:
+    """Inverse of :func:`encode_chunk`: the residuals ``ints`` ``(C, n)`` uint32 (rows in
+    decoding order, unzigzagged by :func:`unpack_pairs` or :func:`unpack_planes`) and a checked
+    plan (``perm`` a permutation, every reference decoded before its curve) -> in place, the
+    integers of each curve, and the values of curve ``c`` in ``out[:, columns[c]]`` of ``out``
+    ``(n, curves)`` float32: ordered float bits where ``steps[c]`` is 0 (lossless), else
     ``float32(int32 * steps[c])``."""
     C, n = ints.shape
-    total = C * n
     bits = out.view(np.uint32)
+    position = np.empty(C, np.int64)
+    for i in range(C):
+        position[perm[i]] = i
     for i in range(C):
         c = perm[i]
         k = orders[c]
         d = refs[c]
-        x = ints[c]
-        base = i * n
-        for t in range(n):
-            at = base + t
-            x[t] = _unzigzag(np.uint32(planes[at]) | (np.uint32(planes[total + at]) << np.uint32(8))
-                             | (np.uint32(planes[2 * total + at]) << np.uint32(16))
-                             | (np.uint32(planes[3 * total + at]) << np.uint32(24)))
+        x = ints[i]
         if d != NO_REF:
-            y = ints[d]
-            for t in range(n):
-                x[t] += _own_residual(y, t, k)
+            y = ints[position[d]]
+            if k == 0:
+                for t in range(n):
+                    x[t] += y[t]
+            else:
+                x[0] += y[0]
+                if k == 1:
+                    for t in range(1, n):
+                        x[t] += y[t] - y[t - 1]
+                else:
+                    if n > 1:
+                        x[1] += y[1] - np.uint32(2) * y[0]
+                    for t in range(2, n):
+                        x[t] += y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
         if k == 1:
             for t in range(1, n):
                 x[t] += x[t - 1]
         elif k == 2:
-            for t in range(n):
-                x[t] += (np.uint32(2) * x[t - 1] if t >= 1 else np.uint32(0)) - (x[t - 2] if t >= 2 else np.uint32(0))
+            if n > 1:
+                x[1] += np.uint32(2) * x[0]
+            for t in range(2, n):
+                x[t] += np.uint32(2) * x[t - 1] - x[t - 2]
         j = columns[c]
         step = steps[c]
         if step == 0.0:
