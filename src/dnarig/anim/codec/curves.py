@@ -102,18 +102,19 @@ def _modes(values: np.ndarray, error: float) -> tuple[np.ndarray, np.ndarray, np
     the lattice step ``(C,)`` float64 of the candidates: ``2 * error`` less room for float32's
     rounding of ``k * step`` (an ulp of the curve's largest magnitude), 0 when there is none."""
     C = values.shape[1]
-    bits = values.view(np.uint32)
-    same = np.all(bits == bits[0], axis=0)
+    same, finite = np.empty(C, np.bool_), np.empty(C, np.bool_)
+    lo, hi = np.empty(C, np.float64), np.empty(C, np.float64)
+    kernels.curve_ranges(values, same, finite, lo, hi)
     modes = np.where(same, CONSTANT, LOSSLESS).astype(np.uint8)
     constants = np.where(same, values[0], np.float32(0)).astype(np.float32)
     steps = np.zeros(C, np.float64)
     if error > 0:
-        finite = np.all(np.isfinite(values), axis=0) & ~same
-        with np.errstate(invalid="ignore"):
-            lo, hi = values.min(axis=0).astype(np.float64), values.max(axis=0).astype(np.float64)
-        mid = ((lo + hi) / 2).astype(np.float32)
-        with np.errstate(invalid="ignore"):
-            near = finite & (hi - lo <= 2 * error) & np.all(np.abs(values - mid.astype(np.float64)) <= error, axis=0)
+        finite &= ~same
+        with np.errstate(invalid="ignore"):        # inf + -inf on curves that are not finite
+            mid = ((lo + hi) / 2).astype(np.float32)
+        near = np.empty(C, np.bool_)
+        kernels.within(values, mid, error, near)
+        near &= finite & (hi - lo <= 2 * error)
         modes[near], constants[near] = CONSTANT, mid[near]
         lattice = finite & ~near
         top = np.maximum(np.abs(lo), np.abs(hi)).astype(np.float32)

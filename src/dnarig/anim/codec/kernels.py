@@ -15,6 +15,8 @@ from numba import njit
 
 #: prediction orders: 0 = the value itself, 1 = previous value, 2 = linear extrapolation
 ORDERS = (0, 1, 2)
+#: what a reference curve's residual is multiplied by (index in ``orders >> 2``)
+WEIGHTS = (1.0, -1.0, 2.0, -2.0, 0.5, -0.5)
 #: ``refs`` entry of a curve predicted from its own history only
 NO_REF = 0xFFFF
 #: a curve's reference is one of this many curves either side of it (all of a 61-channel take)
@@ -69,16 +71,32 @@ def _own_residual(x: np.ndarray, t: int, order: int) -> np.uint32:
 
 
 @njit(cache=True, nogil=True)
-def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
-    """Sum of the bit lengths of the integers held (rounded) in float32 ``f``, read through its
-    uint32 view ``u``: the exponent field less its bias (a loop the compiler vectorises)."""
-    total = np.uint64(0)
-    for j in range(f.size):
-        total += np.uint64(max(u[j] >> np.uint32(23), np.uint32(126)) - np.uint32(126))
-    return total
+def _weighted(r: np.uint32, w: int) -> np.uint32:
+    """A reference's residual ``r`` times weight :data:`WEIGHTS` ``[w]`` (halves round down)."""
+    if w == 0:
+        return r
+    if w == 1:
+        return np.uint32(0) - r
+    if w == 2:
+        return r << np.uint32(1)
+    if w == 3:
+        return np.uint32(0) - (r << np.uint32(1))
+    h = np.uint32(np.int32(r) >> 1)
+    return h if w == 4 else np.uint32(0) - h
 
 
 @njit(cache=True, nogil=True)
+def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
+    """Sum of the bit lengths of the integers held (rounded) in float32 ``f``, read through its
+    uint32 view ``u``: the exponent field less its bias (a loop the compiler vectorises; a
+    zigzag value from 2**31 up, held as a negative int32, counts 32 bits)."""
+    total = np.uint64(0)
+    for j in range(f.size):
+        total += np.uint64(max((u[j] >> np.uint32(23)) & np.uint32(0xFF), np.uint32(126)) - np.uint32(126))
+    return total
+
+
+@njit(cache=True, nogil=True, fastmath=True)
 def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> None:
     """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
     prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
@@ -92,19 +110,24 @@ def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarr
     C, n = ints.shape
     m = (n + stride - 1) // stride
     e1 = np.empty((C, m), np.uint32)
+    g = np.empty((C, m), np.float64)
+    norm = np.zeros(C, np.float64)
     key = np.empty(C, np.uint64)
     f = np.empty(m, np.float32)
     u = f.view(np.uint32)
+    h = np.empty(m, np.uint32)
     for c in range(C):
         best, best_cost = 0, np.uint64(0)
         for k in range(3):
             for j in range(m):
-                f[j] = np.float32(_zigzag(_own_residual(ints[c], j * stride, k)))
+                f[j] = np.float32(np.int32(_zigzag(_own_residual(ints[c], j * stride, k))))
             cost = _bits(f, u)
             if k == 0 or cost < best_cost:
                 best, best_cost = k, cost
         for j in range(m):
             e1[c, j] = _own_residual(ints[c], j * stride, 1)
+            g[c, j] = float(np.int32(e1[c, j]))
+            norm[c] += g[c, j] * g[c, j]
         orders[c], key[c], refs[c] = best, best_cost, NO_REF
     done = np.zeros(C, np.bool_)
     for i in range(C):
@@ -117,11 +140,22 @@ def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarr
         for k in range(max(0, c - REF_WINDOW), min(C, c + REF_WINDOW + 1)):
             if done[k]:
                 continue
+            dot = 0.0
             for j in range(m):
-                f[j] = np.float32(_zigzag(np.uint32(e1[k, j] - e1[c, j])))
-            cost = _bits(f, u)
-            if cost < key[k]:
-                key[k], refs[k], orders[k] = cost, c, 1
+                dot += g[k, j] * g[c, j]
+            slope = dot / norm[c] if norm[c] > 0 else 0.0
+            w = 0
+            for v in range(1, len(WEIGHTS)):
+                if abs(slope - WEIGHTS[v]) < abs(slope - WEIGHTS[w]):
+                    w = v
+            for v in range(0, w + 1, max(w, 1)):     # weight 1, and the slope's nearest
+                for j in range(m):
+                    h[j] = _weighted(e1[c, j], v)
+                for j in range(m):
+                    f[j] = np.float32(np.int32(_zigzag(np.uint32(e1[k, j] - h[j]))))
+                cost = _bits(f, u)
+                if cost < key[k]:
+                    key[k], refs[k], orders[k] = cost, c, 1 | (v << 2)
 
 
 @njit(cache=True, nogil=True)
@@ -131,12 +165,12 @@ def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: n
     C, n = ints.shape
     for i in range(C):
         c = perm[i]
-        k = orders[c]
+        k, w = orders[c] & 3, orders[c] >> 2
         d = refs[c]
         for t in range(n):
             r = _own_residual(ints[c], t, k)
             if d != NO_REF:
-                r = np.uint32(r - _own_residual(ints[d], t, k))
+                r = np.uint32(r - _weighted(_own_residual(ints[d], t, k), w))
             z[i * n + t] = _zigzag(r)
 
 
@@ -203,7 +237,7 @@ def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> int:
             return 1
         position[perm[i]] = i
     for c in range(C):
-        if orders[c] > 2:
+        if orders[c] & 3 == 3 or orders[c] >> 2 >= len(WEIGHTS):
             return 2
         if refs[c] != NO_REF and (refs[c] >= C or position[refs[c]] >= position[c]):
             return 3
@@ -266,24 +300,28 @@ def decode_chunk(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, steps: 
         position[perm[i]] = i
     for i in range(C):
         c = perm[i]
-        k = orders[c]
+        k, w = orders[c] & 3, orders[c] >> 2
         d = refs[c]
         x = ints[i]
         if d != NO_REF:
             y = ints[position[d]]
-            if k == 0:
-                for t in range(n):
-                    x[t] += y[t]
-            else:
-                x[0] += y[0]
-                if k == 1:
-                    for t in range(1, n):
-                        x[t] += y[t] - y[t - 1]
+            if w == 0:
+                if k == 0:
+                    for t in range(n):
+                        x[t] += y[t]
                 else:
-                    if n > 1:
-                        x[1] += y[1] - np.uint32(2) * y[0]
-                    for t in range(2, n):
-                        x[t] += y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
+                    x[0] += y[0]
+                    if k == 1:
+                        for t in range(1, n):
+                            x[t] += y[t] - y[t - 1]
+                    else:
+                        if n > 1:
+                            x[1] += y[1] - np.uint32(2) * y[0]
+                        for t in range(2, n):
+                            x[t] += y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
+            else:
+                for t in range(n):
+                    x[t] += _weighted(_own_residual(y, t, k), w)
         if k == 1:
             for t in range(1, n):
                 x[t] += x[t - 1]
@@ -316,18 +354,45 @@ def curve_ints(values: np.ndarray, steps: np.ndarray, error: float, ints: np.nda
     for c in range(C):
         step = steps[c]
         if step > 0.0:
-            on[c] = True
-            for t in range(F):
+            inverse = 1.0 / step
+            bad = 0
+            for t in range(F):          # no early exit, so that the loop vectorises; NaN fails every test
                 v = float(values[t, c])
-                if not np.isfinite(v) or abs(v) / step > limit:
-                    on[c] = False
-                    break
-                k = np.rint(v / step)
-                if abs(float(np.float32(k * step)) - v) > error:
-                    on[c] = False
-                    break
-                ints[c, t] = np.uint32(np.int32(k))
+                k = np.rint(v * inverse)
+                bad |= not (abs(k) <= limit and abs(float(np.float32(k * step)) - v) <= error)
+                ints[c, t] = np.uint32(np.int32(k)) if abs(k) <= limit else np.uint32(0)
+            on[c] = bad == 0
         if not on[c]:
             for t in range(F):
                 ints[c, t] = _ordered(bits[t, c])
     return on
+
+
+@njit(cache=True, nogil=True)
+def curve_ranges(values: np.ndarray, same: np.ndarray, finite: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """One pass over ``values`` ``(F, C)`` float32, per curve ``(C,)``: whether every value has
+    the bits of the first (``same``), whether all are finite (``finite``), and the smallest and
+    largest (``lo``, ``hi`` float64; meaningful where finite)."""
+    F, C = values.shape
+    bits = values.view(np.uint32)
+    for c in range(C):
+        same[c], finite[c] = True, True
+        lo[c] = hi[c] = float(values[0, c])
+    for t in range(F):
+        for c in range(C):
+            v = float(values[t, c])
+            same[c] &= bits[t, c] == bits[0, c]
+            finite[c] &= np.isfinite(v)
+            lo[c] = min(lo[c], v)
+            hi[c] = max(hi[c], v)
+
+
+@njit(cache=True, nogil=True)
+def within(values: np.ndarray, centre: np.ndarray, error: float, out: np.ndarray) -> None:
+    """Whether every value of each curve of ``values`` ``(F, C)`` float32 is within ``error``
+    of ``centre[c]`` (float32), into ``out`` ``(C,)`` bool."""
+    F, C = values.shape
+    out[:] = True
+    for t in range(F):
+        for c in range(C):
+            out[c] &= abs(float(values[t, c]) - float(centre[c])) <= error
