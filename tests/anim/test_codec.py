@@ -98,16 +98,34 @@ def test_random_access_matches_full_decode_forwards_and_backwards() -> None:
         decode_curves(enc, 170, 181)
 
 
-def test_left_and_right_curves_predict_each_other() -> None:
-    """A curve that moves with another is coded as its residual from that one: the pair costs
-    little more than one curve alone."""
+@pytest.mark.parametrize("scale, bound", [(1.0, 1.2), (-1.0, 1.2), (0.5, 1.3), (-2.0, 1.4)])
+def test_left_and_right_curves_predict_each_other(scale: float, bound: float) -> None:
+    """A curve that moves with another (the same way, mirrored, at half or twice the size) is
+    coded as its residual from that one, weighted: the pair costs little more than one curve
+    (the more, the more the two lattices' rounding differs: twice the size rounds apart more)."""
     rng = np.random.default_rng(3)
     walk = np.cumsum(rng.normal(0, 0.01, 2000)).astype(np.float32)
-    shadow = (walk + rng.normal(0, 1e-5, 2000)).astype(np.float32)
+    shadow = (scale * walk + rng.normal(0, 1e-5, 2000)).astype(np.float32)
     one = coded_size(encode_curves(walk[:, None], 1e-4))
     pair = encode_curves(np.stack([walk, shadow], 1), 1e-4)
-    assert coded_size(pair) < 1.3 * one
+    assert coded_size(pair) < bound * one
     assert np.abs(decode_curves(pair) - np.stack([walk, shadow], 1)).max() <= 1e-4
+
+
+def frames(blob: bytes, count: int) -> list[bytes]:
+    """A chunk payload's zstd frames, as the container documents them: the layout byte, the u32
+    sizes of all frames but the last, the frames."""
+    sizes = list(struct.unpack_from(f"<{count - 1}I", blob, 1))
+    at, out = 1 + 4 * (count - 1), []
+    for size in sizes + [len(blob) - 1 - 4 * (count - 1) - sum(sizes)]:
+        out.append(blob[at:at + size])
+        at += size
+    return out
+
+
+def payload(layout: int, parts: list[bytes]) -> bytes:
+    frames = [zstandard.ZstdCompressor().compress(part) for part in parts]
+    return bytes([layout]) + b"".join(struct.pack("<I", len(f)) for f in frames[:-1]) + b"".join(frames)
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -116,42 +134,43 @@ def test_left_and_right_curves_predict_each_other() -> None:
     (lambda perm, orders, refs: refs.__setitem__(perm[0], perm[1]), "not decoded before"),
 ])
 def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
-    """The plan inside a chunk's zstd frame (decoding order, orders, references) is checked."""
+    """The plan inside a chunk's first zstd frame (decoding order, orders, references) is checked."""
     _, take = llf_take()
     enc = encode_curves(take, 0.0)
     assert enc.chunks[0][0] == PLANES              # lossless residuals are large: byte planes
-    body = bytearray(zstandard.ZstdDecompressor().decompress(enc.chunks[0][1:]))
+    parts = [zstandard.ZstdDecompressor().decompress(f) for f in frames(enc.chunks[0], 5)]
     C = len(enc.coded)
-    perm = np.frombuffer(body, "<u2", count=C).copy()
-    orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C).copy()
-    refs = np.frombuffer(body, "<u2", count=C, offset=3 * C).copy()
+    assert len(parts[0]) == 5 * C and all(len(p) == C * take.shape[0] for p in parts[1:])
+    perm = np.frombuffer(parts[0], "<u2", count=C).copy()
+    orders = np.frombuffer(parts[0], np.uint8, count=C, offset=2 * C).copy()
+    refs = np.frombuffer(parts[0], "<u2", count=C, offset=3 * C).copy()
     edit(perm, orders, refs)
-    body[:5 * C] = perm.tobytes() + orders.tobytes() + refs.tobytes()
-    bad = dataclasses.replace(enc, chunks=(bytes([PLANES]) + zstandard.ZstdCompressor().compress(bytes(body)),))
+    bad = dataclasses.replace(enc, chunks=(payload(PLANES, [perm.tobytes() + orders.tobytes() + refs.tobytes(),
+                                                            *parts[1:]]),))
     with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
         decode_curves(bad)
 
 
 def test_pair_bytes_and_their_escapes_must_agree() -> None:
     """A lattice chunk is pair bytes (two small residuals a byte) and the residuals that escape
-    them; pair bytes calling for more or fewer escapes than the chunk holds, or a bad layout
-    byte, are a ClipFormatError."""
+    them; pair bytes calling for more escapes than the chunk holds, a bad layout byte or frame
+    sizes past the payload are a ClipFormatError."""
     _, take = llf_take()
     enc = encode_curves(take, 1e-3)
     blob = enc.chunks[0]
     assert blob[0] == PAIRS
-    head = struct.unpack_from("<I", blob, 1)[0]
-    body = bytearray(zstandard.ZstdDecompressor().decompress(blob[5:5 + head]))
+    head, escapes = (zstandard.ZstdDecompressor().decompress(f) for f in frames(blob, 2))
     C, n = len(enc.coded), take.shape[0]
-    assert len(body) == 5 * C + (C * n + 1) // 2
-    codes = np.frombuffer(bytes(body[5 * C:]), np.uint8)
+    assert len(head) == 5 * C + (C * n + 1) // 2
+    codes = np.frombuffer(head[5 * C:], np.uint8)
     assert np.mean(codes < 225) > 0.8                # both residuals of most pairs are below 15
-    zero = int(np.flatnonzero(codes == 0)[0])
-    body[5 * C + zero] = 255                        # two more escapes than the chunk holds
-    frame = zstandard.ZstdCompressor().compress(bytes(body))
-    bad = dataclasses.replace(enc, chunks=(blob[:1] + struct.pack("<I", len(frame)) + frame + blob[5 + head:],))
+    assert len(escapes) == 4 * (np.count_nonzero(codes >= 225) + np.count_nonzero(codes == 255))
+    more = bytearray(head)
+    more[5 * C + int(np.flatnonzero(codes == 0)[0])] = 255      # two more escapes than the chunk holds
     with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to \d+ bytes"):
-        decode_curves(bad)
-    for wrong in (bytes([2]) + blob[1:], blob[:1] + struct.pack("<I", len(blob)) + blob[5:]):
-        with pytest.raises(ClipFormatError, match="chunk 0: the payload does not start with layout"):
+        decode_curves(dataclasses.replace(enc, chunks=(payload(PAIRS, [bytes(more), escapes]),)))
+    for wrong, message in ((bytes([2]) + blob[1:], "does not start with layout"),
+                           (blob[:1] + struct.pack("<I", len(blob)) + blob[5:], "runs past the payload"),
+                           (blob[:3], "truncated")):
+        with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
             decode_curves(dataclasses.replace(enc, chunks=(wrong,)))

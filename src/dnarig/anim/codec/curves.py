@@ -21,7 +21,6 @@ How a clip is coded
 
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass
 from typing import Optional
 
@@ -35,7 +34,6 @@ CONSTANT, LOSSLESS, LATTICE = 0, 1, 2
 MODES = (CONSTANT, LOSSLESS, LATTICE)
 #: frames per chunk: the unit of random access
 DEFAULT_CHUNK_FRAMES = 1024
-DEFAULT_LEVEL = 6
 #: frames sampled to plan a chunk's prediction (the costs of its choices)
 PLAN_FRAMES = 256
 #: bytes of a chunk's plan per coded curve: decoding order u16, order u8, reference u16
@@ -43,10 +41,14 @@ PLAN_BYTES = 5
 #: a chunk's layout (its payload's first byte): residuals as four byte planes (lossless curves,
 #: most residuals large), or pair bytes and escapes (lattice curves, most residuals small)
 PLANES, PAIRS = 0, 1
+#: zstd frames of a chunk by layout: the plan, then the four planes, one frame each (each its
+#: own Huffman table); or the plan and pair bytes, then the four planes of the escapes
+FRAMES = {PLANES: 5, PAIRS: 2}
+#: the default zstd level by layout (pair bytes are a quarter of the planes' bytes: a higher
+#: level costs the same time)
+LEVELS = {PLANES: 6, PAIRS: 9}
 #: the encoder lays a chunk out as planes when more than this share of its residuals escape
 PLANES_ABOVE = 0.5
-#: a pairs chunk's layout byte and the byte size of its first zstd frame
-_LAYOUT_SIZE = struct.Struct("<BI")
 
 
 def chunk_min_bytes(curves: int, frames: int) -> int:
@@ -55,9 +57,11 @@ def chunk_min_bytes(curves: int, frames: int) -> int:
     return PLAN_BYTES * curves + (curves * frames + 1) // 2
 
 
-def _planes(z: np.ndarray) -> bytes:
-    """``z`` ``(T,)`` uint32 as four byte planes: all low bytes, then all second bytes, ..."""
-    return z.astype("<u4").view(np.uint8).reshape(z.size, 4).T.tobytes()
+def _planes(z: np.ndarray) -> list[bytes]:
+    """``z`` ``(T,)`` uint32 as four byte planes: all low bytes, all second bytes, ..."""
+    planes = np.empty((4, z.size), np.uint8)
+    kernels.split_planes(z, planes)
+    return [plane.tobytes() for plane in planes]
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,10 +127,10 @@ def _modes(values: np.ndarray, error: float) -> tuple[np.ndarray, np.ndarray, np
 
 
 def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
-                  level: int = DEFAULT_LEVEL) -> EncodedCurves:
+                  level: Optional[int] = None) -> EncodedCurves:
     """Code ``values`` ``(frames, curves)`` float32 (any bits when ``error`` is 0; with
     ``error > 0`` every decoded value is within ``error`` of the original, and non-finite values
-    are kept exactly). ``level`` is zstd's compression level."""
+    are kept exactly). ``level`` is zstd's compression level (default: :data:`LEVELS` by layout)."""
     values = np.ascontiguousarray(values, np.float32)
     if values.ndim != 2 or values.shape[0] == 0:
         raise ClipError(f"expected a (frames, curves) array with at least one frame, got shape {values.shape}")
@@ -142,26 +146,29 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
     steps[modes != LATTICE] = 0.0
     coded = np.flatnonzero(modes != CONSTANT)
     ints = ints[coded]
-    compressor = zstandard.ZstdCompressor(level=level)
+    compressors = {layout: zstandard.ZstdCompressor(level=LEVELS[layout] if level is None else level)
+                   for layout in LEVELS}
     chunks = []
     n = len(coded)
+    weighted = bool(np.any(modes == LATTICE))     # weights other than 1 only pay on lattice curves
     for start in range(0, F, chunk_frames):
         if n == 0:
             chunks.append(b"")
             continue
         block = np.ascontiguousarray(ints[:, start:start + chunk_frames])
         perm, orders, refs = np.empty(n, "<u2"), np.empty(n, np.uint8), np.empty(n, "<u2")
-        kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), perm, orders, refs)
+        kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), weighted, perm, orders, refs)
         z = np.empty(block.size, np.uint32)
         kernels.encode_chunk(block, perm, orders, refs, z)
         codes, escapes = np.empty((z.size + 1) // 2, np.uint8), np.empty(z.size, np.uint32)
         e = kernels.pack_pairs(z, codes, escapes)
         plan = perm.tobytes() + orders.tobytes() + refs.tobytes()
         if e > PLANES_ABOVE * z.size:
-            chunks.append(bytes([PLANES]) + compressor.compress(plan + _planes(z)))
+            layout, parts = PLANES, [plan, *_planes(z)]
         else:
-            head = compressor.compress(plan + codes.tobytes())
-            chunks.append(_LAYOUT_SIZE.pack(PAIRS, len(head)) + head + compressor.compress(_planes(escapes[:e])))
+            layout, parts = PAIRS, [plan + codes.tobytes(), b"".join(_planes(escapes[:e]))]
+        frames = [compressors[layout].compress(part) for part in parts]
+        chunks.append(bytes([layout]) + np.array([len(f) for f in frames[:-1]], "<u4").tobytes() + b"".join(frames))
     return EncodedCurves(F, chunk_frames, float(error), modes, constants, steps, tuple(chunks))
 
 
@@ -178,38 +185,60 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
     if C == 0:
         return
     layout = blob[0] if blob else -1
-    if layout == PLANES:
-        body = _decompress(dctx, blob[1:], PLAN_BYTES * C + 4 * C * n, index, "plan and residual planes", base + 1)
-    elif layout == PAIRS and len(blob) >= _LAYOUT_SIZE.size and \
-            _LAYOUT_SIZE.unpack_from(blob)[1] <= len(blob) - _LAYOUT_SIZE.size:
-        split = _LAYOUT_SIZE.size + _LAYOUT_SIZE.unpack_from(blob)[1]
-        body = _decompress(dctx, blob[_LAYOUT_SIZE.size:split], PLAN_BYTES * C + (C * n + 1) // 2, index,
-                           "plan and pair bytes", base + _LAYOUT_SIZE.size)
-    else:
+    if layout not in FRAMES:
         raise ClipFormatError(f"chunk {index}: the payload does not start with layout {PLANES} (planes) or "
-                              f"{PAIRS} (pairs and the size of their frame)", offset=base)
+                              f"{PAIRS} (pairs)", offset=base)
+    frames = _frames(blob, FRAMES[layout], index, base)
+    T = C * n
+    if layout == PLANES:
+        body = _decompress(dctx, frames[0], PLAN_BYTES * C, index, "plan")
+    else:
+        body = _decompress(dctx, frames[0], PLAN_BYTES * C + (T + 1) // 2, index, "plan and pair bytes")
     perm = np.frombuffer(body, "<u2", count=C)
     orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C)
     refs = np.frombuffer(body, "<u2", count=C, offset=3 * C)
     problem = kernels.plan_problem(perm, orders, refs)
-    if problem:       # the plan sits inside the zstd frame: the chunk's offset is the nearest
-        raise ClipFormatError(f"chunk {index}: {kernels.PLAN_PROBLEMS[problem]}", offset=base)
+    if problem:       # the plan sits inside the zstd frame: the frame's offset is the nearest
+        raise ClipFormatError(f"chunk {index}: {kernels.PLAN_PROBLEMS[problem]}", offset=frames[0][1])
     if layout == PLANES:
-        z = np.empty(C * n, np.uint32)
-        kernels.unpack_planes(np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C).reshape(4, C * n), z)
+        planes = np.empty((4, T), np.uint8)
+        for k in range(4):
+            planes[k] = np.frombuffer(_decompress(dctx, frames[1 + k], T, index, f"residual plane {k}"), np.uint8)
+        z = np.empty(T, np.uint32)
+        kernels.unpack_planes(planes, z)
     else:
         codes = np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C)
         e = kernels.count_escapes(codes)
-        escapes = _decompress(dctx, blob[split:], 4 * e, index, "escapes", base + split)
+        escapes = np.frombuffer(_decompress(dctx, frames[1], 4 * e, index, "escapes"), np.uint8).reshape(4, e)
         z = np.empty(2 * codes.size, np.uint32)
-        kernels.unpack_pairs(codes, np.frombuffer(escapes, np.uint8).reshape(4, e), z)
-    kernels.decode_chunk(perm, orders, refs, steps, coded, z[:C * n].reshape(C, n), out)
+        kernels.unpack_pairs(codes, escapes, z)
+    kernels.decode_chunk(perm, orders, refs, steps, coded, z[:T].reshape(C, n), out)
 
 
-def _decompress(dctx: zstandard.ZstdDecompressor, frame: bytes, expected: int, index: int, what: str,
-                offset: int) -> bytes:
-    """The ``expected`` bytes one zstd ``frame`` of chunk ``index`` must hold, or a
-    :class:`ClipFormatError` at ``offset``."""
+def _frames(blob: bytes, count: int, index: int, base: int) -> list[tuple[bytes, int]]:
+    """The ``count`` zstd frames of chunk ``index``'s payload ``blob`` (the layout byte, the
+    u32 sizes of every frame but the last, the frames), each with its offset (``base`` that of
+    the payload); a :class:`ClipFormatError` when the sizes do not fit."""
+    at = 1 + 4 * (count - 1)
+    if len(blob) < at:
+        raise ClipFormatError(f"chunk {index}: truncated: the sizes of its frames need {at} bytes, the payload has "
+                              f"{len(blob)}", offset=base)
+    frames = []
+    for k, size in enumerate(np.frombuffer(blob, "<u4", count=count - 1, offset=1).tolist() + [None]):
+        end = len(blob) if size is None else at + size
+        if end > len(blob):
+            raise ClipFormatError(f"chunk {index}: frame {k} of {size} bytes at {at} runs past the payload's "
+                                  f"{len(blob)} bytes", offset=base + 1 + 4 * k)
+        frames.append((blob[at:end], base + at))
+        at = end
+    return frames
+
+
+def _decompress(dctx: zstandard.ZstdDecompressor, frame: tuple[bytes, int], expected: int, index: int,
+                what: str) -> bytes:
+    """The ``expected`` bytes one zstd ``frame`` (bytes, offset) of chunk ``index`` must hold,
+    or a :class:`ClipFormatError` at its offset."""
+    frame, offset = frame
     try:
         body = dctx.decompress(frame, max_output_size=max(expected, 1))
     except zstandard.ZstdError as exc:

@@ -97,7 +97,8 @@ def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> None:
+def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, orders: np.ndarray,
+               refs: np.ndarray) -> None:
     """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
     prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
     decoded before it (curves of a face move together: left and right, jaw and mouth), among the
@@ -141,13 +142,15 @@ def plan_chunk(ints: np.ndarray, stride: int, perm: np.ndarray, orders: np.ndarr
             if done[k]:
                 continue
             dot = 0.0
-            for j in range(m):
-                dot += g[k, j] * g[c, j]
-            slope = dot / norm[c] if norm[c] > 0 else 0.0
+            if weighted:
+                for j in range(m):
+                    dot += g[k, j] * g[c, j]
             w = 0
-            for v in range(1, len(WEIGHTS)):
-                if abs(slope - WEIGHTS[v]) < abs(slope - WEIGHTS[w]):
-                    w = v
+            if weighted:
+                slope = dot / norm[c] if norm[c] > 0 else 0.0
+                for v in range(1, len(WEIGHTS)):
+                    if abs(slope - WEIGHTS[v]) < abs(slope - WEIGHTS[w]):
+                        w = v
             for v in range(0, w + 1, max(w, 1)):     # weight 1, and the slope's nearest
                 for j in range(m):
                     h[j] = _weighted(e1[c, j], v)
@@ -163,15 +166,18 @@ def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: n
     """Residuals of one chunk ``ints`` ``(C, n)`` uint32 as planned by :func:`plan_chunk`, into
     ``z`` ``(C * n,)`` uint32: curves in decoding order, each value's zigzag residual."""
     C, n = ints.shape
+    own, other = np.empty(n, np.uint32), np.empty(n, np.uint32)
     for i in range(C):
         c = perm[i]
         k, w = orders[c] & 3, orders[c] >> 2
-        d = refs[c]
+        _own_residuals(ints[c], k, own)
+        if refs[c] != NO_REF:
+            _own_residuals(ints[refs[c]], k, other)
+            _weigh(other, w)
+            for t in range(n):
+                own[t] -= other[t]
         for t in range(n):
-            r = _own_residual(ints[c], t, k)
-            if d != NO_REF:
-                r = np.uint32(r - _weighted(_own_residual(ints[d], t, k), w))
-            z[i * n + t] = _zigzag(r)
+            z[i * n + t] = _zigzag(own[t])
 
 
 #: zigzag residuals below this share a pair byte (``PAIR_SMALL**2`` codes); larger ones escape
@@ -277,6 +283,16 @@ def unpack_pairs(codes: np.ndarray, escapes: np.ndarray, z: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
+def split_planes(z: np.ndarray, planes: np.ndarray) -> None:
+    """``z`` ``(T,)`` uint32 -> its four byte planes ``planes`` ``(4, T)`` uint8, low byte first."""
+    for t in range(z.size):
+        planes[0, t] = z[t] & np.uint32(0xFF)
+        planes[1, t] = (z[t] >> np.uint32(8)) & np.uint32(0xFF)
+        planes[2, t] = (z[t] >> np.uint32(16)) & np.uint32(0xFF)
+        planes[3, t] = z[t] >> np.uint32(24)
+
+
+@njit(cache=True, nogil=True)
 def unpack_planes(planes: np.ndarray, z: np.ndarray) -> None:
     """Four byte planes ``planes`` ``(4, T)`` uint8 of zigzag residuals -> ``z[:T]`` uint32, unzigzagged."""
     for t in range(planes.shape[1]):
@@ -298,46 +314,99 @@ def decode_chunk(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, steps: 
     position = np.empty(C, np.int64)
     for i in range(C):
         position[perm[i]] = i
+    r = np.empty(n, np.uint32)
     for i in range(C):
         c = perm[i]
         k, w = orders[c] & 3, orders[c] >> 2
         d = refs[c]
         x = ints[i]
         if d != NO_REF:
-            y = ints[position[d]]
-            if w == 0:
-                if k == 0:
-                    for t in range(n):
-                        x[t] += y[t]
-                else:
-                    x[0] += y[0]
-                    if k == 1:
-                        for t in range(1, n):
-                            x[t] += y[t] - y[t - 1]
-                    else:
-                        if n > 1:
-                            x[1] += y[1] - np.uint32(2) * y[0]
-                        for t in range(2, n):
-                            x[t] += y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
-            else:
-                for t in range(n):
-                    x[t] += _weighted(_own_residual(y, t, k), w)
-        if k == 1:
-            for t in range(1, n):
-                x[t] += x[t - 1]
-        elif k == 2:
-            if n > 1:
-                x[1] += np.uint32(2) * x[0]
-            for t in range(2, n):
-                x[t] += np.uint32(2) * x[t - 1] - x[t - 2]
+            _own_residuals(ints[position[d]], k, r)
+            _weigh(r, w)
+            for t in range(n):
+                x[t] += r[t]
         j = columns[c]
-        step = steps[c]
-        if step == 0.0:
+        if steps[c] == 0.0:
+            _integrate(x, k)
             for t in range(n):
                 bits[t, j] = _float_bits(x[t])
         else:
-            for t in range(n):
-                out[t, j] = np.float32(float(np.int32(x[t])) * step)
+            _integrate_scaled(x, k, steps[c], out[:, j])
+
+
+@njit(cache=True, nogil=True)
+def _own_residuals(y: np.ndarray, k: int, r: np.ndarray) -> None:
+    """``r[t]`` = :func:`_own_residual` ``(y, t, k)`` for every ``t``, in loops that vectorise."""
+    n = y.size
+    if k == 0:
+        r[:] = y
+        return
+    r[0] = y[0]
+    if k == 1:
+        for t in range(1, n):
+            r[t] = y[t] - y[t - 1]
+        return
+    if n > 1:
+        r[1] = y[1] - np.uint32(2) * y[0]
+    for t in range(2, n):
+        r[t] = y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
+
+
+@njit(cache=True, nogil=True)
+def _weigh(r: np.ndarray, w: int) -> None:
+    """In place, ``r[t] = _weighted(r[t], w)``, one loop per weight (so that each vectorises)."""
+    n = r.size
+    if w == 1:
+        for t in range(n):
+            r[t] = np.uint32(0) - r[t]
+    elif w == 2:
+        for t in range(n):
+            r[t] = r[t] << np.uint32(1)
+    elif w == 3:
+        for t in range(n):
+            r[t] = np.uint32(0) - (r[t] << np.uint32(1))
+    elif w == 4:
+        for t in range(n):
+            r[t] = np.uint32(np.int32(r[t]) >> 1)
+    elif w == 5:
+        for t in range(n):
+            r[t] = np.uint32(0) - np.uint32(np.int32(r[t]) >> 1)
+
+
+@njit(cache=True, nogil=True)
+def _integrate(x: np.ndarray, k: int) -> None:
+    """In place, own residuals of order ``k`` -> the integers they predict."""
+    n = x.size
+    if k == 1:
+        for t in range(1, n):
+            x[t] += x[t - 1]
+    elif k == 2:
+        if n > 1:
+            x[1] += np.uint32(2) * x[0]
+        for t in range(2, n):
+            x[t] += np.uint32(2) * x[t - 1] - x[t - 2]
+
+
+@njit(cache=True, nogil=True)
+def _integrate_scaled(x: np.ndarray, k: int, step: float, out: np.ndarray) -> None:
+    """:func:`_integrate`, fused with writing ``out[t] = float32(int32(x[t]) * step)``."""
+    n = x.size
+    if k == 0:
+        for t in range(n):
+            out[t] = np.float32(float(np.int32(x[t])) * step)
+    elif k == 1:
+        acc = np.uint32(0)
+        for t in range(n):
+            acc += x[t]
+            x[t] = acc
+            out[t] = np.float32(float(np.int32(acc)) * step)
+    else:
+        a, b = np.uint32(0), np.uint32(0)   # the two previous integers
+        for t in range(n):
+            v = x[t] + np.uint32(2) * a - b
+            x[t] = v
+            out[t] = np.float32(float(np.int32(v)) * step)
+            a, b = v, a
 
 
 @njit(cache=True, nogil=True)
