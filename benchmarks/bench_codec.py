@@ -31,6 +31,7 @@ import numpy as np
 import zstandard
 
 from dnarig.anim.codec import decode_curves, encode_curves
+from dnarig.exchange.dnaclip import CURVE_BYTES
 
 ANIM = Path(__file__).resolve().parents[2] / "shared" / "anim"
 
@@ -96,14 +97,14 @@ def numcodecs_delta():
             lambda b, v: np.asarray(delta.decode(blosc.decode(b))).view(np.float32).reshape(v.shape[::-1]).T)
 
 
-def dnaclip(error: float, level: int = 6):
+def dnaclip(error: float, level: "int | None" = None):
     return (lambda v: encode_curves(v, error, level=level),
             lambda e, v: decode_curves(e))
 
 
 def coded_bytes(blob) -> int:
     return len(blob) if isinstance(blob, (bytes, bytearray, memoryview)) else \
-        sum(map(len, blob.chunks)) + 13 * blob.curve_count
+        sum(map(len, blob.chunks)) + CURVE_BYTES * blob.curve_count
 
 
 def check(name: str, codec, takes: list[np.ndarray], error: float) -> list:
@@ -187,15 +188,15 @@ def main() -> None:
                ("delta+shuffle+zstd-19", delta_shuffle_zstd(), 0.0),
                ("blosc2 delta+shuffle+zstd-9", blosc2_delta(), 0.0),
                ("numcodecs Delta+Blosc shuffle+zstd-9", numcodecs_delta(), 0.0),
-               ("dnaclip lossless (zstd-6)", dnaclip(0.0), 0.0), ("dnaclip lossless zstd-19", dnaclip(0.0, 19), 0.0),
+               ("dnaclip lossless", dnaclip(0.0), 0.0), ("dnaclip lossless zstd-19", dnaclip(0.0, 19), 0.0),
                ("quantise E=1e-3 + zstd-19", quantise_zstd(1e-3), 1e-3),
-               ("dnaclip E=1e-3 (zstd-6)", dnaclip(1e-3), 1e-3), ("dnaclip E=1e-3 zstd-19", dnaclip(1e-3, 19), 1e-3)]
+               ("dnaclip E=1e-3", dnaclip(1e-3), 1e-3), ("dnaclip E=1e-3 zstd-19", dnaclip(1e-3, 19), 1e-3)]
     rows = measure(methods, takes, args.repeat)
     print(f"{'method':40s} {'ratio':>7s} {'enc MB/s':>9s} {'dec MB/s':>9s} {'enc Mv/s':>9s} {'dec Mv/s':>9s}")
     for name, r in rows.items():
         print(f"{name:40s} {r['ratio']:7.2f} {r['encode_MBs']:9.1f} {r['decode_MBs']:9.1f} "
               f"{r['encode_Mvs']:9.1f} {r['decode_Mvs']:9.1f}")
-    lossless, lossy, raw = rows["dnaclip lossless (zstd-6)"], rows["dnaclip E=1e-3 (zstd-6)"], rows["zstd-3"]
+    lossless, lossy, raw = rows["dnaclip lossless"], rows["dnaclip E=1e-3"], rows["zstd-3"]
     print(f"lossless: dnaclip / delta+shuffle+zstd-19 = {lossless['ratio'] / rows['delta+shuffle+zstd-19']['ratio']:.2f}x "
           f"(goal 2.5x total: {lossless['ratio']:.2f}x); E=1e-3: dnaclip / quantise+zstd-19 = "
           f"{lossy['ratio'] / rows['quantise E=1e-3 + zstd-19']['ratio']:.2f}x (goal 20x total: {lossy['ratio']:.2f}x)")

@@ -37,8 +37,8 @@ def test_header_fields_at_documented_offsets(packed: bytes, take) -> None:
     assert packed[41:44] == b"\0\0\0"
     length, = struct.unpack_from("<H", packed, 44)
     assert packed[46:46 + length].decode() == names[0] == "EyeBlinkLeft"
-    # after the names: 13-byte curve entries, then 4 chunk entries of 16 bytes and the header CRC
-    at = 44 + sum(2 + len(n.encode()) for n in names) + 13 * 61
+    # after the names: 5-byte curve entries, then 4 chunk entries of 16 bytes and the header CRC
+    at = 44 + sum(2 + len(n.encode()) for n in names) + 5 * 61
     entries = [struct.unpack_from("<QII", packed, at + 16 * i) for i in range(4)]
     assert entries[0][0] == at + 16 * 4 + 4
     assert struct.unpack_from("<I", packed, at + 64)[0] == zlib.crc32(packed[:at + 64])
@@ -92,6 +92,20 @@ def test_wrong_version_and_corrupt_payload(packed: bytes) -> None:
     with pytest.raises(ClipFormatError, match="chunk 3 CRC mismatch") as info:
         unpack(bytes(corrupt), "x.dnaclip")
     assert info.value.offset > len(packed) - 10 - 4 * 4000
+
+
+def test_lattice_step_must_be_positive(take) -> None:
+    names, values = take
+    packed = bytearray(pack_values(names, values, 60.0, "gui", 1e-3, chunk_frames=48))
+    table = 44 + sum(2 + len(n.encode()) for n in names)
+    lattice = [i for i in range(61) if packed[table + 5 * i] == 2]
+    at = table + 5 * lattice[0] + 1
+    assert 1e-3 < struct.unpack_from("<f", packed, at)[0] < 2e-3          # a step just under 2E
+    struct.pack_into("<f", packed, at, -1.0)
+    end = table + 5 * 61 + 16 * 4
+    struct.pack_into("<I", packed, end, zlib.crc32(packed[:end]))
+    with pytest.raises(ClipFormatError, match=rf"offset {at}: lattice curve {lattice[0]} has step -1.0"):
+        unpack(bytes(packed), "s.dnaclip")
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

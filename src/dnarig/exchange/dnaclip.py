@@ -18,9 +18,9 @@ offset size                  field
 40     1                     kind, u8 (0 = GUI controls, 1 = raw controls)
 41     3                     reserved, zero
 44     ...                   ``C`` names: u16 byte length, then UTF-8 (unique)
-...    ``13 C``              curve table, per curve: mode u8 (0 constant, 1 lossless,
-                             2 lattice), constant f32 (the value of a constant curve, else 0),
-                             lattice step f64 (else 0)
+...    ``5 C``               curve table, per curve: mode u8 (0 constant, 1 lossless,
+                             2 lattice), then an f32: the value of a constant curve, the
+                             lattice step of a lattice curve (positive, finite), else 0
 ...    ``16 K``              chunk table, ``K = ceil(F / N)`` entries: payload offset u64 (from
                              the start of the file), payload size u32, CRC-32 of the payload u32
 ...    4                     CRC-32 (zlib) of every byte above
@@ -52,19 +52,21 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from dnarig.anim.clip import KINDS, Clip
-from dnarig.anim.codec.curves import (DEFAULT_CHUNK_FRAMES, MODES, EncodedCurves, chunk_min_bytes, decode_curves,
-                                      encode_curves)
+from dnarig.anim.codec.curves import (CONSTANT, DEFAULT_CHUNK_FRAMES, LATTICE, MODES, EncodedCurves, chunk_min_bytes,
+                                      decode_curves, encode_curves)
 from dnarig.dna.io import atomic_write
 from dnarig.errors import ClipError, ClipFormatError
 
-__all__ = ["MAGIC", "VERSION", "PackedClip", "pack_values", "pack_clip", "unpack", "read_dnaclip",
+__all__ = ["MAGIC", "VERSION", "CURVE_BYTES", "PackedClip", "pack_values", "pack_clip", "unpack", "read_dnaclip",
            "write_dnaclip"]
 
 PathLike = Union[str, os.PathLike]
 MAGIC = b"DNACLIP\0"
 VERSION = 3
 _HEAD = struct.Struct("<8sHHddIIIB3x")
-_CURVE = np.dtype([("mode", "u1"), ("constant", "<f4"), ("step", "<f8")])
+_CURVE = np.dtype([("mode", "u1"), ("value", "<f4")])
+#: bytes of one curve's entry in the curve table
+CURVE_BYTES = _CURVE.itemsize
 _CHUNK = np.dtype([("offset", "<u8"), ("size", "<u4"), ("crc", "<u4")])
 #: a zstd frame cannot expand by more than this (128 KiB blocks of 4-byte RLE blocks), which
 #: bounds what a file can make the decoder allocate
@@ -138,7 +140,8 @@ def pack_values(names: Sequence[str], values: np.ndarray, fps: float, kind: str 
             raise ClipError(f"curve name longer than 65535 bytes: {name[:40]!r}...")
         head.append(struct.pack("<H", len(raw)) + raw)
     table = np.zeros(len(names), _CURVE)
-    table["mode"], table["constant"], table["step"] = enc.modes, enc.constants, enc.steps
+    table["mode"] = enc.modes
+    table["value"] = np.where(enc.modes == CONSTANT, enc.constants, enc.steps.astype(np.float32))
     head.append(table.tobytes())
     chunks = np.zeros(len(enc.chunks), _CHUNK)
     offset = sum(map(len, head)) + chunks.nbytes + 4
@@ -222,6 +225,12 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
     bad = np.flatnonzero(~np.isin(table["mode"], MODES))
     if len(bad):
         raise r.fail(f"curve {bad[0]} has unknown mode {table['mode'][bad[0]]}", table_at + bad[0] * _CURVE.itemsize)
+    lattice = table["mode"] == LATTICE
+    with np.errstate(invalid="ignore"):
+        bad = np.flatnonzero(lattice & ~(np.isfinite(table["value"]) & (table["value"] > 0)))
+    if len(bad):
+        raise r.fail(f"lattice curve {bad[0]} has step {table['value'][bad[0]]}, not a positive number",
+                     table_at + bad[0] * _CURVE.itemsize + 1)
     expected = r.pos
     coded = int(np.count_nonzero(table["mode"] != 0))
     for i, (offset, size, _) in enumerate(chunks):
@@ -240,8 +249,10 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
         if zlib.crc32(blob) != chunk_crc:
             raise r.fail(f"chunk {i} CRC mismatch: the payload is corrupt", int(offset))
         blobs.append(blob)
-    curves = EncodedCurves(frames, chunk_frames, error, table["mode"].copy(), table["constant"].copy(),
-                           table["step"].copy(), tuple(blobs), chunks["offset"].astype(np.int64))
+    constants = np.where(table["mode"] == CONSTANT, table["value"], np.float32(0)).astype(np.float32)
+    steps = np.where(lattice, table["value"].astype(np.float64), 0.0)
+    curves = EncodedCurves(frames, chunk_frames, error, table["mode"].copy(), constants, steps, tuple(blobs),
+                           chunks["offset"].astype(np.int64))
     return PackedClip(tuple(names), fps, KINDS[kind], curves, path)
 
 

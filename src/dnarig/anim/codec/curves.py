@@ -122,7 +122,10 @@ def _modes(values: np.ndarray, error: float) -> tuple[np.ndarray, np.ndarray, np
         modes[near], constants[near] = CONSTANT, mid[near]
         lattice = finite & ~near
         top = np.maximum(np.abs(lo), np.abs(hi)).astype(np.float32)
-        steps[lattice] = np.maximum(0.0, 2 * (error - np.spacing(top[lattice]).astype(np.float64)))
+        step = np.maximum(0.0, 2 * (error - np.spacing(top[lattice]).astype(np.float64)))
+        single = step.astype(np.float32)               # a float32 step (the file stores 4 bytes), rounded down
+        single = np.where(single > step, np.nextafter(single, np.float32(0)), single)
+        steps[lattice] = single
     return modes, constants, steps
 
 
