@@ -131,6 +131,7 @@ def payload(layout: int, parts: list[bytes]) -> bytes:
 @pytest.mark.parametrize("edit, message", [
     (lambda perm, orders, refs: perm.__setitem__(1, perm[0]), "not a permutation"),
     (lambda perm, orders, refs: orders.__setitem__(0, 3), "not 0, 1 or 2"),
+    (lambda perm, orders, refs: orders.__setitem__(0, 1 | 6 << 2), "not 0, 1 or 2"),       # weight 6 of 0-5
     (lambda perm, orders, refs: refs.__setitem__(perm[0], perm[1]), "not decoded before"),
 ])
 def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
@@ -140,13 +141,13 @@ def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
     assert enc.chunks[0][0] == PLANES              # lossless residuals are large: byte planes
     parts = [zstandard.ZstdDecompressor().decompress(f) for f in frames(enc.chunks[0], 5)]
     C = len(enc.coded)
-    assert len(parts[0]) == 5 * C and all(len(p) == C * take.shape[0] for p in parts[1:])
+    assert len(parts[0]) == 7 * C and all(len(p) == C * take.shape[0] for p in parts[1:])
     perm = np.frombuffer(parts[0], "<u2", count=C).copy()
     orders = np.frombuffer(parts[0], np.uint8, count=C, offset=2 * C).copy()
     refs = np.frombuffer(parts[0], "<u2", count=C, offset=3 * C).copy()
     edit(perm, orders, refs)
-    bad = dataclasses.replace(enc, chunks=(payload(PLANES, [perm.tobytes() + orders.tobytes() + refs.tobytes(),
-                                                            *parts[1:]]),))
+    plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + parts[0][5 * C:]     # then second references
+    bad = dataclasses.replace(enc, chunks=(payload(PLANES, [plan, *parts[1:]]),))
     with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
         decode_curves(bad)
 
@@ -161,12 +162,12 @@ def test_pair_bytes_and_their_escapes_must_agree() -> None:
     assert blob[0] == PAIRS
     head, escapes = (zstandard.ZstdDecompressor().decompress(f) for f in frames(blob, 2))
     C, n = len(enc.coded), take.shape[0]
-    assert len(head) == 5 * C + (C * n + 1) // 2
-    codes = np.frombuffer(head[5 * C:], np.uint8)
+    assert len(head) == 7 * C + (C * n + 1) // 2
+    codes = np.frombuffer(head[7 * C:], np.uint8)
     assert np.mean(codes < 225) > 0.8                # both residuals of most pairs are below 15
     assert len(escapes) == 4 * (np.count_nonzero(codes >= 225) + np.count_nonzero(codes == 255))
     more = bytearray(head)
-    more[5 * C + int(np.flatnonzero(codes == 0)[0])] = 255      # two more escapes than the chunk holds
+    more[7 * C + int(np.flatnonzero(codes == 0)[0])] = 255      # two more escapes than the chunk holds
     with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to \d+ bytes"):
         decode_curves(dataclasses.replace(enc, chunks=(payload(PAIRS, [bytes(more), escapes]),)))
     for wrong, message in ((bytes([2]) + blob[1:], "does not start with layout"),

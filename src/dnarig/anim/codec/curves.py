@@ -36,8 +36,9 @@ MODES = (CONSTANT, LOSSLESS, LATTICE)
 DEFAULT_CHUNK_FRAMES = 1024
 #: frames sampled to plan a chunk's prediction (the costs of its choices)
 PLAN_FRAMES = 256
-#: bytes of a chunk's plan per coded curve: decoding order u16, order u8, reference u16
-PLAN_BYTES = 5
+#: bytes of a chunk's plan per coded curve: decoding order u16, orders and weights u8, reference
+#: u16, second reference u16
+PLAN_BYTES = 7
 #: a chunk's layout (its payload's first byte): residuals as four byte planes (lossless curves,
 #: most residuals large), or pair bytes and escapes (lattice curves, most residuals small)
 PLANES, PAIRS = 0, 1
@@ -159,13 +160,14 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
             chunks.append(b"")
             continue
         block = np.ascontiguousarray(ints[:, start:start + chunk_frames])
-        perm, orders, refs = np.empty(n, "<u2"), np.empty(n, np.uint8), np.empty(n, "<u2")
-        kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), weighted, perm, orders, refs)
+        perm, orders, refs, seconds = (np.empty(n, "<u2"), np.empty(n, np.uint8), np.empty(n, "<u2"),
+                                       np.empty(n, "<u2"))
+        kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), weighted, perm, orders, refs, seconds)
         z = np.empty(block.size, np.uint32)
-        kernels.encode_chunk(block, perm, orders, refs, z)
+        kernels.encode_chunk(block, perm, orders, refs, seconds, z)
         codes, escapes = np.empty((z.size + 1) // 2, np.uint8), np.empty(z.size, np.uint32)
         e = kernels.pack_pairs(z, codes, escapes)
-        plan = perm.tobytes() + orders.tobytes() + refs.tobytes()
+        plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + seconds.tobytes()
         if e > PLANES_ABOVE * z.size:
             layout, parts = PLANES, [plan, *_planes(z)]
         else:
@@ -184,7 +186,8 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
     blob = enc.chunks[index]
     base = 0 if enc.chunk_offsets is None else int(enc.chunk_offsets[index])
     C = len(coded)
-    out[:] = enc.constants
+    if C < enc.curve_count:
+        out[:] = enc.constants
     if C == 0:
         return
     layout = blob[0] if blob else -1
@@ -200,25 +203,25 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
     perm = np.frombuffer(body, "<u2", count=C)
     orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C)
     refs = np.frombuffer(body, "<u2", count=C, offset=3 * C)
-    problem = kernels.plan_problem(perm, orders, refs)
+    seconds = np.frombuffer(body, "<u2", count=C, offset=5 * C)
+    problem = kernels.plan_problem(perm, orders, refs, seconds)
     if problem:       # the plan sits inside the zstd frame: the frame's offset is the nearest
         raise ClipFormatError(f"chunk {index}: {kernels.PLAN_PROBLEMS[problem]}", offset=frames[0][1])
     if layout == PLANES:
-        planes = np.empty((4, T), np.uint8)
-        for k in range(4):
-            planes[k] = np.frombuffer(_decompress(dctx, frames[1 + k], T, index, f"residual plane {k}"), np.uint8)
+        planes = [np.frombuffer(_decompress(dctx, frames[1 + k], T, index, f"residual plane {k}"), np.uint8)
+                  for k in range(4)]
         z = np.empty(T, np.uint32)
-        kernels.unpack_planes(planes, z)
+        kernels.unpack_planes(*planes, z)
     else:
         codes = np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C)
         e = kernels.count_escapes(codes)
         escapes = np.frombuffer(_decompress(dctx, frames[1], 4 * e, index, "escapes"), np.uint8).reshape(4, e)
         z = np.empty(2 * codes.size, np.uint32)
         kernels.unpack_pairs(codes, escapes, z)
-    kernels.decode_chunk(perm, orders, refs, steps, coded, z[:T].reshape(C, n), out)
+    kernels.decode_chunk(perm, orders, refs, seconds, steps, coded, z[:T].reshape(C, n), out)
 
 
-def _frames(blob: bytes, count: int, index: int, base: int) -> list[tuple[bytes, int]]:
+def _frames(blob: bytes, count: int, index: int, base: int) -> list[tuple[memoryview, int]]:
     """The ``count`` zstd frames of chunk ``index``'s payload ``blob`` (the layout byte, the
     u32 sizes of every frame but the last, the frames), each with its offset (``base`` that of
     the payload); a :class:`ClipFormatError` when the sizes do not fit."""
@@ -226,18 +229,18 @@ def _frames(blob: bytes, count: int, index: int, base: int) -> list[tuple[bytes,
     if len(blob) < at:
         raise ClipFormatError(f"chunk {index}: truncated: the sizes of its frames need {at} bytes, the payload has "
                               f"{len(blob)}", offset=base)
-    frames = []
+    frames, view = [], memoryview(blob)
     for k, size in enumerate(np.frombuffer(blob, "<u4", count=count - 1, offset=1).tolist() + [None]):
         end = len(blob) if size is None else at + size
         if end > len(blob):
             raise ClipFormatError(f"chunk {index}: frame {k} of {size} bytes at {at} runs past the payload's "
                                   f"{len(blob)} bytes", offset=base + 1 + 4 * k)
-        frames.append((blob[at:end], base + at))
+        frames.append((view[at:end], base + at))
         at = end
     return frames
 
 
-def _decompress(dctx: zstandard.ZstdDecompressor, frame: tuple[bytes, int], expected: int, index: int,
+def _decompress(dctx: zstandard.ZstdDecompressor, frame: tuple[memoryview, int], expected: int, index: int,
                 what: str) -> bytes:
     """The ``expected`` bytes one zstd ``frame`` (bytes, offset) of chunk ``index`` must hold,
     or a :class:`ClipFormatError` at its offset."""

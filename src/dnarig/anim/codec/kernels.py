@@ -17,6 +17,8 @@ from numba import njit
 ORDERS = (0, 1, 2)
 #: what a reference curve's residual is multiplied by (index in ``orders >> 2``)
 WEIGHTS = (1.0, -1.0, 2.0, -2.0, 0.5, -0.5)
+#: bits a second reference must save over a chunk (what its entry in the plan costs, about)
+SECOND_BITS = 64
 #: ``refs`` entry of a curve predicted from its own history only
 NO_REF = 0xFFFF
 #: a curve's reference is one of this many curves either side of it (all of a 61-channel take)
@@ -98,7 +100,7 @@ def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
 
 @njit(cache=True, nogil=True, fastmath=True)
 def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, orders: np.ndarray,
-               refs: np.ndarray) -> None:
+               refs: np.ndarray, seconds: np.ndarray) -> None:
     """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
     prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
     decoded before it (curves of a face move together: left and right, jaw and mouth), among the
@@ -159,23 +161,80 @@ def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, 
                 cost = _bits(f, u)
                 if cost < key[k]:
                     key[k], refs[k], orders[k] = cost, c, 1 | (v << 2)
+    seconds[:] = NO_REF
+    if weighted:
+        _plan_seconds(e1, g, norm, key, perm, orders, refs, seconds, stride)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _plan_seconds(e1: np.ndarray, g: np.ndarray, norm: np.ndarray, key: np.ndarray, perm: np.ndarray,
+                  orders: np.ndarray, refs: np.ndarray, seconds: np.ndarray, stride: int) -> None:
+    """Second references: for each curve with a reference, the curve decoded before it whose
+    order-1 residual, weighted (the slope's nearest of :data:`WEIGHTS`), takes most off what the
+    first leaves, if that saves more than :data:`SECOND_BITS` over the chunk (the sampled
+    costs ``key`` and residuals ``e1``, ``g`` its float64 copy, ``norm`` its squares, of
+    :func:`plan_chunk`)."""
+    C, m = e1.shape
+    left = np.empty(m, np.uint32)
+    lf = np.empty(m, np.float64)
+    h = np.empty(m, np.uint32)
+    f = np.empty(m, np.float32)
+    u = f.view(np.uint32)
+    margin = np.uint64(max(1, SECOND_BITS // stride))
+    for i in range(C):
+        c = perm[i]
+        d = refs[c]
+        if d == NO_REF:
+            continue
+        w1 = (orders[c] >> 2) & 7
+        for j in range(m):
+            left[j] = e1[c, j] - _weighted(e1[d, j], w1)
+            lf[j] = float(np.int32(left[j]))
+        best, best_cost = -1, key[c]
+        for a in range(i):
+            d2 = perm[a]
+            if d2 == d or norm[d2] == 0:
+                continue
+            dot = 0.0
+            for j in range(m):
+                dot += lf[j] * g[d2, j]
+            slope = dot / norm[d2]
+            w = 0
+            for v in range(1, len(WEIGHTS)):
+                if abs(slope - WEIGHTS[v]) < abs(slope - WEIGHTS[w]):
+                    w = v
+            if abs(slope) < 0.25:      # too weak to pay
+                continue
+            for j in range(m):
+                h[j] = _weighted(e1[d2, j], w)
+            for j in range(m):
+                f[j] = np.float32(np.int32(_zigzag(np.uint32(left[j] - h[j]))))
+            cost = _bits(f, u)
+            if cost + margin < best_cost:
+                best, best_cost, best_w = d2, cost, w
+        if best >= 0:
+            seconds[c] = best
+            orders[c] = (orders[c] & 0x1F) | (best_w << 5)
 
 
 @njit(cache=True, nogil=True)
-def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, z: np.ndarray) -> None:
+def encode_chunk(ints: np.ndarray, perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, seconds: np.ndarray,
+                 z: np.ndarray) -> None:
     """Residuals of one chunk ``ints`` ``(C, n)`` uint32 as planned by :func:`plan_chunk`, into
     ``z`` ``(C * n,)`` uint32: curves in decoding order, each value's zigzag residual."""
     C, n = ints.shape
     own, other = np.empty(n, np.uint32), np.empty(n, np.uint32)
     for i in range(C):
         c = perm[i]
-        k, w = orders[c] & 3, orders[c] >> 2
+        k = orders[c] & 3
         _own_residuals(ints[c], k, own)
-        if refs[c] != NO_REF:
-            _own_residuals(ints[refs[c]], k, other)
-            _weigh(other, w)
-            for t in range(n):
-                own[t] -= other[t]
+        for which in range(2):
+            d, w = (refs[c], (orders[c] >> 2) & 7) if which == 0 else (seconds[c], orders[c] >> 5)
+            if d != NO_REF:
+                _own_residuals(ints[d], k, other)
+                _weigh(other, w)
+                for t in range(n):
+                    own[t] -= other[t]
         for t in range(n):
             z[i * n + t] = _zigzag(own[t])
 
@@ -228,12 +287,13 @@ def count_escapes(codes: np.ndarray) -> int:
 
 
 #: what :func:`plan_problem` finds wrong with a chunk's plan (index 0: nothing)
-PLAN_PROBLEMS = ("", "the decoding order is not a permutation of its curves", "a prediction order is not 0, 1 or 2",
+PLAN_PROBLEMS = ("", "the decoding order is not a permutation of its curves",
+                 "a prediction order is not 0, 1 or 2, or a weight not one of the 6",
                  "a reference curve is not decoded before the curve it predicts")
 
 
 @njit(cache=True, nogil=True)
-def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> int:
+def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, seconds: np.ndarray) -> int:
     """Index into :data:`PLAN_PROBLEMS` of what is wrong with a chunk's plan (``perm``,
     ``orders``, ``refs``, each ``(C,)``, as :func:`plan_chunk` writes them), 0 when it decodes."""
     C = perm.size
@@ -243,10 +303,12 @@ def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray) -> int:
             return 1
         position[perm[i]] = i
     for c in range(C):
-        if orders[c] & 3 == 3 or orders[c] >> 2 >= len(WEIGHTS):
+        if orders[c] & 3 == 3 or (orders[c] >> 2) & 7 >= len(WEIGHTS) or orders[c] >> 5 >= len(WEIGHTS):
             return 2
-        if refs[c] != NO_REF and (refs[c] >= C or position[refs[c]] >= position[c]):
-            return 3
+        for which in range(2):
+            d = refs[c] if which == 0 else seconds[c]
+            if d != NO_REF and (d >= C or position[d] >= position[c]):
+                return 3
     return 0
 
 
@@ -293,16 +355,17 @@ def split_planes(z: np.ndarray, planes: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
-def unpack_planes(planes: np.ndarray, z: np.ndarray) -> None:
-    """Four byte planes ``planes`` ``(4, T)`` uint8 of zigzag residuals -> ``z[:T]`` uint32, unzigzagged."""
-    for t in range(planes.shape[1]):
-        z[t] = _unzigzag(np.uint32(planes[0, t]) | (np.uint32(planes[1, t]) << np.uint32(8))
-                         | (np.uint32(planes[2, t]) << np.uint32(16)) | (np.uint32(planes[3, t]) << np.uint32(24)))
+def unpack_planes(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, z: np.ndarray) -> None:
+    """The four byte planes ``p0`` (low bytes) to ``p3``, each ``(T,)`` uint8, of zigzag
+    residuals -> ``z[:T]`` uint32, unzigzagged."""
+    for t in range(p0.size):
+        z[t] = _unzigzag(np.uint32(p0[t]) | (np.uint32(p1[t]) << np.uint32(8)) | (np.uint32(p2[t]) << np.uint32(16))
+                         | (np.uint32(p3[t]) << np.uint32(24)))
 
 
 @njit(cache=True, nogil=True)
-def decode_chunk(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, steps: np.ndarray, columns: np.ndarray,
-                 ints: np.ndarray, out: np.ndarray) -> None:
+def decode_chunk(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, seconds: np.ndarray, steps: np.ndarray,
+                 columns: np.ndarray, ints: np.ndarray, out: np.ndarray) -> None:
     """Inverse of :func:`encode_chunk`: the residuals ``ints`` ``(C, n)`` uint32 (rows in
     decoding order, unzigzagged by :func:`unpack_pairs` or :func:`unpack_planes`) and a checked
     plan (``perm`` a permutation, every reference decoded before its curve) -> in place, the
@@ -317,21 +380,17 @@ def decode_chunk(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, steps: 
     r = np.empty(n, np.uint32)
     for i in range(C):
         c = perm[i]
-        k, w = orders[c] & 3, orders[c] >> 2
-        d = refs[c]
+        k = orders[c] & 3
         x = ints[i]
-        if d != NO_REF:
-            _own_residuals(ints[position[d]], k, r)
-            _weigh(r, w)
-            for t in range(n):
-                x[t] += r[t]
+        for which in range(2):
+            d, w = (refs[c], (orders[c] >> 2) & 7) if which == 0 else (seconds[c], orders[c] >> 5)
+            if d != NO_REF:
+                _own_residuals(ints[position[d]], k, r)
+                _weigh(r, w)
+                for t in range(n):
+                    x[t] += r[t]
         j = columns[c]
-        if steps[c] == 0.0:
-            _integrate(x, k)
-            for t in range(n):
-                bits[t, j] = _float_bits(x[t])
-        else:
-            _integrate_scaled(x, k, steps[c], out[:, j])
+        _integrate_out(x, k, steps[c], out[:, j], bits[:, j])
 
 
 @njit(cache=True, nogil=True)
@@ -374,39 +433,25 @@ def _weigh(r: np.ndarray, w: int) -> None:
 
 
 @njit(cache=True, nogil=True)
-def _integrate(x: np.ndarray, k: int) -> None:
-    """In place, own residuals of order ``k`` -> the integers they predict."""
+def _integrate_out(x: np.ndarray, k: int, step: float, out: np.ndarray, bits: np.ndarray) -> None:
+    """In place, own residuals ``x`` of order ``k`` -> the integers they predict, each written
+    out as it comes: ``bits[t]`` = its float bits when ``step`` is 0 (``bits`` the uint32 view
+    of ``out``), else ``out[t] = float32(int32(x[t]) * step)``."""
     n = x.size
-    if k == 1:
-        for t in range(1, n):
-            x[t] += x[t - 1]
-    elif k == 2:
-        if n > 1:
-            x[1] += np.uint32(2) * x[0]
-        for t in range(2, n):
-            x[t] += np.uint32(2) * x[t - 1] - x[t - 2]
-
-
-@njit(cache=True, nogil=True)
-def _integrate_scaled(x: np.ndarray, k: int, step: float, out: np.ndarray) -> None:
-    """:func:`_integrate`, fused with writing ``out[t] = float32(int32(x[t]) * step)``."""
-    n = x.size
-    if k == 0:
-        for t in range(n):
-            out[t] = np.float32(float(np.int32(x[t])) * step)
-    elif k == 1:
-        acc = np.uint32(0)
-        for t in range(n):
-            acc += x[t]
-            x[t] = acc
-            out[t] = np.float32(float(np.int32(acc)) * step)
-    else:
-        a, b = np.uint32(0), np.uint32(0)   # the two previous integers
-        for t in range(n):
+    a, b = np.uint32(0), np.uint32(0)   # the two previous integers
+    for t in range(n):
+        if k == 0:
+            v = x[t]
+        elif k == 1:
+            v = x[t] + a
+        else:
             v = x[t] + np.uint32(2) * a - b
-            x[t] = v
+        x[t] = v
+        if step == 0.0:
+            bits[t] = _float_bits(v)
+        else:
             out[t] = np.float32(float(np.int32(v)) * step)
-            a, b = v, a
+        a, b = v, a
 
 
 @njit(cache=True, nogil=True)
