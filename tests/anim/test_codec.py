@@ -5,12 +5,13 @@ plans and random access."""
 from __future__ import annotations
 
 import dataclasses
+import tracemalloc
 import struct
 
 import numpy as np
 import pytest
 import zstandard
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -170,8 +171,52 @@ def test_pair_bytes_and_their_escapes_must_agree() -> None:
     more[7 * C + int(np.flatnonzero(codes == 0)[0])] = 255      # two more escapes than the chunk holds
     with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to \d+ bytes"):
         decode_curves(dataclasses.replace(enc, chunks=(payload(PAIRS, [bytes(more), escapes]),)))
+    huge = struct.pack("<IB", 0xFD2FB528, 0xE0) + struct.pack("<Q", 1 << 40) + b"\x01\x00\x00"   # zstd: 1 TiB
+    assert zstandard.frame_content_size(huge) == 1 << 40
+    with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes .*its header declares 1099511627776 bytes"):
+        decode_curves(dataclasses.replace(enc, chunks=(blob[:5 + len(frames(blob, 2)[0])] + huge,)))
     for wrong, message in ((bytes([2]) + blob[1:], "does not start with layout"),
                            (blob[:1] + struct.pack("<I", len(blob)) + blob[5:], "runs past the payload"),
                            (blob[:3], "truncated")):
         with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
             decode_curves(dataclasses.replace(enc, chunks=(wrong,)))
+
+
+@pytest.fixture(scope="module")
+def coded_take() -> dict:
+    _, take = llf_take()
+    return {error: encode_curves(take[:96], error, chunk_frames=48) for error in (0.0, 1e-3)}
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(error=st.sampled_from([0.0, 1e-3]), chunk=st.integers(0, 1),
+       edits=st.lists(st.tuples(st.sampled_from(["flip", "set", "cut", "insert"]), st.integers(0, 2**31),
+                                st.integers(0, 255)), min_size=1, max_size=3))
+def test_mutated_payloads_decode_or_raise_clip_format_errors(coded_take, error, chunk, edits) -> None:
+    """Below the container's CRCs: a mutated chunk payload (layout byte, frame sizes, zstd
+    frames, plan, pair bytes, escapes) decodes to something or raises ClipFormatError naming
+    the chunk, never another exception, and allocates little."""
+    enc = coded_take[error]
+    data = bytearray(enc.chunks[chunk])
+    for op, at, byte in edits:
+        at %= len(data) + 1
+        if op == "flip" and at < len(data):
+            data[at] ^= 1 << (byte % 8)
+        elif op == "set" and at < len(data):
+            data[at] = byte
+        elif op == "cut":
+            del data[at:]
+        elif op == "insert":
+            data[at:at] = bytes([byte])
+    chunks = list(enc.chunks)
+    chunks[chunk] = bytes(data)
+    bad = dataclasses.replace(enc, chunks=tuple(chunks))
+    tracemalloc.start()
+    try:
+        assert decode_curves(bad, 48 * chunk, 48 * chunk + 48).shape == (48, 61)
+    except ClipFormatError as exc:
+        assert f"chunk {chunk}: " in str(exc)
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    assert peak < (1 << 20)                          # a chunk of 48 x 61 values is 12 kB

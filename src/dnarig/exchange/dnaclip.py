@@ -1,14 +1,14 @@
 """``.dnaclip``: a packed animation clip (named float32 curves, lossless or within a bound),
 with random access to any frame or window.
 
-Layout, version 2 (all numbers little-endian)
+Layout, version 3 (all numbers little-endian)
 ---------------------------------------------
 
 ====== ===================== ===============================================================
 offset size                  field
 ====== ===================== ===============================================================
 0      8                     magic ``b"DNACLIP\\0"``
-8      2                     format version, u16 (2)
+8      2                     format version, u16 (3)
 10     2                     flags, u16 (0; reserved)
 12     8                     fps, f64 (positive, finite)
 20     8                     error bound ``E``, f64 (0 = lossless)
@@ -27,13 +27,26 @@ offset size                  field
 ...    ...                   the ``K`` chunk payloads, back to back, ending the file
 ====== ===================== ===============================================================
 
-Chunk ``i`` holds frames ``i N`` to ``min((i + 1) N, F)``; its payload is one zstd frame
-(empty when every curve is constant) of, for the ``n`` non-constant curves: their decoding
-order (``n`` u16 curve positions among the non-constant curves), their prediction orders
-(``n`` u8, 0 to 2), their reference curves (``n`` u16, 0xFFFF for none), then the residual
-byte planes (see :mod:`dnarig.anim.codec.curves` for the coding). Decoding frame ``k`` reads
-the header and chunk ``k // N`` only. Version 1 (no decoding order or references) is no longer
-read: no version-1 files were kept.
+Chunk ``i`` holds frames ``i N`` to ``min((i + 1) N, F)``, ``m`` frames; its payload is
+empty when every curve is constant. Else, for its ``n`` non-constant curves (``T = n m``
+residuals): a layout byte (0 = planes, 1 = pairs), the sizes (u32) of all its zstd frames but
+the last, then the frames:
+
+* planes (5 frames): the plan; then the four byte planes of the ``T`` zigzag residuals, one
+  frame each, low bytes first;
+* pairs (2 frames): the plan and then ``ceil(T / 2)`` pair bytes; the four byte planes of the
+  escaped residuals (less 15), ``4 e`` bytes for the ``e`` escapes the pair bytes call for.
+  Pair byte ``j`` holds residuals ``2 j`` and ``2 j + 1`` (``a``, ``b``; a missing last one is
+  0): ``15 a + b`` when both are below 15, ``225 + a`` when ``b`` escapes, ``240 + b`` when
+  ``a`` escapes, 255 when both do (in that order in the escapes).
+
+The plan is ``7 n`` bytes: the decoding order (``n`` u16 curve positions among the
+non-constant curves), the prediction of each (``n`` u8: bits 0-1 the order, 0 to 2; bits 2-4
+and 5-7 the weights of its reference and second reference, indices into 1, -1, 2, -2, 1/2,
+-1/2), its reference and its second reference (``n`` u16 each, 0xFFFF for none). Residuals are
+curve after curve in decoding order, frame after frame (see :mod:`dnarig.anim.codec.curves`
+for the coding). Decoding frame ``k`` reads the header and chunk ``k // N`` only. Versions 1
+and 2 are no longer read: no files of theirs were kept.
 
 Every problem with a file (truncated, corrupt, wrong magic or version, inconsistent tables)
 raises :class:`~dnarig.errors.ClipFormatError` (a :class:`~dnarig.errors.ClipError`) naming

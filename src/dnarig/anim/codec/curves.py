@@ -5,18 +5,23 @@ How a clip is coded
 -------------------
 * Each curve gets a **mode**: ``CONSTANT`` (one float32 for every frame: exactly equal values
   when lossless, or a range within ``2 * error``), ``LOSSLESS`` (the float32 bits as ordered
-  integers) or ``LATTICE`` (integers ``k`` with value ``float32(k * step)``, ``step`` just under
-  ``2 * error``, the nearest lattice point, so that ``|decoded - original| <= error``; bounded
+  integers) or ``LATTICE`` (integers ``k`` with value ``float32(k * step)``, ``step`` a float32
+  just under ``2 * error``, the nearest lattice point, so that ``|decoded - original| <= error``; bounded
   error only; a curve the lattice cannot hold, such as one with a NaN, falls back to ``LOSSLESS``).
 * The frames are cut into **chunks** of ``chunk_frames`` (the last may be shorter). In a chunk,
-  every non-constant curve is predicted either from its own history (order 0: none, 1: previous
-  value, 2: linear extrapolation) or, when that is cheaper, from a **reference curve** decoded
-  before it: its order-1 residual less the reference's (a face's curves move together: left
-  and right sides, jaw and mouth). The references and the decoding order are a minimum
-  spanning tree over the curves (:func:`kernels.plan_chunk`). The exact integer residuals
-  (mod 2**32, zigzagged) are stored as four byte planes; the chunk's plan (decoding order,
-  orders, references) and the planes are one zstd frame. A chunk uses no history from before
-  it, so frame ``k`` decodes from one chunk, forwards or backwards alike.
+  every non-constant curve is predicted from its own history (order 0: none, 1: previous
+  value, 2: linear extrapolation) or, when that is cheaper, from **reference curves** decoded
+  before it: its order-1 residual less a weighted order-1 residual (weight 1, -1, 2, -2, 1/2 or
+  -1/2: a face's curves move together, mirrored or at another scale: left and right sides,
+  jaw and mouth) of one reference, and of a second one where that pays. The first references
+  and the decoding order are a minimum spanning tree over the curves
+  (:func:`kernels.plan_chunk`). The exact integer residuals (mod 2**32) are zigzagged and laid
+  out by what they are: a lattice curve's are mostly small, so two below 15 share a **pair
+  byte** and the others escape to their own byte planes (zstd level 9); a chunk where more
+  than half escape (lossless curves: large residuals) goes as four byte planes instead, a
+  zstd frame each (level 6). The chunk's plan (decoding order, orders and
+  weights, references) leads its first frame. A chunk uses no history from before it, so
+  frame ``k`` decodes from one chunk, forwards or backwards alike.
 """
 
 from __future__ import annotations
@@ -71,9 +76,10 @@ class EncodedCurves:
 
     ``modes`` ``(curves,)`` uint8 (:data:`MODES`), ``constants`` ``(curves,)`` float32 (the
     value of ``CONSTANT`` curves, 0 elsewhere), ``steps`` ``(curves,)`` float64 (the lattice
-    step of ``LATTICE`` curves, 0 elsewhere), ``chunks``: one ``bytes`` per chunk (one zstd frame of
-    the plan of its coded curves, :data:`PLAN_BYTES` each, then their residual planes; empty
-    when every curve is constant);
+    step of ``LATTICE`` curves, a float32, 0 elsewhere), ``chunks``: one ``bytes`` per chunk
+    (its layout byte, frame sizes and zstd frames: the plan of its coded curves,
+    :data:`PLAN_BYTES` each, then their residuals as pair bytes and escapes or as byte planes,
+    see :mod:`dnarig.exchange.dnaclip`; empty when every curve is constant);
     ``chunk_offsets`` ``(chunks,)`` int64, where each chunk sits in its file (for errors)."""
 
     frame_count: int
@@ -245,8 +251,10 @@ def _decompress(dctx: zstandard.ZstdDecompressor, frame: tuple[memoryview, int],
     """The ``expected`` bytes one zstd ``frame`` (bytes, offset) of chunk ``index`` must hold,
     or a :class:`ClipFormatError` at its offset."""
     frame, offset = frame
-    try:
-        body = dctx.decompress(frame, max_output_size=max(expected, 1))
+    try:        # zstd allocates what a frame header declares, whatever max_output_size says
+        declared = zstandard.frame_content_size(frame)
+        body = f"its header declares {declared} bytes" if declared > expected else \
+            dctx.decompress(frame, max_output_size=max(expected, 1))
     except zstandard.ZstdError as exc:
         body = str(exc)
     if isinstance(body, str) or len(body) != expected:

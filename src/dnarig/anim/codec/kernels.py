@@ -1,11 +1,12 @@
-"""The codec's per-value loops (numba): float32 bits <-> ordered integers, the per-chunk
-prediction plan (own history or a reference curve), its exact integer residuals, and the
-bounded-error lattice choice.
+"""The codec's per-value loops (numba): float32 bits <-> ordered integers, curve ranges and the
+bounded-error lattice choice, the per-chunk prediction plan (own history or weighted
+reference curves), its exact integer residuals, and their layouts (pair bytes and escapes,
+or byte planes).
 
 All integer arithmetic is modulo 2**32 (``uint32``), so every residual is exactly invertible
-whatever the input bits (NaN payloads, infinities, -0.0, subnormals). A chunk's values are
-stored curve-major as four byte planes (all low bytes, then all second bytes, ...), which is
-what zstd compresses best; the decoder reads the planes directly.
+whatever the input bits (NaN payloads, infinities, -0.0, subnormals); the weights 1/2 and
+-1/2 halve by an arithmetic shift (rounding down), the same in the encoder and decoder. A
+chunk's residuals are curve-major, in decoding order.
 """
 
 from __future__ import annotations
@@ -102,14 +103,18 @@ def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
 def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, orders: np.ndarray,
                refs: np.ndarray, seconds: np.ndarray) -> None:
     """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
-    prediction of order 0, 1 or 2 alone, or its order-1 residual less that of a reference curve
-    decoded before it (curves of a face move together: left and right, jaw and mouth), among the
-    :data:`REF_WINDOW` curves either side of it (which keeps the plan linear in the curves). The cost
-    of each choice is the zigzag bit count of its residuals over every ``stride``-th frame;
-    Prim's minimum spanning tree over the curves (the root standing for "no reference") picks
-    the references, and its visiting order is the decoding order. Outputs ``perm`` ``(C,)``
-    uint16 (the decoding order), ``orders`` ``(C,)`` uint8 and ``refs`` ``(C,)`` uint16
-    (:data:`NO_REF` or the reference curve), both indexed by curve."""
+    prediction of order 0, 1 or 2 alone, or its order-1 residual less a weighted one of a
+    reference curve decoded before it (curves of a face move together: left and right, jaw and
+    mouth), among the :data:`REF_WINDOW` curves either side of it (which keeps the plan linear
+    in the curves). The cost of each choice is the zigzag bit count of its residuals over every
+    ``stride``-th frame; Prim's minimum spanning tree over the curves (the root standing for "no
+    reference") picks the references, and its visiting order is the decoding order. With
+    ``weighted`` (lattice curves), the weight is 1 or the one of :data:`WEIGHTS` nearest the
+    least-squares slope, whichever costs less, and :func:`_plan_seconds` adds second
+    references (else every weight is 1 and there are none). Outputs ``perm`` ``(C,)`` uint16
+    (the decoding order), ``orders`` ``(C,)`` uint8 (bits 0-1 the order, 2-4 and 5-7 the
+    weight indices), ``refs`` and ``seconds`` ``(C,)`` uint16 (:data:`NO_REF` or the curve),
+    all but ``perm`` indexed by curve."""
     C, n = ints.shape
     m = (n + stride - 1) // stride
     e1 = np.empty((C, m), np.uint32)
@@ -169,11 +174,11 @@ def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, 
 @njit(cache=True, nogil=True, fastmath=True)
 def _plan_seconds(e1: np.ndarray, g: np.ndarray, norm: np.ndarray, key: np.ndarray, perm: np.ndarray,
                   orders: np.ndarray, refs: np.ndarray, seconds: np.ndarray, stride: int) -> None:
-    """Second references: for each curve with a reference, the curve decoded before it whose
-    order-1 residual, weighted (the slope's nearest of :data:`WEIGHTS`), takes most off what the
-    first leaves, if that saves more than :data:`SECOND_BITS` over the chunk (the sampled
-    costs ``key`` and residuals ``e1``, ``g`` its float64 copy, ``norm`` its squares, of
-    :func:`plan_chunk`)."""
+    """Second references: for each curve with a reference, the curve decoded before it (within
+    :data:`REF_WINDOW` of it, as the first) whose order-1 residual, weighted (the slope's nearest
+    of :data:`WEIGHTS`), takes most off what the first leaves, if that saves more than
+    :data:`SECOND_BITS` over the chunk (from :func:`plan_chunk`'s sampled costs ``key`` and
+    residuals ``e1``, ``g`` their float64 copy, ``norm`` their sums of squares)."""
     C, m = e1.shape
     left = np.empty(m, np.uint32)
     lf = np.empty(m, np.float64)
@@ -181,6 +186,9 @@ def _plan_seconds(e1: np.ndarray, g: np.ndarray, norm: np.ndarray, key: np.ndarr
     f = np.empty(m, np.float32)
     u = f.view(np.uint32)
     margin = np.uint64(max(1, SECOND_BITS // stride))
+    position = np.empty(C, np.int64)
+    for i in range(C):
+        position[perm[i]] = i
     for i in range(C):
         c = perm[i]
         d = refs[c]
@@ -190,10 +198,9 @@ def _plan_seconds(e1: np.ndarray, g: np.ndarray, norm: np.ndarray, key: np.ndarr
         for j in range(m):
             left[j] = e1[c, j] - _weighted(e1[d, j], w1)
             lf[j] = float(np.int32(left[j]))
-        best, best_cost = -1, key[c]
-        for a in range(i):
-            d2 = perm[a]
-            if d2 == d or norm[d2] == 0:
+        best, best_cost, best_w = -1, key[c], 0
+        for d2 in range(max(0, c - REF_WINDOW), min(C, c + REF_WINDOW + 1)):
+            if position[d2] >= i or d2 == d or norm[d2] == 0:
                 continue
             dot = 0.0
             for j in range(m):
