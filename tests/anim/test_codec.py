@@ -131,8 +131,8 @@ def payload(layout: int, parts: list[bytes]) -> bytes:
 
 @pytest.mark.parametrize("edit, message", [
     (lambda perm, orders, refs: perm.__setitem__(1, perm[0]), "not a permutation"),
-    (lambda perm, orders, refs: orders.__setitem__(0, 3), "not 0, 1 or 2"),
-    (lambda perm, orders, refs: orders.__setitem__(0, 1 | 6 << 2), "not 0, 1 or 2"),       # weight 6 of 0-5
+    (lambda perm, orders, refs: orders.__setitem__(0, 1 | 6 << 2), "weight is not one of the 6"),   # 0 to 5
+    (lambda perm, orders, refs: orders.__setitem__(0, 1 | 7 << 5), "weight is not one of the 6"),
     (lambda perm, orders, refs: refs.__setitem__(perm[0], perm[1]), "not decoded before"),
 ])
 def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:

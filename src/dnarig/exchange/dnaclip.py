@@ -41,7 +41,7 @@ the last, then the frames:
   ``a`` escapes, 255 when both do (in that order in the escapes).
 
 The plan is ``7 n`` bytes: the decoding order (``n`` u16 curve positions among the
-non-constant curves), the prediction of each (``n`` u8: bits 0-1 the order, 0 to 2; bits 2-4
+non-constant curves), the prediction of each (``n`` u8: bits 0-1 the order, 0 to 3; bits 2-4
 and 5-7 the weights of its reference and second reference, indices into 1, -1, 2, -2, 1/2,
 -1/2), its reference and its second reference (``n`` u16 each, 0xFFFF for none). Residuals are
 curve after curve in decoding order, frame after frame (see :mod:`dnarig.anim.codec.curves`

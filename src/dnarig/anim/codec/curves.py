@@ -10,7 +10,7 @@ How a clip is coded
   error only; a curve the lattice cannot hold, such as one with a NaN, falls back to ``LOSSLESS``).
 * The frames are cut into **chunks** of ``chunk_frames`` (the last may be shorter). In a chunk,
   every non-constant curve is predicted from its own history (order 0: none, 1: previous
-  value, 2: linear extrapolation) or, when that is cheaper, from **reference curves** decoded
+  value, 2: linear extrapolation, 3: the previous value plus half the last step) or, when that is cheaper, from **reference curves** decoded
   before it: its order-1 residual less a weighted order-1 residual (weight 1, -1, 2, -2, 1/2 or
   -1/2: a face's curves move together, mirrored or at another scale: left and right sides,
   jaw and mouth) of one reference, and of a second one where that pays. The first references

@@ -14,8 +14,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: prediction orders: 0 = the value itself, 1 = previous value, 2 = linear extrapolation
-ORDERS = (0, 1, 2)
+#: prediction orders: 0 = the value itself, 1 = previous value, 2 = linear extrapolation, 3 = half
+#: of it (the previous value plus half the last step, rounded down)
+ORDERS = (0, 1, 2, 3)
 #: what a reference curve's residual is multiplied by (index in ``orders >> 2``)
 WEIGHTS = (1.0, -1.0, 2.0, -2.0, 0.5, -0.5)
 #: bits a second reference must save over a chunk (what its entry in the plan costs, about)
@@ -62,7 +63,8 @@ def _bit_length(z: np.uint32) -> np.uint64:
 
 @njit(cache=True, nogil=True)
 def _own_residual(x: np.ndarray, t: int, order: int) -> np.uint32:
-    """``x[t]`` less its prediction of ``order`` from ``x[t-1]``, ``x[t-2]`` (0 before the chunk)."""
+    """``x[t]`` less its prediction of ``order`` (:data:`ORDERS`) from ``x[t-1]``, ``x[t-2]`` (0
+    before the chunk)."""
     v = x[t]
     if order == 0:
         return v
@@ -70,7 +72,15 @@ def _own_residual(x: np.ndarray, t: int, order: int) -> np.uint32:
     if order == 1:
         return np.uint32(v - p1)
     p2 = x[t - 2] if t >= 2 else np.uint32(0)
-    return np.uint32(v - np.uint32(2) * p1 + p2)
+    if order == 2:
+        return np.uint32(v - np.uint32(2) * p1 + p2)
+    return np.uint32(v - p1 - _half(p1 - p2))
+
+
+@njit(cache=True, nogil=True)
+def _half(d: np.uint32) -> np.uint32:
+    """Half of ``d`` as int32, rounded down (an arithmetic shift), as uint32."""
+    return np.uint32(np.int32(d) >> 1)
 
 
 @njit(cache=True, nogil=True)
@@ -103,7 +113,7 @@ def _bits(f: np.ndarray, u: np.ndarray) -> np.uint64:
 def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, orders: np.ndarray,
                refs: np.ndarray, seconds: np.ndarray) -> None:
     """Choose how each curve of a chunk ``ints`` ``(C, n)`` uint32 is predicted: its own
-    prediction of order 0, 1 or 2 alone, or its order-1 residual less a weighted one of a
+    prediction of an order of :data:`ORDERS` alone, or its order-1 residual less a weighted one of a
     reference curve decoded before it (curves of a face move together: left and right, jaw and
     mouth), among the :data:`REF_WINDOW` curves either side of it (which keeps the plan linear
     in the curves). The cost of each choice is the zigzag bit count of its residuals over every
@@ -126,7 +136,7 @@ def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, 
     h = np.empty(m, np.uint32)
     for c in range(C):
         best, best_cost = 0, np.uint64(0)
-        for k in range(3):
+        for k in range(4):
             for j in range(m):
                 f[j] = np.float32(np.int32(_zigzag(_own_residual(ints[c], j * stride, k))))
             cost = _bits(f, u)
@@ -295,7 +305,7 @@ def count_escapes(codes: np.ndarray) -> int:
 
 #: what :func:`plan_problem` finds wrong with a chunk's plan (index 0: nothing)
 PLAN_PROBLEMS = ("", "the decoding order is not a permutation of its curves",
-                 "a prediction order is not 0, 1 or 2, or a weight not one of the 6",
+                 "a reference's weight is not one of the 6",
                  "a reference curve is not decoded before the curve it predicts")
 
 
@@ -310,7 +320,7 @@ def plan_problem(perm: np.ndarray, orders: np.ndarray, refs: np.ndarray, seconds
             return 1
         position[perm[i]] = i
     for c in range(C):
-        if orders[c] & 3 == 3 or (orders[c] >> 2) & 7 >= len(WEIGHTS) or orders[c] >> 5 >= len(WEIGHTS):
+        if (orders[c] >> 2) & 7 >= len(WEIGHTS) or orders[c] >> 5 >= len(WEIGHTS):
             return 2
         for which in range(2):
             d = refs[c] if which == 0 else seconds[c]
@@ -412,10 +422,16 @@ def _own_residuals(y: np.ndarray, k: int, r: np.ndarray) -> None:
         for t in range(1, n):
             r[t] = y[t] - y[t - 1]
         return
+    if k == 2:
+        if n > 1:
+            r[1] = y[1] - np.uint32(2) * y[0]
+        for t in range(2, n):
+            r[t] = y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
+        return
     if n > 1:
-        r[1] = y[1] - np.uint32(2) * y[0]
+        r[1] = y[1] - y[0] - _half(y[0])
     for t in range(2, n):
-        r[t] = y[t] - np.uint32(2) * y[t - 1] + y[t - 2]
+        r[t] = y[t] - y[t - 1] - _half(y[t - 1] - y[t - 2])
 
 
 @njit(cache=True, nogil=True)
@@ -451,8 +467,10 @@ def _integrate_out(x: np.ndarray, k: int, step: float, out: np.ndarray, bits: np
             v = x[t]
         elif k == 1:
             v = x[t] + a
-        else:
+        elif k == 2:
             v = x[t] + np.uint32(2) * a - b
+        else:
+            v = x[t] + a + _half(a - b)
         x[t] = v
         if step == 0.0:
             bits[t] = _float_bits(v)
