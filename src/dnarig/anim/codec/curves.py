@@ -193,7 +193,7 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
     base = 0 if enc.chunk_offsets is None else int(enc.chunk_offsets[index])
     C = len(coded)
     if C < enc.curve_count:
-        out[:] = enc.constants
+        kernels.fill_constants(enc.constants, coded, out)
     if C == 0:
         return
     layout = blob[0] if blob else -1
