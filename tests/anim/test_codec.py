@@ -140,14 +140,14 @@ def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
     _, take = llf_take()
     enc = encode_curves(take, 0.0)
     assert enc.chunks[0][0] == PLANES              # lossless residuals are large: byte planes
-    parts = [zstandard.ZstdDecompressor().decompress(f) for f in frames(enc.chunks[0], 5)]
-    C = len(enc.coded)
-    assert len(parts[0]) == 7 * C and all(len(p) == C * take.shape[0] for p in parts[1:])
+    parts = [zstandard.ZstdDecompressor().decompress(f) for f in frames(enc.chunks[0], 4)]
+    C, T = len(enc.coded), len(enc.coded) * take.shape[0]
+    assert len(parts[0]) == 7 * C + T and all(len(p) == T for p in parts[1:])
     perm = np.frombuffer(parts[0], "<u2", count=C).copy()
     orders = np.frombuffer(parts[0], np.uint8, count=C, offset=2 * C).copy()
     refs = np.frombuffer(parts[0], "<u2", count=C, offset=3 * C).copy()
     edit(perm, orders, refs)
-    plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + parts[0][5 * C:]     # then second references
+    plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + parts[0][5 * C:]  # + seconds, top plane
     bad = dataclasses.replace(enc, chunks=(payload(PLANES, [plan, *parts[1:]]),))
     with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
         decode_curves(bad)

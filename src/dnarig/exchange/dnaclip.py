@@ -32,8 +32,8 @@ empty when every curve is constant. Else, for its ``n`` non-constant curves (``T
 residuals): a layout byte (0 = planes, 1 = pairs), the sizes (u32) of all its zstd frames but
 the last, then the frames:
 
-* planes (5 frames): the plan; then the four byte planes of the ``T`` zigzag residuals, one
-  frame each, low bytes first;
+* planes (4 frames): the plan and the top byte plane of the ``T`` zigzag residuals; then
+  their other three byte planes, one frame each, high to low;
 * pairs (2 frames): the plan and then ``ceil(T / 2)`` pair bytes; the four byte planes of the
   escaped residuals (less 15), ``4 e`` bytes for the ``e`` escapes the pair bytes call for.
   Pair byte ``j`` holds residuals ``2 j`` and ``2 j + 1`` (``a``, ``b``; a missing last one is

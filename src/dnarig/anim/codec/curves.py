@@ -10,18 +10,19 @@ How a clip is coded
   error only; a curve the lattice cannot hold, such as one with a NaN, falls back to ``LOSSLESS``).
 * The frames are cut into **chunks** of ``chunk_frames`` (the last may be shorter). In a chunk,
   every non-constant curve is predicted from its own history (order 0: none, 1: previous
-  value, 2: linear extrapolation, 3: the previous value plus half the last step) or, when that is cheaper, from **reference curves** decoded
-  before it: its order-1 residual less a weighted order-1 residual (weight 1, -1, 2, -2, 1/2 or
-  -1/2: a face's curves move together, mirrored or at another scale: left and right sides,
-  jaw and mouth) of one reference, and of a second one where that pays. The first references
-  and the decoding order are a minimum spanning tree over the curves
-  (:func:`kernels.plan_chunk`). The exact integer residuals (mod 2**32) are zigzagged and laid
-  out by what they are: a lattice curve's are mostly small, so two below 15 share a **pair
-  byte** and the others escape to their own byte planes (zstd level 9); a chunk where more
-  than half escape (lossless curves: large residuals) goes as four byte planes instead, a
-  zstd frame each (level 6). The chunk's plan (decoding order, orders and
-  weights, references) leads its first frame. A chunk uses no history from before it, so
-  frame ``k`` decodes from one chunk, forwards or backwards alike.
+  value, 2: linear extrapolation, 3: the previous value plus half the last step) or, when that
+  is cheaper, from **reference curves** decoded before it: its order-1 residual less a
+  weighted order-1 residual (weight 1, -1, 2, -2, 1/2 or -1/2: a face's curves move together,
+  mirrored or at another scale: left and right sides, jaw and mouth) of one reference, and of
+  a second one where that pays. The first references and the decoding order are a minimum
+  spanning tree over the curves (:func:`kernels.plan_chunk`). The exact integer residuals
+  (mod 2**32) are zigzagged and laid out by what they are: a lattice curve's are mostly
+  small, so two below 15 share a **pair byte** and the others escape to their own byte planes
+  (zstd level 9); a chunk where more than half escape (lossless curves: large residuals) goes
+  as four byte planes instead, the top one with the plan and the others in a zstd frame each
+  (level 6). The chunk's plan (decoding order, orders and weights, references) leads its
+  first frame. A chunk uses no history from before it, so frame ``k`` decodes from one chunk,
+  forwards or backwards alike.
 """
 
 from __future__ import annotations
@@ -47,9 +48,10 @@ PLAN_BYTES = 7
 #: a chunk's layout (its payload's first byte): residuals as four byte planes (lossless curves,
 #: most residuals large), or pair bytes and escapes (lattice curves, most residuals small)
 PLANES, PAIRS = 0, 1
-#: zstd frames of a chunk by layout: the plan, then the four planes, one frame each (each its
-#: own Huffman table); or the plan and pair bytes, then the four planes of the escapes
-FRAMES = {PLANES: 5, PAIRS: 2}
+#: zstd frames of a chunk by layout: the plan and the top byte plane, then the other three
+#: planes, high to low, one frame each (each its own Huffman table); or the plan and pair
+#: bytes, then the four planes of the escapes
+FRAMES = {PLANES: 4, PAIRS: 2}
 #: the default zstd level by layout (pair bytes are a quarter of the planes' bytes: a higher
 #: level costs the same time)
 LEVELS = {PLANES: 6, PAIRS: 9}
@@ -175,7 +177,8 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
         e = kernels.pack_pairs(z, codes, escapes)
         plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + seconds.tobytes()
         if e > PLANES_ABOVE * z.size:
-            layout, parts = PLANES, [plan, *_planes(z)]
+            low, second, third, top = _planes(z)
+            layout, parts = PLANES, [plan + top, third, second, low]
         else:
             layout, parts = PAIRS, [plan + codes.tobytes(), b"".join(_planes(escapes[:e]))]
         frames = [compressors[layout].compress(part) for part in parts]
@@ -203,7 +206,7 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
     frames = _frames(blob, FRAMES[layout], index, base)
     T = C * n
     if layout == PLANES:
-        body = _decompress(dctx, frames[0], PLAN_BYTES * C, index, "plan")
+        body = _decompress(dctx, frames[0], PLAN_BYTES * C + T, index, "plan and top byte plane")
     else:
         body = _decompress(dctx, frames[0], PLAN_BYTES * C + (T + 1) // 2, index, "plan and pair bytes")
     perm = np.frombuffer(body, "<u2", count=C)
@@ -214,10 +217,10 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
     if problem:       # the plan sits inside the zstd frame: the frame's offset is the nearest
         raise ClipFormatError(f"chunk {index}: {kernels.PLAN_PROBLEMS[problem]}", offset=frames[0][1])
     if layout == PLANES:
-        planes = [np.frombuffer(_decompress(dctx, frames[1 + k], T, index, f"residual plane {k}"), np.uint8)
-                  for k in range(4)]
+        planes = [np.frombuffer(_decompress(dctx, frames[3 - k], T, index, f"residual plane {k}"), np.uint8)
+                  for k in range(3)]
         z = np.empty(T, np.uint32)
-        kernels.unpack_planes(*planes, z)
+        kernels.unpack_planes(*planes, np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C), z)
     else:
         codes = np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C)
         e = kernels.count_escapes(codes)
