@@ -188,15 +188,14 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
 
 def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.ndarray, out: np.ndarray,
                   dctx: zstandard.ZstdDecompressor) -> None:
-    """Chunk ``index`` into ``out`` ``(its frames, curves)`` float32; a bad payload raises
+    """Chunk ``index`` into the columns ``coded`` of ``out`` ``(its frames, curves)`` float32
+    (the constant columns are the caller's); a bad payload raises
     :class:`ClipFormatError` at its byte offset (in the file, when ``chunk_offsets`` says)."""
     start, stop = enc.chunk_range(index)
     n = stop - start
     blob = enc.chunks[index]
     base = 0 if enc.chunk_offsets is None else int(enc.chunk_offsets[index])
     C = len(coded)
-    if C < enc.curve_count:
-        kernels.fill_constants(enc.constants, coded, out)
     if C == 0:
         return
     layout = blob[0] if blob else -1
@@ -280,6 +279,8 @@ def decode_curves(enc: EncodedCurves, start: int = 0, stop: "int | None" = None)
     dctx = zstandard.ZstdDecompressor()
     coded = enc.coded
     steps = enc.steps[coded]
+    constant = np.flatnonzero(enc.modes == CONSTANT)
+    out[:, constant] = enc.constants[constant]
     for index in range(first, last + 1):
         a, b = enc.chunk_range(index)
         _decode_chunk(enc, index, coded, steps, out[a - lo:b - lo], dctx)

@@ -536,15 +536,3 @@ def within(values: np.ndarray, centre: np.ndarray, error: float, out: np.ndarray
         for c in range(C):
             out[c] &= abs(float(values[t, c]) - float(centre[c])) <= error
 
-
-@njit(cache=True, nogil=True)
-def fill_constants(constants: np.ndarray, coded: np.ndarray, out: np.ndarray) -> None:
-    """``out`` ``(n, curves)`` float32: ``constants[c]`` in every column ``c`` not in ``coded``
-    (sorted indices of the coded curves, whose columns the decoder writes)."""
-    n, K = out.shape
-    other = np.ones(K, np.bool_)
-    other[coded] = False
-    columns = np.flatnonzero(other)
-    for t in range(n):
-        for c in columns:
-            out[t, c] = constants[c]
