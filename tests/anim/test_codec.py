@@ -155,8 +155,9 @@ def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
 
 def test_pair_bytes_and_their_escapes_must_agree() -> None:
     """A lattice chunk is pair bytes (two small residuals a byte) and the residuals that escape
-    them; pair bytes calling for more escapes than the chunk holds, a bad layout byte or frame
-    sizes past the payload are a ClipFormatError."""
+    them; pair bytes calling for more or fewer escapes than the chunk holds, a frame declaring
+    more bytes than its part can hold, a bad layout byte or frame sizes past the payload are a
+    ClipFormatError."""
     _, take = llf_take()
     enc = encode_curves(take, 1e-3)
     blob = enc.chunks[0]
@@ -169,11 +170,14 @@ def test_pair_bytes_and_their_escapes_must_agree() -> None:
     assert len(escapes) == 4 * (np.count_nonzero(codes >= 225) + np.count_nonzero(codes == 255))
     more = bytearray(head)
     more[7 * C + int(np.flatnonzero(codes == 0)[0])] = 255      # two more escapes than the chunk holds
-    with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to \d+ bytes"):
-        decode_curves(dataclasses.replace(enc, chunks=(payload(PAIRS, [bytes(more), escapes]),)))
+    for pairs, held in ((bytes(more), escapes), (head, escapes + bytes(4)), (head, escapes[:-1])):
+        with pytest.raises(ClipFormatError, match=rf"chunk 0: its pair bytes do not call for the {len(held)} bytes "
+                                                  r"of escapes it holds"):
+            decode_curves(dataclasses.replace(enc, chunks=(payload(PAIRS, [pairs, held]),)))
     huge = struct.pack("<IB", 0xFD2FB528, 0xE0) + struct.pack("<Q", 1 << 40) + b"\x01\x00\x00"   # zstd: 1 TiB
     assert zstandard.frame_content_size(huge) == 1 << 40
-    with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes .*its header declares 1099511627776 bytes"):
+    with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to at most \d+ bytes \(its "
+                                              r"header declares 1099511627776 bytes\)"):
         decode_curves(dataclasses.replace(enc, chunks=(blob[:5 + len(frames(blob, 2)[0])] + huge,)))
     for wrong, message in ((bytes([2]) + blob[1:], "does not start with layout"),
                            (blob[:1] + struct.pack("<I", len(blob)) + blob[5:], "runs past the payload"),

@@ -222,10 +222,12 @@ def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.n
         kernels.unpack_planes(*planes, np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C), z)
     else:
         codes = np.frombuffer(body, np.uint8, offset=PLAN_BYTES * C)
-        e = kernels.count_escapes(codes)
-        escapes = np.frombuffer(_decompress(dctx, frames[1], 4 * e, index, "escapes"), np.uint8).reshape(4, e)
+        escapes = _decompress(dctx, frames[1], 4 * T, index, "escapes", exact=False)
+        e = len(escapes) // 4
         z = np.empty(2 * codes.size, np.uint32)
-        kernels.unpack_pairs(codes, escapes, z)
+        if len(escapes) % 4 or kernels.unpack_pairs(codes, np.frombuffer(escapes, np.uint8).reshape(4, e), z) != e:
+            raise ClipFormatError(f"chunk {index}: its pair bytes do not call for the {len(escapes)} bytes of "
+                                  f"escapes it holds (4 a residual)", offset=frames[1][1])
     kernels.decode_chunk(perm, orders, refs, seconds, steps, coded, z[:T].reshape(C, n), out)
 
 
@@ -249,9 +251,9 @@ def _frames(blob: bytes, count: int, index: int, base: int) -> list[tuple[memory
 
 
 def _decompress(dctx: zstandard.ZstdDecompressor, frame: tuple[memoryview, int], expected: int, index: int,
-                what: str) -> bytes:
-    """The ``expected`` bytes one zstd ``frame`` (bytes, offset) of chunk ``index`` must hold,
-    or a :class:`ClipFormatError` at its offset."""
+                what: str, exact: bool = True) -> bytes:
+    """The ``expected`` bytes (at most, unless ``exact``) one zstd ``frame`` (bytes, offset) of
+    chunk ``index`` must hold, or a :class:`ClipFormatError` at its offset."""
     frame, offset = frame
     try:        # zstd allocates what a frame header declares, whatever max_output_size says
         declared = zstandard.frame_content_size(frame)
@@ -259,10 +261,10 @@ def _decompress(dctx: zstandard.ZstdDecompressor, frame: tuple[memoryview, int],
             dctx.decompress(frame, max_output_size=max(expected, 1))
     except zstandard.ZstdError as exc:
         body = str(exc)
-    if isinstance(body, str) or len(body) != expected:
+    if isinstance(body, str) or len(body) > expected or (exact and len(body) != expected):
         found = body if isinstance(body, str) else f"{len(body)} bytes"
-        raise ClipFormatError(f"chunk {index}: the {what} do not decompress to {expected} bytes ({found})",
-                              offset=offset)
+        raise ClipFormatError(f"chunk {index}: the {what} do not decompress to {'' if exact else 'at most '}"
+                              f"{expected} bytes ({found})", offset=offset)
     return body
 
 

@@ -294,15 +294,6 @@ def pack_pairs(z: np.ndarray, codes: np.ndarray, escapes: np.ndarray) -> int:
     return e
 
 
-@njit(cache=True, nogil=True)
-def count_escapes(codes: np.ndarray) -> int:
-    """How many escaped values the pair bytes ``codes`` (uint8) call for."""
-    e = 0
-    for j in range(codes.size):
-        e += (codes[j] >= ONE_SMALL) + (codes[j] == BOTH_ESCAPE)
-    return e
-
-
 #: what :func:`plan_problem` finds wrong with a chunk's plan (index 0: nothing)
 PLAN_PROBLEMS = ("", "the decoding order is not a permutation of its curves",
                  "a reference's weight is not one of the 6",
@@ -338,27 +329,33 @@ def _escape(escapes: np.ndarray, e: int) -> np.uint32:
 
 
 @njit(cache=True, nogil=True)
-def unpack_pairs(codes: np.ndarray, escapes: np.ndarray, z: np.ndarray) -> None:
-    """Inverse of :func:`pack_pairs`: pair bytes ``codes`` ``(m,)`` uint8 and their escapes as
-    four byte planes ``(4, count_escapes(codes))`` uint8 -> the residuals, unzigzagged, into
-    ``z`` ``(2 m,)`` uint32."""
+def unpack_pairs(codes: np.ndarray, escapes: np.ndarray, z: np.ndarray) -> int:
+    """Inverse of :func:`pack_pairs`: pair bytes ``codes`` ``(m,)`` uint8 and the escapes as
+    four byte planes ``escapes`` ``(4, count)`` uint8 -> the residuals, unzigzagged, into ``z``
+    ``(2 m,)`` uint32. Returns how many escapes the pair bytes called for, -1 if more than
+    ``count``."""
     L = np.uint32(PAIR_SMALL)
+    count = escapes.shape[1]
     e = 0
     for j in range(codes.size):
         code = np.uint32(codes[j])
         if code < ONE_SMALL:
             a, b = code // L, code % L
-        elif code < OTHER_SMALL:
-            a, b = code - np.uint32(ONE_SMALL), _escape(escapes, e)
-            e += 1
-        elif code < BOTH_ESCAPE:
-            a, b = _escape(escapes, e), code - np.uint32(OTHER_SMALL)
-            e += 1
         else:
-            a, b = _escape(escapes, e), _escape(escapes, e + 1)
-            e += 2
+            if e + 1 + (code == BOTH_ESCAPE) > count:
+                return -1
+            if code < OTHER_SMALL:
+                a, b = code - np.uint32(ONE_SMALL), _escape(escapes, e)
+                e += 1
+            elif code < BOTH_ESCAPE:
+                a, b = _escape(escapes, e), code - np.uint32(OTHER_SMALL)
+                e += 1
+            else:
+                a, b = _escape(escapes, e), _escape(escapes, e + 1)
+                e += 2
         z[2 * j] = _unzigzag(a)
         z[2 * j + 1] = _unzigzag(b)
+    return e
 
 
 @njit(cache=True, nogil=True)
