@@ -52,16 +52,6 @@ def _unzigzag(z: np.uint32) -> np.uint32:
 
 
 @njit(cache=True, nogil=True)
-def _bit_length(z: np.uint32) -> np.uint64:
-    n = np.uint64(0)
-    for shift in (16, 8, 4, 2, 1):
-        if z >> np.uint32(shift):
-            z >>= np.uint32(shift)
-            n += np.uint64(shift)
-    return n + np.uint64(z)
-
-
-@njit(cache=True, nogil=True)
 def _own_residual(x: np.ndarray, t: int, order: int) -> np.uint32:
     """``x[t]`` less its prediction of ``order`` (:data:`ORDERS`) from ``x[t-1]``, ``x[t-2]`` (0
     before the chunk)."""
@@ -136,7 +126,7 @@ def plan_chunk(ints: np.ndarray, stride: int, weighted: bool, perm: np.ndarray, 
     h = np.empty(m, np.uint32)
     for c in range(C):
         best, best_cost = 0, np.uint64(0)
-        for k in range(4):
+        for k in range(len(ORDERS)):
             for j in range(m):
                 f[j] = np.float32(np.int32(_zigzag(_own_residual(ints[c], j * stride, k))))
             cost = _bits(f, u)
