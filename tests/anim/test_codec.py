@@ -5,16 +5,18 @@ plans and random access."""
 from __future__ import annotations
 
 import dataclasses
+import tracemalloc
+import struct
 
 import numpy as np
 import pytest
 import zstandard
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from dnarig.anim.codec import decode_curves, encode_curves
-from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS
+from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS, PAIRS, PLANES
 from dnarig.errors import ClipFormatError
 from support.takes import llf_take
 
@@ -97,34 +99,128 @@ def test_random_access_matches_full_decode_forwards_and_backwards() -> None:
         decode_curves(enc, 170, 181)
 
 
-def test_left_and_right_curves_predict_each_other() -> None:
-    """A curve that moves with another is coded as its residual from that one: the pair costs
-    little more than one curve alone."""
+@pytest.mark.parametrize("scale, bound", [(1.0, 1.2), (-1.0, 1.2), (0.5, 1.3), (-2.0, 1.4)])
+def test_left_and_right_curves_predict_each_other(scale: float, bound: float) -> None:
+    """A curve that moves with another (the same way, mirrored, at half or twice the size) is
+    coded as its residual from that one, weighted: the pair costs little more than one curve
+    (the more, the more the two lattices' rounding differs: twice the size rounds apart more)."""
     rng = np.random.default_rng(3)
     walk = np.cumsum(rng.normal(0, 0.01, 2000)).astype(np.float32)
-    shadow = (walk + rng.normal(0, 1e-5, 2000)).astype(np.float32)
+    shadow = (scale * walk + rng.normal(0, 1e-5, 2000)).astype(np.float32)
     one = coded_size(encode_curves(walk[:, None], 1e-4))
     pair = encode_curves(np.stack([walk, shadow], 1), 1e-4)
-    assert coded_size(pair) < 1.3 * one
+    assert coded_size(pair) < bound * one
     assert np.abs(decode_curves(pair) - np.stack([walk, shadow], 1)).max() <= 1e-4
+
+
+def frames(blob: bytes, count: int) -> list[bytes]:
+    """A chunk payload's zstd frames, as the container documents them: the layout byte, the u32
+    sizes of all frames but the last, the frames."""
+    sizes = list(struct.unpack_from(f"<{count - 1}I", blob, 1))
+    at, out = 1 + 4 * (count - 1), []
+    for size in sizes + [len(blob) - 1 - 4 * (count - 1) - sum(sizes)]:
+        out.append(blob[at:at + size])
+        at += size
+    return out
+
+
+def payload(layout: int, parts: list[bytes]) -> bytes:
+    frames = [zstandard.ZstdCompressor().compress(part) for part in parts]
+    return bytes([layout]) + b"".join(struct.pack("<I", len(f)) for f in frames[:-1]) + b"".join(frames)
 
 
 @pytest.mark.parametrize("edit, message", [
     (lambda perm, orders, refs: perm.__setitem__(1, perm[0]), "not a permutation"),
-    (lambda perm, orders, refs: orders.__setitem__(0, 3), "not 0, 1 or 2"),
+    (lambda perm, orders, refs: orders.__setitem__(0, 1 | 6 << 2), "weight is not one of the 6"),   # 0 to 5
+    (lambda perm, orders, refs: orders.__setitem__(0, 1 | 7 << 5), "weight is not one of the 6"),
     (lambda perm, orders, refs: refs.__setitem__(perm[0], perm[1]), "not decoded before"),
 ])
 def test_bad_decoding_plan_is_a_clip_format_error(edit, message) -> None:
-    """The plan inside a chunk's zstd frame (decoding order, orders, references) is checked."""
+    """The plan inside a chunk's first zstd frame (decoding order, orders, references) is checked."""
     _, take = llf_take()
     enc = encode_curves(take, 0.0)
-    body = bytearray(zstandard.ZstdDecompressor().decompress(enc.chunks[0]))
-    C = len(enc.coded)
-    perm = np.frombuffer(body, "<u2", count=C).copy()
-    orders = np.frombuffer(body, np.uint8, count=C, offset=2 * C).copy()
-    refs = np.frombuffer(body, "<u2", count=C, offset=3 * C).copy()
+    assert enc.chunks[0][0] == PLANES              # lossless residuals are large: byte planes
+    parts = [zstandard.ZstdDecompressor().decompress(f) for f in frames(enc.chunks[0], 4)]
+    C, T = len(enc.coded), len(enc.coded) * take.shape[0]
+    assert len(parts[0]) == 7 * C + T and all(len(p) == T for p in parts[1:])
+    perm = np.frombuffer(parts[0], "<u2", count=C).copy()
+    orders = np.frombuffer(parts[0], np.uint8, count=C, offset=2 * C).copy()
+    refs = np.frombuffer(parts[0], "<u2", count=C, offset=3 * C).copy()
     edit(perm, orders, refs)
-    body[:5 * C] = perm.tobytes() + orders.tobytes() + refs.tobytes()
-    bad = dataclasses.replace(enc, chunks=(zstandard.ZstdCompressor().compress(bytes(body)),))
+    plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + parts[0][5 * C:]  # + seconds, top plane
+    bad = dataclasses.replace(enc, chunks=(payload(PLANES, [plan, *parts[1:]]),))
     with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
         decode_curves(bad)
+
+
+def test_pair_bytes_and_their_escapes_must_agree() -> None:
+    """A lattice chunk is pair bytes (two small residuals a byte) and the residuals that escape
+    them; pair bytes calling for more or fewer escapes than the chunk holds, a frame declaring
+    more bytes than its part can hold, a bad layout byte or frame sizes past the payload are a
+    ClipFormatError."""
+    _, take = llf_take()
+    enc = encode_curves(take, 1e-3)
+    blob = enc.chunks[0]
+    assert blob[0] == PAIRS
+    head, escapes = (zstandard.ZstdDecompressor().decompress(f) for f in frames(blob, 2))
+    C, n = len(enc.coded), take.shape[0]
+    assert len(head) == 7 * C + (C * n + 1) // 2
+    codes = np.frombuffer(head[7 * C:], np.uint8)
+    assert np.mean(codes < 225) > 0.8                # both residuals of most pairs are below 15
+    assert len(escapes) == 4 * (np.count_nonzero(codes >= 225) + np.count_nonzero(codes == 255))
+    more = bytearray(head)
+    more[7 * C + int(np.flatnonzero(codes == 0)[0])] = 255      # two more escapes than the chunk holds
+    for pairs, held in ((bytes(more), escapes), (head, escapes + bytes(4)), (head, escapes[:-1])):
+        with pytest.raises(ClipFormatError, match=rf"chunk 0: its pair bytes do not call for the {len(held)} bytes "
+                                                  r"of escapes it holds"):
+            decode_curves(dataclasses.replace(enc, chunks=(payload(PAIRS, [pairs, held]),)))
+    huge = struct.pack("<IB", 0xFD2FB528, 0xE0) + struct.pack("<Q", 1 << 40) + b"\x01\x00\x00"   # zstd: 1 TiB
+    assert zstandard.frame_content_size(huge) == 1 << 40
+    with pytest.raises(ClipFormatError, match=r"chunk 0: the escapes do not decompress to at most \d+ bytes \(its "
+                                              r"header declares 1099511627776 bytes\)"):
+        decode_curves(dataclasses.replace(enc, chunks=(blob[:5 + len(frames(blob, 2)[0])] + huge,)))
+    for wrong, message in ((bytes([2]) + blob[1:], "does not start with layout"),
+                           (blob[:1] + struct.pack("<I", len(blob)) + blob[5:], "runs past the payload"),
+                           (blob[:3], "truncated")):
+        with pytest.raises(ClipFormatError, match=f"chunk 0: .*{message}"):
+            decode_curves(dataclasses.replace(enc, chunks=(wrong,)))
+
+
+@pytest.fixture(scope="module")
+def coded_take() -> dict:
+    _, take = llf_take()
+    return {error: encode_curves(take[:96], error, chunk_frames=48) for error in (0.0, 1e-3)}
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(error=st.sampled_from([0.0, 1e-3]), chunk=st.integers(0, 1),
+       edits=st.lists(st.tuples(st.sampled_from(["flip", "set", "cut", "insert"]), st.integers(0, 2**31),
+                                st.integers(0, 255)), min_size=1, max_size=3))
+def test_mutated_payloads_decode_or_raise_clip_format_errors(coded_take, error, chunk, edits) -> None:
+    """Below the container's CRCs: a mutated chunk payload (layout byte, frame sizes, zstd
+    frames, plan, pair bytes, escapes) decodes to something or raises ClipFormatError naming
+    the chunk, never another exception, and allocates little."""
+    enc = coded_take[error]
+    data = bytearray(enc.chunks[chunk])
+    for op, at, byte in edits:
+        at %= len(data) + 1
+        if op == "flip" and at < len(data):
+            data[at] ^= 1 << (byte % 8)
+        elif op == "set" and at < len(data):
+            data[at] = byte
+        elif op == "cut":
+            del data[at:]
+        elif op == "insert":
+            data[at:at] = bytes([byte])
+    chunks = list(enc.chunks)
+    chunks[chunk] = bytes(data)
+    bad = dataclasses.replace(enc, chunks=tuple(chunks))
+    tracemalloc.start()
+    try:
+        assert decode_curves(bad, 48 * chunk, 48 * chunk + 48).shape == (48, 61)
+    except ClipFormatError as exc:
+        assert f"chunk {chunk}: " in str(exc)
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    assert peak < (1 << 20)                          # a chunk of 48 x 61 values is 12 kB

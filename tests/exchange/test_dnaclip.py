@@ -33,12 +33,12 @@ def packed(take) -> bytes:
 def test_header_fields_at_documented_offsets(packed: bytes, take) -> None:
     names, values = take
     assert packed[:8] == b"DNACLIP\0"
-    assert struct.unpack_from("<HHddIIIB", packed, 8) == (2, 0, 60.0, 0.0, 180, 61, 48, 0)
+    assert struct.unpack_from("<HHddIIIB", packed, 8) == (3, 0, 60.0, 0.0, 180, 61, 48, 0)
     assert packed[41:44] == b"\0\0\0"
     length, = struct.unpack_from("<H", packed, 44)
     assert packed[46:46 + length].decode() == names[0] == "EyeBlinkLeft"
-    # after the names: 13-byte curve entries, then 4 chunk entries of 16 bytes and the header CRC
-    at = 44 + sum(2 + len(n.encode()) for n in names) + 13 * 61
+    # after the names: 5-byte curve entries, then 4 chunk entries of 16 bytes and the header CRC
+    at = 44 + sum(2 + len(n.encode()) for n in names) + 5 * 61
     entries = [struct.unpack_from("<QII", packed, at + 16 * i) for i in range(4)]
     assert entries[0][0] == at + 16 * 4 + 4
     assert struct.unpack_from("<I", packed, at + 64)[0] == zlib.crc32(packed[:at + 64])
@@ -81,17 +81,31 @@ def test_truncated_at_any_length_names_file_and_offset(packed: bytes) -> None:
 
 
 def test_wrong_version_and_corrupt_payload(packed: bytes) -> None:
-    for version in (1, 3):                          # version 1 had no decoding plan; 3 is the future
+    for version in (2, 4):                          # version 2 had no pair bytes; 4 is the future
         other = bytearray(packed)
         other[8:10] = struct.pack("<H", version)
         with pytest.raises(ClipFormatError, match=rf"x\.dnaclip: offset 8: format version {version}, this reader "
-                                                  r"knows version 2"):
+                                                  r"knows version 3"):
             unpack(bytes(other), "x.dnaclip")
     corrupt = bytearray(packed)
     corrupt[-10] ^= 0x40                            # inside the last chunk's payload
     with pytest.raises(ClipFormatError, match="chunk 3 CRC mismatch") as info:
         unpack(bytes(corrupt), "x.dnaclip")
     assert info.value.offset > len(packed) - 10 - 4 * 4000
+
+
+def test_lattice_step_must_be_positive(take) -> None:
+    names, values = take
+    packed = bytearray(pack_values(names, values, 60.0, "gui", 1e-3, chunk_frames=48))
+    table = 44 + sum(2 + len(n.encode()) for n in names)
+    lattice = [i for i in range(61) if packed[table + 5 * i] == 2]
+    at = table + 5 * lattice[0] + 1
+    assert 1e-3 < struct.unpack_from("<f", packed, at)[0] < 2e-3          # a step just under 2E
+    struct.pack_into("<f", packed, at, -1.0)
+    end = table + 5 * 61 + 16 * 4
+    struct.pack_into("<I", packed, end, zlib.crc32(packed[:end]))
+    with pytest.raises(ClipFormatError, match=rf"offset {at}: lattice curve {lattice[0]} has step -1.0"):
+        unpack(bytes(packed), "s.dnaclip")
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -1,14 +1,14 @@
 """``.dnaclip``: a packed animation clip (named float32 curves, lossless or within a bound),
 with random access to any frame or window.
 
-Layout, version 2 (all numbers little-endian)
+Layout, version 3 (all numbers little-endian)
 ---------------------------------------------
 
 ====== ===================== ===============================================================
 offset size                  field
 ====== ===================== ===============================================================
 0      8                     magic ``b"DNACLIP\\0"``
-8      2                     format version, u16 (2)
+8      2                     format version, u16 (3)
 10     2                     flags, u16 (0; reserved)
 12     8                     fps, f64 (positive, finite)
 20     8                     error bound ``E``, f64 (0 = lossless)
@@ -18,22 +18,35 @@ offset size                  field
 40     1                     kind, u8 (0 = GUI controls, 1 = raw controls)
 41     3                     reserved, zero
 44     ...                   ``C`` names: u16 byte length, then UTF-8 (unique)
-...    ``13 C``              curve table, per curve: mode u8 (0 constant, 1 lossless,
-                             2 lattice), constant f32 (the value of a constant curve, else 0),
-                             lattice step f64 (else 0)
+...    ``5 C``               curve table, per curve: mode u8 (0 constant, 1 lossless,
+                             2 lattice), then an f32: the value of a constant curve, the
+                             lattice step of a lattice curve (positive, finite), else 0
 ...    ``16 K``              chunk table, ``K = ceil(F / N)`` entries: payload offset u64 (from
                              the start of the file), payload size u32, CRC-32 of the payload u32
 ...    4                     CRC-32 (zlib) of every byte above
 ...    ...                   the ``K`` chunk payloads, back to back, ending the file
 ====== ===================== ===============================================================
 
-Chunk ``i`` holds frames ``i N`` to ``min((i + 1) N, F)``; its payload is one zstd frame
-(empty when every curve is constant) of, for the ``n`` non-constant curves: their decoding
-order (``n`` u16 curve positions among the non-constant curves), their prediction orders
-(``n`` u8, 0 to 2), their reference curves (``n`` u16, 0xFFFF for none), then the residual
-byte planes (see :mod:`dnarig.anim.codec.curves` for the coding). Decoding frame ``k`` reads
-the header and chunk ``k // N`` only. Version 1 (no decoding order or references) is no longer
-read: no version-1 files were kept.
+Chunk ``i`` holds frames ``i N`` to ``min((i + 1) N, F)``, ``m`` frames; its payload is
+empty when every curve is constant. Else, for its ``n`` non-constant curves (``T = n m``
+residuals): a layout byte (0 = planes, 1 = pairs), the sizes (u32) of all its zstd frames but
+the last, then the frames:
+
+* planes (4 frames): the plan and the top byte plane of the ``T`` zigzag residuals; then
+  their other three byte planes, one frame each, high to low;
+* pairs (2 frames): the plan and then ``ceil(T / 2)`` pair bytes; the four byte planes of the
+  escaped residuals (less 15), ``4 e`` bytes for the ``e`` escapes the pair bytes call for.
+  Pair byte ``j`` holds residuals ``2 j`` and ``2 j + 1`` (``a``, ``b``; a missing last one is
+  0): ``15 a + b`` when both are below 15, ``225 + a`` when ``b`` escapes, ``240 + b`` when
+  ``a`` escapes, 255 when both do (in that order in the escapes).
+
+The plan is ``7 n`` bytes: the decoding order (``n`` u16 curve positions among the
+non-constant curves), the prediction of each (``n`` u8: bits 0-1 the order, 0 to 3; bits 2-4
+and 5-7 the weights of its reference and second reference, indices into 1, -1, 2, -2, 1/2,
+-1/2), its reference and its second reference (``n`` u16 each, 0xFFFF for none). Residuals are
+curve after curve in decoding order, frame after frame (see :mod:`dnarig.anim.codec.curves`
+for the coding). Decoding frame ``k`` reads the header and chunk ``k // N`` only. Versions 1
+and 2 are no longer read: no files of theirs were kept.
 
 Every problem with a file (truncated, corrupt, wrong magic or version, inconsistent tables)
 raises :class:`~dnarig.errors.ClipFormatError` (a :class:`~dnarig.errors.ClipError`) naming
@@ -52,19 +65,21 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from dnarig.anim.clip import KINDS, Clip
-from dnarig.anim.codec.curves import (DEFAULT_CHUNK_FRAMES, MODES, PLAN_BYTES, EncodedCurves, decode_curves,
-                                      encode_curves)
+from dnarig.anim.codec.curves import (CONSTANT, DEFAULT_CHUNK_FRAMES, LATTICE, MODES, EncodedCurves, chunk_min_bytes,
+                                      decode_curves, encode_curves)
 from dnarig.dna.io import atomic_write
 from dnarig.errors import ClipError, ClipFormatError
 
-__all__ = ["MAGIC", "VERSION", "PackedClip", "pack_values", "pack_clip", "unpack", "read_dnaclip",
+__all__ = ["MAGIC", "VERSION", "CURVE_BYTES", "PackedClip", "pack_values", "pack_clip", "unpack", "read_dnaclip",
            "write_dnaclip"]
 
 PathLike = Union[str, os.PathLike]
 MAGIC = b"DNACLIP\0"
-VERSION = 2
+VERSION = 3
 _HEAD = struct.Struct("<8sHHddIIIB3x")
-_CURVE = np.dtype([("mode", "u1"), ("constant", "<f4"), ("step", "<f8")])
+_CURVE = np.dtype([("mode", "u1"), ("value", "<f4")])
+#: bytes of one curve's entry in the curve table
+CURVE_BYTES = _CURVE.itemsize
 _CHUNK = np.dtype([("offset", "<u8"), ("size", "<u4"), ("crc", "<u4")])
 #: a zstd frame cannot expand by more than this (128 KiB blocks of 4-byte RLE blocks), which
 #: bounds what a file can make the decoder allocate
@@ -138,7 +153,8 @@ def pack_values(names: Sequence[str], values: np.ndarray, fps: float, kind: str 
             raise ClipError(f"curve name longer than 65535 bytes: {name[:40]!r}...")
         head.append(struct.pack("<H", len(raw)) + raw)
     table = np.zeros(len(names), _CURVE)
-    table["mode"], table["constant"], table["step"] = enc.modes, enc.constants, enc.steps
+    table["mode"] = enc.modes
+    table["value"] = np.where(enc.modes == CONSTANT, enc.constants, enc.steps.astype(np.float32))
     head.append(table.tobytes())
     chunks = np.zeros(len(enc.chunks), _CHUNK)
     offset = sum(map(len, head)) + chunks.nbytes + 4
@@ -222,6 +238,12 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
     bad = np.flatnonzero(~np.isin(table["mode"], MODES))
     if len(bad):
         raise r.fail(f"curve {bad[0]} has unknown mode {table['mode'][bad[0]]}", table_at + bad[0] * _CURVE.itemsize)
+    lattice = table["mode"] == LATTICE
+    with np.errstate(invalid="ignore"):
+        bad = np.flatnonzero(lattice & ~(np.isfinite(table["value"]) & (table["value"] > 0)))
+    if len(bad):
+        raise r.fail(f"lattice curve {bad[0]} has step {table['value'][bad[0]]}, not a positive number",
+                     table_at + bad[0] * _CURVE.itemsize + 1)
     expected = r.pos
     coded = int(np.count_nonzero(table["mode"] != 0))
     for i, (offset, size, _) in enumerate(chunks):
@@ -229,7 +251,7 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
         if offset != expected:
             raise r.fail(f"chunk {i} starts at {offset}, expected {expected} (right after chunk {i - 1})", at)
         n = min(chunk_frames, frames - i * chunk_frames)
-        if (coded == 0) != (size == 0) or (PLAN_BYTES + 4 * n) * coded > _MAX_EXPANSION * int(size):
+        if (coded == 0) != (size == 0) or chunk_min_bytes(coded, n) > _MAX_EXPANSION * int(size):
             raise r.fail(f"chunk {i} of {size} bytes cannot hold {n} frames of {coded} curves", at)
         expected += int(size)
     if expected != len(data):
@@ -240,8 +262,10 @@ def unpack(data: bytes, path: Optional[PathLike] = None) -> PackedClip:
         if zlib.crc32(blob) != chunk_crc:
             raise r.fail(f"chunk {i} CRC mismatch: the payload is corrupt", int(offset))
         blobs.append(blob)
-    curves = EncodedCurves(frames, chunk_frames, error, table["mode"].copy(), table["constant"].copy(),
-                           table["step"].copy(), tuple(blobs), chunks["offset"].astype(np.int64))
+    constants = np.where(table["mode"] == CONSTANT, table["value"], np.float32(0)).astype(np.float32)
+    steps = np.where(lattice, table["value"].astype(np.float64), 0.0)
+    curves = EncodedCurves(frames, chunk_frames, error, table["mode"].copy(), constants, steps, tuple(blobs),
+                           chunks["offset"].astype(np.int64))
     return PackedClip(tuple(names), fps, KINDS[kind], curves, path)
 
 
