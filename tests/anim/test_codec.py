@@ -18,6 +18,7 @@ from hypothesis.extra import numpy as hnp
 from dnarig.anim.codec import decode_curves, encode_curves
 from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS, PAIRS, PLANES
 from dnarig.errors import ClipFormatError
+from support.mutations import edits, mutated
 from support.takes import llf_take
 
 SPECIAL_BITS = np.array([0x00000000, 0x80000000, 0x7F800000, 0xFF800000, 0x7FC00000, 0x7FC00001, 0xFFFFFFFF,
@@ -193,27 +194,14 @@ def coded_take() -> dict:
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(error=st.sampled_from([0.0, 1e-3]), chunk=st.integers(0, 1),
-       edits=st.lists(st.tuples(st.sampled_from(["flip", "set", "cut", "insert"]), st.integers(0, 2**31),
-                                st.integers(0, 255)), min_size=1, max_size=3))
-def test_mutated_payloads_decode_or_raise_clip_format_errors(coded_take, error, chunk, edits) -> None:
+@given(error=st.sampled_from([0.0, 1e-3]), chunk=st.integers(0, 1), changes=edits(3))
+def test_mutated_payloads_decode_or_raise_clip_format_errors(coded_take, error, chunk, changes) -> None:
     """Below the container's CRCs: a mutated chunk payload (layout byte, frame sizes, zstd
     frames, plan, pair bytes, escapes) decodes to something or raises ClipFormatError naming
     the chunk, never another exception, and allocates little."""
     enc = coded_take[error]
-    data = bytearray(enc.chunks[chunk])
-    for op, at, byte in edits:
-        at %= len(data) + 1
-        if op == "flip" and at < len(data):
-            data[at] ^= 1 << (byte % 8)
-        elif op == "set" and at < len(data):
-            data[at] = byte
-        elif op == "cut":
-            del data[at:]
-        elif op == "insert":
-            data[at:at] = bytes([byte])
     chunks = list(enc.chunks)
-    chunks[chunk] = bytes(data)
+    chunks[chunk] = mutated(enc.chunks[chunk], changes)
     bad = dataclasses.replace(enc, chunks=tuple(chunks))
     tracemalloc.start()
     try:

@@ -10,12 +10,12 @@ import zlib
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from dnarig.anim.clip import Clip
 from dnarig.errors import ClipError, ClipFormatError
 from dnarig.exchange.clip_files import read_clip, write_clip
 from dnarig.exchange.dnaclip import pack_values, read_dnaclip, unpack, write_dnaclip
+from support.mutations import edits, mutated
 from support.takes import llf_take
 
 
@@ -109,23 +109,12 @@ def test_lattice_step_must_be_positive(take) -> None:
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(edits=st.lists(st.tuples(st.sampled_from(["flip", "set", "cut", "insert"]), st.integers(0, 2**31),
-                                st.integers(0, 255)), min_size=1, max_size=4))
-def test_mutations_raise_clip_errors_only_and_allocate_little(packed: bytes, edits) -> None:
-    data = bytearray(packed)
-    for op, at, byte in edits:
-        at %= len(data) + 1
-        if op == "flip" and at < len(data):
-            data[at] ^= 1 << (byte % 8)
-        elif op == "set" and at < len(data):
-            data[at] = byte
-        elif op == "cut":
-            del data[at:]
-        elif op == "insert":
-            data[at:at] = bytes([byte])
+@given(changes=edits(4))
+def test_mutations_raise_clip_errors_only_and_allocate_little(packed: bytes, changes) -> None:
+    data = mutated(packed, changes)
     tracemalloc.start()
     try:
-        decoded = unpack(bytes(data), "m.dnaclip").frames()
+        decoded = unpack(data, "m.dnaclip").frames()
         assert decoded.shape[0] >= 1
     except ClipError as exc:
         assert str(exc).startswith("m.dnaclip")
