@@ -17,7 +17,7 @@ import pytest
 from dnarig.dna.model import TwistSwingBehavior, TwistSwingSetup
 from dnarig.rig.rig import Rig
 from dnarig.dna.rotations import quaternion_multiply
-from dnarig.rig.stages.twist_swing import inverse, twist_of
+from dnarig.rig import twist_swing_kernels
 from support.reference_view import corpus_dir
 from support.golden import compiled, dna_of, golden
 
@@ -115,6 +115,22 @@ def test_merging_and_setup_order() -> None:
     assert kinds == [(True, True), (True, False), (False, True)]
 
 
+def twist_of(q: np.ndarray, axis: int) -> np.ndarray:
+    """The twist of unit-ish quaternions ``q`` (N, 4) about ``axis``, written here in float64
+    (axis component and w kept, the rest zeroed, normalised; identity for a zero part)."""
+    q = np.asarray(q, np.float64)
+    t = np.zeros_like(q)
+    t[:, axis], t[:, 3] = q[:, axis], q[:, 3]
+    norm = np.linalg.norm(t, axis=1, keepdims=True)
+    return np.where(norm > 0, t / np.where(norm > 0, norm, 1), [0, 0, 0, 1])
+
+
+def inverse(q: np.ndarray) -> np.ndarray:
+    """``conjugate(q) / |q|^2`` in float64."""
+    q = np.asarray(q, np.float64)
+    return q * [-1, -1, -1, 1] / (q * q).sum(axis=1, keepdims=True)
+
+
 def _identity(n: int) -> np.ndarray:
     return np.tile(np.array([0, 0, 0, 1], F32), (n, 1))
 
@@ -195,9 +211,44 @@ def test_degenerate_inputs_follow_the_reference_arithmetic() -> None:
 
 
 def test_twist_of_and_inverse() -> None:
-    q = np.array([[0.1, 0.2, 0.3, 0.9], [0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]], F32)
-    t = twist_of(q, 1)
-    np.testing.assert_allclose(t[0], np.array([0, 0.2, 0, 0.9]) / np.hypot(0.2, 0.9), rtol=1e-6)
-    np.testing.assert_array_equal(t[1], [0, 1, 0, 0])
-    np.testing.assert_array_equal(t[2], [0, 0, 0, 1])
-    np.testing.assert_allclose(quaternion_multiply(q[:1], inverse(q[:1])), [[0, 0, 0, 1]], atol=1e-7)
+    """The kernel's scalar pieces, in float32: the twist part is normalised (identity when its
+    length is 0, NaN stays NaN), the inverse is the conjugate times the reciprocal norm."""
+    t = twist_swing_kernels.twist_of
+    np.testing.assert_allclose(t(F32(0.1), F32(0.2), F32(0.3), F32(0.9), 1), np.array([0, 0.2, 0, 0.9]) / np.hypot(0.2, 0.9),
+                               rtol=1e-6)
+    assert t(F32(0), F32(0.5), F32(0), F32(0), 1) == (0, 1, 0, 0)
+    assert t(F32(0.3), F32(0), F32(0.2), F32(0), 1) == (0, 0, 0, 1)  # no y or w: the identity
+    assert t(F32(1e-30), F32(0), F32(0), F32(1e-30), 0) == (0, 0, 0, 1)  # squared length underflows to 0
+    assert np.isnan(t(F32(0), F32(0), F32(np.nan), F32(1), 2)).all()  # NaN in the part: all NaN
+    assert t(F32(0), F32(np.nan), F32(0), F32(1), 2) == (0, 0, 0, 1)  # NaN outside it: ignored
+    q = np.array([0.1, 0.2, 0.3, 0.9], F32)
+    inv = np.array(twist_swing_kernels.inverse(*q))  # float32 values, returned as Python floats
+    r = F32(1) / (((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]) + q[3] * q[3])
+    np.testing.assert_array_equal(inv, [-q[0] * r, -q[1] * r, -q[2] * r, q[3] * r])
+    np.testing.assert_allclose(quaternion_multiply(q, inv), [0, 0, 0, 1], atol=1e-7)
+
+
+@pytest.mark.parametrize("rotation", ROTATIONS)
+def test_batch_equals_single_frames_on_degenerate_inputs(rotation: str) -> None:
+    """Frames are independent: a batch of N gives the bits of N one-frame calls, also on zero,
+    tiny, huge, NaN, infinite and gimbal-lock input quaternions (medium: merged, swing-only and
+    stand-alone twist set-ups)."""
+    rig = compiled("medium", rotation)
+    h = np.sqrt(F32(0.5))
+    special = np.array([[0, 0, 0, 0], [0, 0, 0, -1], [np.nan, 0, 0, 1], [0, h, 0, h], [h, 0, 0, h], [0, 0, h, h],
+                        [1e-30, 1e-30, 1e-30, 1e-30], [1e20, 1e20, 0, 1e20], [np.inf, 0, 0, 1], [0, 1, 0, 0],
+                        [0.5, -0.5, 0.5, -0.5], [3, 4, 0, 0]], F32)
+    rng = np.random.default_rng(5)
+    frame = rig.new_frame(len(special) + 8)
+    for s in rig.twist_swing.setups:
+        frame.controls[:, s.inputs] = np.concatenate([special, rng.standard_normal((8, 4)).astype(F32)])
+    whole = rig.new_frame(frame.count)
+    whole.controls[:] = frame.controls
+    rig.twist_swing.run(whole, 0)
+    for f in range(frame.count):
+        one = rig.new_frame(1)
+        one.controls[:] = frame.controls[f]
+        rig.twist_swing.run(one, 0)
+        np.testing.assert_array_equal(one.joints[0].view(np.uint32), whole.joints[f].view(np.uint32))
+    cols = rotation_columns(rig, rig.twist_swing.output_joints())
+    assert np.isnan(whole.joints[:, cols]).any() and np.isfinite(whole.joints[-8:, cols]).all()

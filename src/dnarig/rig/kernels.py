@@ -15,6 +15,8 @@ import types
 import numba
 import numpy as np
 
+from dnarig.dna.rotations import DEG2RAD, RAD2DEG, scalar_euler_to_quaternion, scalar_quaternion_to_euler
+
 
 def _renamed(fn, name: str):
     """``fn`` under another name, so that numba caches its second compilation separately."""
@@ -375,33 +377,61 @@ def rbf_convert_rows(q, n, method, axis, out):  # pragma: no cover - compiled
         rbf_convert(q, r * n, n, method, axis, out[r])
 
 
-@numba.njit(cache=True, boundscheck=False, nogil=True)
-def quaternion_joint_groups(controls, acc, lod, quats, quat_offsets, n_cols, inputs, input_offsets, cols,
-                            joint_counts, acc_offsets):  # pragma: no cover - compiled
-    """Quaternion-represented joints (riglogic-eval 7.5): per joint, for each used column,
-    the column's quaternion lerped from identity by its control (shortest arc), normalised,
-    and multiplied onto the accumulator from the left. ``acc[f, acc_offsets[p, lod] + j]``
-    receives joint ``j`` of part ``p``; ``quats`` holds each part's (joint, column, xyzw)."""
+# ---------------------------------------------------------------- quaternion joint groups
+# ``QuaternionGroups.packed`` (riglogic-eval 7.5), built by ``dnarig.rig.stages.joint_groups``:
+# ints (int64):
+#   [QG_PARTS] P, [QG_LODS] L, [QG_ATTRIBUTES] A (9 or 10 values per joint), [QG_QUATERNION] 1: write
+#   quaternions, 0: Euler angles, [QG_DEGREES] 1: Euler angles in degrees, [QG_SEQUENCE] 0..5;
+#   then P records of QG_RECORD: [columns of the part's matrix, where its inputs start in ints,
+#   where its quaternions start in floats, where its joints' output slots start in ints];
+#   then the (P, L) used columns per part and LOD, then the (P, L) evaluated joints per part and
+#   LOD (a prefix of the part's joints); then the inputs (one control per column) and the output
+#   slots (joint * A + 3, in the part's joint order), part after part.
+# floats (float32): the three rotation signs, then per part its (joint, column, xyzw) quaternions.
+QG_PARTS, QG_LODS, QG_ATTRIBUTES, QG_QUATERNION, QG_DEGREES, QG_SEQUENCE = range(6)
+QG_HEAD = 6
+QG_RECORD = 4
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def quaternion_groups(controls, joints, lod, ints, floats):  # pragma: no cover - compiled
+    """Quaternion-represented joints (riglogic-eval 7.5) of each frame, in place: per joint,
+    for each used column, the column's quaternion lerped from identity by its control
+    (shortest arc), normalised and multiplied onto the accumulator from the left; the result
+    overwrites the joint's rotation in ``joints`` (N, J * A), as a quaternion or Euler angles
+    (parts in order: a later part wins). ``controls`` (N, C) and ``joints`` may be column views."""
+    n_parts = ints[QG_PARTS]
+    n_lods = ints[QG_LODS]
+    quaternion = ints[QG_QUATERNION] != 0
+    degrees = ints[QG_DEGREES] != 0
+    sequence = ints[QG_SEQUENCE]
+    s0 = floats[0]
+    s1 = floats[1]
+    s2 = floats[2]
+    used_cols = QG_HEAD + n_parts * QG_RECORD
+    used_joints = used_cols + n_parts * n_lods
     one = np.float32(1)
     for f in range(controls.shape[0]):
-        for p in range(len(n_cols)):
-            nj = joint_counts[p, lod]
-            nc = cols[p, lod]
-            base = acc_offsets[p, lod]
-            ib = input_offsets[p]
-            for j in range(nj):
+        for p in range(n_parts):
+            h = QG_HEAD + p * QG_RECORD
+            n_cols = ints[h]
+            ib = ints[h + 1]
+            qb = ints[h + 2]
+            sb = ints[h + 3]
+            nc = ints[used_cols + p * n_lods + lod]
+            for j in range(ints[used_joints + p * n_lods + lod]):
                 ax = np.float32(0)
                 ay = np.float32(0)
                 az = np.float32(0)
                 aw = one
                 for c in range(nc):
-                    w = controls[f, inputs[ib + c]]
-                    q = quat_offsets[p] + (j * n_cols[p] + c) * 4
-                    qw = quats[q + 3]
+                    w = controls[f, ints[ib + c]]
+                    q = qb + (j * n_cols + c) * 4
+                    qw = floats[q + 3]
                     s = one if qw >= 0 else -one
-                    tx = quats[q] * w
-                    ty = quats[q + 1] * w
-                    tz = quats[q + 2] * w
+                    tx = floats[q] * w
+                    ty = floats[q + 1] * w
+                    tz = floats[q + 2] * w
                     tw = qw * w + s * (one - w)
                     inv = one / np.sqrt(tx * tx + ty * ty + tz * tz + tw * tw)
                     tx *= inv
@@ -413,7 +443,71 @@ def quaternion_joint_groups(controls, acc, lod, quats, quat_offsets, n_cols, inp
                     nz = tw * az + tz * aw + tx * ay - ty * ax
                     aw = tw * aw - tx * ax - ty * ay - tz * az
                     ax, ay, az = nx, ny, nz
-                acc[f, base + j, 0] = ax
-                acc[f, base + j, 1] = ay
-                acc[f, base + j, 2] = az
-                acc[f, base + j, 3] = aw
+                at = ints[sb + j]
+                if quaternion:
+                    joints[f, at] = ax
+                    joints[f, at + 1] = ay
+                    joints[f, at + 2] = az
+                    joints[f, at + 3] = aw
+                else:
+                    e0, e1, e2 = scalar_quaternion_to_euler(ax, ay, az, aw, sequence, s0, s1, s2)
+                    if degrees:
+                        k = np.float32(RAD2DEG)
+                        e0, e1, e2 = e0 * k, e1 * k, e2 * k
+                    joints[f, at] = e0
+                    joints[f, at + 1] = e1
+                    joints[f, at + 2] = e2
+
+
+# ---------------------------------------------------------------- Euler -> quaternion of linear rows
+# ``LinearGroups.packed`` (quaternion output, riglogic-eval 7.4), built by ``dnarig.rig.stages.joint_groups``:
+# ints (int64): [LQ_PARTS] P, [LQ_LODS] L, [LQ_DEGREES] 1: the Euler rows are in degrees,
+#   [LQ_SEQUENCE] 0..5; then P + 1 starts of each part's joints in the slot list (relative to it);
+#   then the (P, L) joints converted per part and LOD (a prefix of the part's joints); then the slot
+#   list: joint * 10 + 3 of each part's joints, in order of first appearance in its rows.
+# floats (float32): the three rotation signs.
+LQ_PARTS, LQ_LODS, LQ_DEGREES, LQ_SEQUENCE = range(4)
+LQ_HEAD = 4
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
+def linear_to_quaternions(joints, lod, begin, end, ints, floats):  # pragma: no cover - compiled
+    """The Euler angles the linear joint groups left in the rotation slots ``x, y, z`` of the
+    joints of parts ``[begin, end)`` at ``lod``, replaced by their quaternion ``x, y, z, w``,
+    for each frame of ``joints`` (N, J * 10) (a column view is fine)."""
+    n_parts = ints[LQ_PARTS]
+    n_lods = ints[LQ_LODS]
+    degrees = ints[LQ_DEGREES] != 0
+    sequence = ints[LQ_SEQUENCE]
+    s0 = floats[0]
+    s1 = floats[1]
+    s2 = floats[2]
+    counts = LQ_HEAD + n_parts + 1
+    slots = counts + n_parts * n_lods
+    to_radians = np.float32(DEG2RAD)
+    for f in range(joints.shape[0]):
+        for p in range(begin, end):
+            first = slots + ints[LQ_HEAD + p]
+            for j in range(ints[counts + p * n_lods + lod]):
+                at = ints[first + j]
+                e0 = joints[f, at]
+                e1 = joints[f, at + 1]
+                e2 = joints[f, at + 2]
+                if degrees:
+                    e0, e1, e2 = e0 * to_radians, e1 * to_radians, e2 * to_radians
+                x, y, z, w = scalar_euler_to_quaternion(e0, e1, e2, sequence, s0, s1, s2)
+                joints[f, at] = x
+                joints[f, at + 1] = y
+                joints[f, at + 2] = z
+                joints[f, at + 3] = w
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True)
+def reset_joints(joints, attributes):  # pragma: no cover - compiled
+    """The joint stage's starting point in ``joints`` (N, J * attributes): zero deltas, and with
+    quaternions (10 attributes) every rotation ``w`` 1."""
+    for f in range(joints.shape[0]):
+        joints[f, :] = np.float32(0)
+        if attributes == 10:
+            for at in range(6, joints.shape[1], 10):
+                joints[f, at] = np.float32(1)

@@ -17,6 +17,7 @@ import numpy as np
 from dnarig.dna.derived import joint_variable_attribute_indices
 from dnarig.dna.model import DNA
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
+from dnarig.rig import kernels
 from dnarig.rig.pipeline import Program, run_program
 from dnarig.rig.skeleton import Skeleton
 from dnarig.rig.stages.base import F32, Frame, Layout
@@ -304,8 +305,8 @@ class Rig:
     def new_frame(self, n: int) -> Frame:
         """Buffers for ``n`` frames in the state of a fresh instance."""
         lay = self.layout
-        joints = np.zeros((n, lay.joints * lay.attributes if self.load_joints else 0), F32)
-        self._unit_quaternions(joints)  # zeros + unit quaternions: the reset state already
+        joints = np.empty((n, lay.joints * lay.attributes if self.load_joints else 0), F32)
+        self._reset_joints(joints)  # the reset state already
         return Frame(controls=np.tile(self.initial_controls, (n, 1)), joints=joints,
                      blend_shapes=np.zeros((n, lay.blend_shapes if self.blend_shapes else 0), F32),
                      animated_maps=np.zeros((n, lay.animated_maps if self.animated_maps else 0), F32),
@@ -313,13 +314,7 @@ class Rig:
 
     def _reset_joints(self, joints: np.ndarray) -> None:
         """The joint stage's starting point: zero deltas (and unit quaternions)."""
-        joints[:] = 0
-        self._unit_quaternions(joints)
-
-    def _unit_quaternions(self, joints: np.ndarray) -> None:
-        """Set every joint's rotation ``w`` to 1 in quaternion mode (nothing in Euler mode)."""
-        if self.layout.quaternion and joints.size:
-            joints.reshape(joints.shape[0], -1, 10)[..., 6] = 1
+        kernels.reset_joints(joints, self.layout.attributes)
 
     def calculate(self, frame: Frame, lod: int) -> None:
         """RigLogic's ``calculate()`` on a batch of frames, in place (stage order of 4)."""

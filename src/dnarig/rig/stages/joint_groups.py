@@ -19,7 +19,7 @@ import numpy as np
 from dnarig.rig import joint_kernels, kernels
 from dnarig.dna.bulk import stored_array
 from dnarig.dna.model import DNA, JointGroup
-from dnarig.dna.rotations import DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_to_euler
+from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
 from dnarig.rig.stages import compile_kernels
 from dnarig.rig.stages.base import F32, Frame, Layout
 
@@ -178,6 +178,15 @@ def _joints_up_to(order: np.ndarray, row_joints: np.ndarray, rows: np.ndarray) -
     return out
 
 
+def _pack(head: list, ints: list, floats: list) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only ``(int64 header then ints one after another, float32 floats one after another)``."""
+    packed = (np.concatenate([np.asarray(head, np.int64)] + [np.asarray(a, np.int64).reshape(-1) for a in ints]),
+              np.concatenate([np.asarray(a, F32).reshape(-1) for a in floats]))
+    for a in packed:
+        a.flags.writeable = False
+    return packed
+
+
 #: joint-matrix values a LOD must use before its parts are spread over threads
 PARALLEL_WORK = 200_000
 
@@ -240,6 +249,13 @@ class LinearGroups:
         self.shared_joints = len(np.unique(all_joints)) != len(all_joints)
         self.convert_at_lod = [np.concatenate([o[:n[lod]] for o, n in self.convert] or [np.zeros(0, np.intp)])
                                for lod in range(lods)]
+        #: ``(ints, floats)`` of :func:`kernels.linear_to_quaternions` (layout: :mod:`dnarig.rig.kernels`)
+        self.packed = _pack(
+            [len(self.convert), lods, layout.degrees, layout.rotation_sequence],
+            [np.concatenate(([0], np.cumsum([len(o) for o, _ in self.convert]))),
+             np.array([n for _, n in self.convert], np.int64).reshape(-1),
+             np.concatenate([o * 10 + 3 for o, _ in self.convert] or [np.zeros(0, np.intp)])],
+            [layout.rotation_sign])
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
         """The distinct controls the parts read at ``lod``, ascending (one array; they count
@@ -257,24 +273,20 @@ class LinearGroups:
         kernel(frame.controls, frame.joints, 0, lod, self.lods, begin, end, *self.kernel_arguments())
 
     def run(self, frame: Frame, lod: int) -> None:
+        """The linear parts at ``lod``, with quaternion output each part's joints converted to
+        quaternions after it; when no joint is written by two parts all parts run first, then one
+        conversion (else part by part, as the reference re-converts)."""
         if not self.parts:
             return
         if not self.layout.quaternion:
             self._kernel(frame, lod, 0, len(self.parts))
         elif not self.shared_joints:
             self._kernel(frame, lod, 0, len(self.parts))
-            self._to_quaternions(frame.joints, self.convert_at_lod[lod])
+            kernels.linear_to_quaternions(frame.joints, lod, 0, len(self.parts), *self.packed)
         else:
-            for k, (order, counts) in enumerate(self.convert):
+            for k in range(len(self.parts)):
                 self._kernel(frame, lod, k, k + 1)
-                self._to_quaternions(frame.joints, order[:counts[lod]])
-
-    def _to_quaternions(self, out: np.ndarray, joints: np.ndarray) -> None:
-        slots = joints[:, None] * 10 + np.arange(3, 7)
-        euler = out[:, slots[:, :3]]
-        if self.layout.degrees:
-            euler = euler * DEG2RAD
-        out[:, slots] = euler_to_quaternion(euler, self.layout.rotation_sequence, self.layout.rotation_sign)
+                kernels.linear_to_quaternions(frame.joints, lod, k, k + 1, *self.packed)
 
 
 class QuaternionGroups:
@@ -310,29 +322,28 @@ class QuaternionGroups:
         self.input_offsets = np.concatenate(([0], np.cumsum([len(p.inputs) for p in kept]))).astype(np.int64)
         self.cols = np.array([p.cols for p in kept], np.int64).reshape(len(kept), lods)
         self.joint_counts = np.array(counts, np.int64).reshape(len(kept), lods)
-        self.acc_offsets = np.zeros((len(kept), lods), np.int64)
-        self.acc_offsets[1:] = np.cumsum(self.joint_counts, axis=0)[:-1]
         # output slot of every accumulated joint, per LOD (parts in order: a later part wins)
         self.slots = [np.concatenate([o[:n[lod]] for o, n in zip(orders, counts)] or [np.zeros(0, np.intp)])
                       * layout.attributes + 3 for lod in range(lods)]
+        n = len(kept)
+        inputs_at = kernels.QG_HEAD + n * kernels.QG_RECORD + 2 * n * lods
+        slots_at = inputs_at + len(self.inputs)
+        slot_offsets = np.concatenate(([0], np.cumsum([len(o) for o in orders]))).astype(np.int64)
+        records = np.stack([self.n_cols, inputs_at + self.input_offsets[:-1], 3 + self.quat_offsets[:-1],
+                            slots_at + slot_offsets[:-1]], axis=1) if n else np.zeros((0, kernels.QG_RECORD), np.int64)
+        #: ``(ints, floats)`` of :func:`kernels.quaternion_groups` (layout: :mod:`dnarig.rig.kernels`)
+        self.packed = _pack(
+            [n, lods, layout.attributes, layout.quaternion, layout.degrees, layout.rotation_sequence],
+            [records.reshape(-1), self.cols.reshape(-1), self.joint_counts.reshape(-1), self.inputs,
+             np.concatenate(orders or [np.zeros(0, np.intp)]) * layout.attributes + 3],
+            [layout.rotation_sign, self.quats])
 
     def registered_inputs(self, lod: int) -> list[np.ndarray]:
         return [p.registered_inputs(lod) for p in self.parts]
 
     def run(self, frame: Frame, lod: int) -> None:
-        slots = self.slots[lod]
-        if not len(slots):
-            return
-        acc = np.empty((frame.count, len(slots), 4), F32)
-        kernels.quaternion_joint_groups(frame.controls, acc, lod, self.quats, self.quat_offsets, self.n_cols,
-                                        self.inputs, self.input_offsets, self.cols, self.joint_counts,
-                                        self.acc_offsets)
-        out = frame.joints
-        if self.layout.quaternion:
-            out[:, slots[:, None] + np.arange(4)] = acc
-        else:
-            e = quaternion_to_euler(acc, self.layout.rotation_sequence, self.layout.rotation_sign)
-            out[:, slots[:, None] + np.arange(3)] = e * RAD2DEG if self.layout.degrees else e
+        if self.parts:
+            kernels.quaternion_groups(frame.controls, frame.joints, lod, *self.packed)
 
 
 def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], first_lod: int = 0,

@@ -27,35 +27,8 @@ from typing import Optional
 import numpy as np
 
 from dnarig.dna.model import DNA, TwistSwingSetup
-from dnarig.dna.rotations import RAD2DEG, quaternion_multiply, quaternion_to_euler, slerp
+from dnarig.rig import twist_swing_kernels
 from dnarig.rig.stages.base import F32, Frame, Layout
-
-_IDENTITY = np.array([0, 0, 0, 1], F32)
-
-
-def twist_of(q: np.ndarray, axis: int) -> np.ndarray:
-    """The twist of ``q`` (..., 4) about ``axis`` (0 x, 1 y, 2 z): the axis component and
-    ``w`` kept, the other two zeroed, normalised; identity where the squared length is 0."""
-    q = np.asarray(q, F32)
-    t = np.zeros_like(q)
-    t[..., axis] = q[..., axis]
-    t[..., 3] = q[..., 3]
-    norm2 = t[..., axis] * t[..., axis] + t[..., 3] * t[..., 3]
-    zero = norm2 == 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = t * (F32(1) / np.sqrt(norm2))[..., None]
-    if zero.any():
-        t[zero] = _IDENTITY
-    return t
-
-
-def inverse(q: np.ndarray) -> np.ndarray:
-    """``conjugate(q) * (1 / |q|^2)``: the reciprocal is taken once and multiplied in, which is
-    what reproduces the reference's bits (dividing each component differs in the last ulp)."""
-    q = np.asarray(q, F32)
-    norm2 = q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2] + q[..., 3] * q[..., 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return (q * np.array([-1, -1, -1, 1], F32)) * (F32(1) / norm2)[..., None]
 
 
 @dataclass(frozen=True)
@@ -85,11 +58,28 @@ class _Setup:
 
 
 class TwistSwing:
-    """The compiled twist/swing set-ups of a rig."""
+    """The compiled twist/swing set-ups of a rig; :attr:`packed` is their
+    :func:`~dnarig.rig.twist_swing_kernels.twist_swing` form."""
 
     def __init__(self, setups: list[_Setup], layout: Layout) -> None:
         self.setups = setups
         self.layout = layout
+        records, outputs, weights = [], [np.zeros(0, np.int64)], [np.zeros(0, F32)]
+        at = 0
+        for s in setups:
+            ends = [at]
+            for part in (s.swing, s.twist):
+                if part is not None:
+                    outputs.append(part.joints)
+                    weights.append(part.weights)
+                    at += len(part.joints)
+                ends.append(at)
+            records.append([*s.inputs.tolist(), -1 if s.swing is None else s.swing_axis,
+                            -1 if s.twist is None else s.twist_axis, *ends])
+        #: ``(ints, floats)``: the set-ups packed for the kernel (layout: :mod:`dnarig.rig.twist_swing_kernels`)
+        self.packed = twist_swing_kernels.pack(np.array(records, np.int64), np.concatenate(outputs),
+                                               np.concatenate(weights), layout.attributes, layout.quaternion,
+                                               layout.degrees, layout.rotation_sequence, layout.rotation_sign)
 
     @classmethod
     def build(cls, dna: DNA, layout: Layout) -> Optional["TwistSwing"]:
@@ -120,54 +110,6 @@ class TwistSwing:
         return np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.intp)
 
     def run(self, frame: Frame, lod: int) -> None:
-        """Overwrite the rotation of every output joint (``lod`` is ignored, as in the reference).
-
-        The per-set-up decompositions are cheap; the slerps, products and Euler conversions of
-        all output joints then run as one batch, in set-up order (a later write wins)."""
-        v = frame.controls
-        sources, lefts, joints, weights, swing = [], [], [], [], []
-        for s in self.setups:
-            q = v[:, s.inputs]  # (N, 4), not normalised
-            if s.swing is not None:
-                inv_t = inverse(twist_of(q, s.swing_axis))
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    inv_s = inverse(quaternion_multiply(q, inv_t))
-                k = len(s.swing.joints)
-                sources.append(np.repeat(inv_s[:, None, :], k, axis=1))
-                lefts.append(np.repeat(inv_t[:, None, :], k, axis=1))
-                joints.append(s.swing.joints)
-                weights.append(s.swing.weights)
-                swing.append(np.ones(k, bool))
-                twist = inv_t
-            else:
-                twist = twist_of(q, s.twist_axis)
-            if s.twist is not None:
-                k = len(s.twist.joints)
-                sources.append(np.repeat(twist[:, None, :], k, axis=1))
-                lefts.append(np.broadcast_to(_IDENTITY, (len(v), k, 4)))
-                joints.append(s.twist.joints)
-                weights.append(s.twist.weights)
-                swing.append(np.zeros(k, bool))
-        if not joints:
-            return
-        w = np.concatenate(weights)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            blended = slerp(np.concatenate(sources, axis=1), _IDENTITY, w[None, :])
-            swung = quaternion_multiply(np.concatenate(lefts, axis=1), blended)
-        result = np.where(np.concatenate(swing)[None, :, None], swung, blended)
-        self._write(frame, np.concatenate(joints), result)
-
-    def _write(self, frame: Frame, joints: np.ndarray, q: np.ndarray) -> None:
-        """Assign rotations ``q`` (N, K, 4) to ``joints`` (K,); the last of duplicates wins."""
-        if not len(joints):
-            return
-        lay = self.layout
-        _, last = np.unique(joints[::-1], return_index=True)
-        keep = np.sort(len(joints) - 1 - last)
-        joints, q = joints[keep], q[:, keep]
-        base = joints * lay.attributes + 3
-        if lay.quaternion:
-            frame.joints[:, base[:, None] + np.arange(4)] = q
-        else:
-            e = quaternion_to_euler(q, lay.rotation_sequence, lay.rotation_sign)
-            frame.joints[:, base[:, None] + np.arange(3)] = e * RAD2DEG if lay.degrees else e
+        """Overwrite the rotation of every output joint of each frame, set-up by set-up (a later
+        write wins; ``lod`` is ignored, as in the reference)."""
+        twist_swing_kernels.twist_swing(frame.controls, frame.joints, *self.packed)
