@@ -53,6 +53,23 @@ def test_batches_equal_single_frames_bit_for_bit(storage: str) -> None:
                 assert np.array_equal(getattr(batch, name)[f], getattr(one, name), equal_nan=True), (lod, f, name)
 
 
+def test_gui_frames_map_inside_the_compiled_call() -> None:
+    """``evaluate(gui=g)`` maps GUI -> raw in the program: one frame at a time and as a batch,
+    the raw controls are the reference's ``mapGUIToRawControls`` and every output agrees bit for
+    bit with evaluating the mapped raw controls."""
+    z, _ = golden(MH)
+    rig = compiled(MH, "euler")
+    g = np.ascontiguousarray(z["gui/inputs"], np.float32)
+    batch = rig.evaluate(gui=g, lod=3)
+    np.testing.assert_allclose(batch.raw, z["gui/lod0/raw_mapped"], atol=1e-6, rtol=0)
+    via_raw = rig.evaluate(raw=rig.gui_to_raw(g), lod=3)
+    for f in range(len(g)):
+        one = rig.evaluate(gui=g[f], lod=3)
+        for name in ("raw", "joints", "psd", "blend_shapes", "animated_maps"):
+            assert np.array_equal(getattr(one, name), getattr(batch, name)[f]), (f, name)
+            assert np.array_equal(getattr(one, name), getattr(via_raw, name)[f]), (f, name)
+
+
 def test_instance_outputs_are_views_of_its_state() -> None:
     z, _ = golden(MH)
     rig = compiled(MH, "euler")

@@ -1,5 +1,5 @@
-"""The whole per-frame pipeline as one compiled call: RBF, PSDs, joint groups, blend shapes and
-animated maps (``riglogic-eval.md`` 4, in that order) over one state buffer.
+"""The whole per-frame pipeline as one compiled call: GUI -> raw, RBF, PSDs, joint groups,
+blend shapes and animated maps (``riglogic-eval.md`` 4, in that order) over one state buffer.
 
 A :class:`Program` packs a :class:`~dnarig.rig.rig.Rig`'s compiled stages into three flat
 arrays (``ints`` int64, ``floats`` float32 and the joint matrix ``values``) so that one numba
@@ -28,17 +28,21 @@ if TYPE_CHECKING:
     from dnarig.rig.rig import Rig
 
 # header scalars of ``ints``
-H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS = range(10)
-HEAD = 10
+H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS, H_G, H_GUI_ROWS = range(12)
+HEAD = 12
 FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM = 1, 2, 4, 8, 16
 # int arrays, in this order (a span [start, end) each after the header)
 (I_VOFF, I_NCOL, I_IN, I_INOFF, I_TG, I_TGOFF, I_ROWS, I_COLS, I_PSD_COMP, I_PSD_COMP_AT, I_PSD_COLS, I_PSD_ARITY,
  I_RBF_SOLVERS, I_RBF_SOLVERS_AT, I_RBF_INTS, I_BS_IN, I_BS_OUT, I_BS_ROWS, I_AM_IN, I_AM_OUT, I_AM_SKIP,
- I_AM_ROWS, I_PARALLEL, I_FSPANS) = range(24)
-N_INTS = 24
+ I_AM_ROWS, I_PARALLEL, I_GUI_IN, I_GUI_OUT, I_GUI_SKIP, I_FSPANS) = range(27)
+N_INTS = 27
 # float arrays
-F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT = range(7)
-N_FLOATS = 7
+F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT, F_GUI_LO, F_GUI_HI, F_GUI_SLOPE, F_GUI_CUT = range(11)
+N_FLOATS = 11
+#: what ``run_program``'s input holds: nothing (``state`` holds the controls, as an
+#: instance's do), raw controls, or GUI controls (mapped to raw first; raw controls no GUI row
+#: writes are 0, as the reference's mapping leaves them)
+FROM_STATE, FROM_RAW, FROM_GUI = 0, 1, 2
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
@@ -56,10 +60,11 @@ def _fspan(ints, floats, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
-def run_program(state, raw, fresh, lod, ints, floats, values):  # pragma: no cover - compiled
-    """Evaluate every frame of ``state`` (N, S) in place at ``lod``. ``fresh``: start each frame
-    from a fresh instance's controls with ``raw`` ((N, R), or (R,) for one frame) as its raw
-    controls (else ``state`` holds the controls, as an instance's do, and ``raw`` is unread)."""
+def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover - compiled
+    """Evaluate every frame of ``state`` (N, S) in place at ``lod``. ``start`` FROM_RAW or
+    FROM_GUI: each frame starts from a fresh instance's controls with ``x`` ((N, R) raw or
+    (N, G) GUI controls, or one frame's (R,) / (G,)) as its inputs; FROM_STATE: ``state``
+    holds the controls, as an instance's do, and ``x`` is unread."""
     n = state.shape[0]
     c = ints[H_C]
     ja = ints[H_JA]
@@ -68,12 +73,19 @@ def run_program(state, raw, fresh, lod, ints, floats, values):  # pragma: no cov
     r = ints[H_R]
     n_lods = ints[H_L]
     flags = ints[H_FLAGS]
-    if fresh:
+    if start != FROM_STATE:
         init = _fspan(ints, floats, F_INIT)
-        x = raw.reshape((n, r))
         for f in range(n):  # slice copies: numba's element loops over a 2-D row do not vectorise
             state[f, r:c] = init[r:c]
-            state[f, :r] = x[f]
+        if start == FROM_RAW:
+            raw = x.reshape((n, r))
+            for f in range(n):
+                state[f, :r] = raw[f]
+        else:
+            kernels.conditional_table(x.reshape((n, ints[H_G])), state[:, :r], ints[H_GUI_ROWS], _ispan(ints, I_GUI_IN),
+                                      _ispan(ints, I_GUI_OUT), _fspan(ints, floats, F_GUI_LO),
+                                      _fspan(ints, floats, F_GUI_HI), _fspan(ints, floats, F_GUI_SLOPE),
+                                      _fspan(ints, floats, F_GUI_CUT), _ispan(ints, I_GUI_SKIP))
     controls = state[:, :c]
     if flags & FLAG_RBF:
         at = _ispan(ints, I_RBF_SOLVERS_AT)
@@ -165,13 +177,17 @@ class Program:
             ints[I_AM_ROWS] = rig.animated_maps.rows
             floats[F_AM_LO:F_AM_CUT + 1] = [t.lo, t.hi, t.slope, t.cut]
         floats[F_INIT] = rig.initial_controls
+        gui = rig.gui_to_raw_table
+        ints[I_GUI_IN], ints[I_GUI_OUT], ints[I_GUI_SKIP] = gui.inputs, gui.outputs, gui.skip
+        floats[F_GUI_LO:F_GUI_CUT + 1] = [gui.lo, gui.hi, gui.slope, gui.cut]
         self.floats, ints[I_FSPANS] = _pack(floats, F32, 0)
         self.ints, spans = _pack(ints, np.int64, HEAD + 2 * N_INTS)
         self.ints[HEAD:HEAD + 2 * N_INTS] = spans
         self.ints[:HEAD] = (lay.controls, self.joint_width, self.blend_shape_width, self.animated_map_width, lay.raw,
-                            lods, psd_n, psd_w, len(lg.parts), flags)
+                            lods, psd_n, psd_w, len(lg.parts), flags, len(rig.gui_names), len(gui))
         self.controls, self.raw = lay.controls, lay.raw
-        self.one_frame = (lay.raw,)  # the shape of one frame's raw controls
+        #: the shapes of one frame's inputs, by ``start``
+        self.one_frame = {FROM_RAW: (lay.raw,), FROM_GUI: (len(rig.gui_names),)}
         #: LOD asked for -> LOD evaluated (clamped as ``Rig._lod`` does), for the per-call path
         self.lod_of = {lod: rig._lod(lod) for lod in range(lods)}
         self.width = lay.controls + self.joint_width + self.blend_shape_width + self.animated_map_width
@@ -193,12 +209,14 @@ class Program:
     def arguments(self, state: np.ndarray, lod: int) -> tuple:
         """``run_program(*arguments)`` evaluates ``state`` in place, as an instance does (no
         fresh start): built once per instance and LOD, so a call costs one dispatch."""
-        return (state, self._no_raw, False, lod, self.ints, self.floats, self.values)
+        return (state, self._no_raw, FROM_STATE, lod, self.ints, self.floats, self.values)
 
-    def run(self, state: np.ndarray, lod: int, raw: Optional[np.ndarray] = None) -> None:
-        """Evaluate ``state`` (N, width) in place; with ``raw`` (N, R) each frame starts fresh."""
-        fresh = raw is not None
-        run_program(state, raw if fresh else self._no_raw, fresh, lod, self.ints, self.floats, self.values)
+    def run(self, state: np.ndarray, lod: int, x: Optional[np.ndarray] = None, start: int = FROM_RAW) -> None:
+        """Evaluate ``state`` (N, width) in place; with ``x`` ((N, R) raw, or (N, G) GUI
+        controls with ``start=FROM_GUI``) each frame starts fresh."""
+        if x is None:
+            x, start = self._no_raw, FROM_STATE
+        run_program(state, x, start, lod, self.ints, self.floats, self.values)
 
     def frame(self, state: np.ndarray) -> Frame:
         """A :class:`Frame` of views into ``state`` (for the staged calls that share it)."""

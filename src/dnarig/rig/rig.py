@@ -17,7 +17,7 @@ import numpy as np
 from dnarig.dna.derived import joint_variable_attribute_indices
 from dnarig.dna.model import DNA
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
-from dnarig.rig.pipeline import Program, run_program
+from dnarig.rig.pipeline import FROM_GUI, FROM_RAW, Program, run_program
 from dnarig.rig.skeleton import Skeleton
 from dnarig.rig.stages.base import F32, Frame, Layout
 from dnarig.rig.stages.conditional import CompiledTable
@@ -375,28 +375,33 @@ class Rig:
         does after mapping (``raw`` then only supplies the controls the GUI does not drive),
         e.g. ``evaluate(gui=g, raw=rig.rest_raw)`` for the rest pose of those inputs."""
         program = self.program
-        if (gui is None and program is not None and type(raw) is np.ndarray and raw.dtype is _F32
-                and raw.shape == program.one_frame and raw.flags.c_contiguous):  # one frame: one compiled call
+        start = FROM_GUI if raw is None else FROM_RAW
+        x = gui if raw is None else raw
+        if (program is not None and (gui is None or raw is None) and type(x) is np.ndarray and x.dtype is _F32
+                and x.shape == program.one_frame[start] and x.flags.c_contiguous):  # one frame: one compiled call
             state = np.empty((1, program.width), F32)
             clamped = program.lod_of.get(lod)
-            run_program(state, raw, True, self._lod(lod) if clamped is None else clamped, program.ints,
+            run_program(state, x, start, self._lod(lod) if clamped is None else clamped, program.ints,
                         program.floats, program.values)
             return Outputs.of_row(state[0], program)
         if raw is None and gui is None:
             raise ValueError("give raw=, gui=, or gui= with raw= for the controls the GUI does not drive")
-        if gui is not None:
+        if gui is not None and raw is None and program is not None:  # GUI -> raw inside the compiled call
+            values = self._vector(gui, self._gui_index, len(self.gui_names), "GUI")
+        elif gui is not None:
             values = self.gui_to_raw(gui)
             if raw is not None:
                 given = self._vector(raw, self._raw_index, self.layout.raw, "raw", self.rest_raw)
                 values[..., self.undriven_raw] = np.broadcast_to(given, values.shape)[..., self.undriven_raw]
+            start = FROM_RAW
         else:
             values = self._vector(raw, self._raw_index, self.layout.raw, "raw")
         batch_shape = values.shape[:-1]
-        flat = values.reshape(-1, self.layout.raw)
-        if self.program is not None:
-            state = np.empty((flat.shape[0], self.program.width), F32)
-            self.program.run(state, self._lod(lod), np.ascontiguousarray(flat, F32))
-            return self.outputs(self.program.frame(state), batch_shape, copy=False)
+        flat = values.reshape(-1, values.shape[-1])
+        if program is not None:
+            state = np.empty((flat.shape[0], program.width), F32)
+            program.run(state, self._lod(lod), np.ascontiguousarray(flat, F32), start)
+            return self.outputs(program.frame(state), batch_shape, copy=False)
         frame = self.new_frame(flat.shape[0])
         frame.controls[:, :self.layout.raw] = flat
         self.calculate(frame, lod)
