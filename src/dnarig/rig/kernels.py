@@ -15,7 +15,8 @@ import types
 import numba
 import numpy as np
 
-from dnarig.dna.rotations import DEG2RAD, RAD2DEG, scalar_euler_to_quaternion, scalar_quaternion_to_euler
+from dnarig.dna.rotation_kernels import scalar_euler_to_quaternion, scalar_quaternion_to_euler
+from dnarig.dna.rotations import DEG2RAD, RAD2DEG
 
 
 def _renamed(fn, name: str):

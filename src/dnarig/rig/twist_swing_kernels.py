@@ -29,7 +29,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from dnarig.dna.rotations import RAD2DEG, scalar_quaternion_multiply, scalar_quaternion_to_euler, scalar_slerp
+from dnarig.dna.rotation_kernels import scalar_quaternion_multiply, scalar_quaternion_to_euler, scalar_slerp
+from dnarig.dna.rotations import RAD2DEG
 
 TS_SETUPS, TS_ATTRIBUTES, TS_QUATERNION, TS_DEGREES, TS_SEQUENCE = range(5)
 TS_HEAD = 5
