@@ -3,12 +3,15 @@ batch and single-frame paths (bit-identical results)."""
 
 from __future__ import annotations
 
+import copy
 from functools import lru_cache
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from dnarig.dna.model import JointGroup
+from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
 from dnarig.rig import joint_kernels
 from dnarig.rig.rig import Rig
 from dnarig.rig.stages.base import Frame
@@ -183,3 +186,37 @@ def test_columns_sit_in_lanes_by_control_and_padding_reads_zero() -> None:
         frame.joints[:] = 0
         lg.run(frame, 0)
         np.testing.assert_array_equal(frame.joints[:, slots].view(np.uint32), clean.view(np.uint32))
+
+
+def test_joint_written_by_two_groups_is_converted_after_each() -> None:
+    """Quaternion output, a joint whose rotation rows are in two groups (``shared_joints``): as
+    the reference does, each group's rows are written and its joints converted to a quaternion
+    before the next group, so the second conversion reads the second group's ``ry`` with the
+    first quaternion's ``x`` and ``z`` still in the other two slots."""
+    dna = copy.deepcopy(dna_of("tiny"))  # joint 2's rx ry rz (rows 21-23) are in group 1
+    weight = np.float32(0.75)
+    extra = JointGroup(lods=np.array([1, 1, 1], np.uint16), input_indices=np.array([3], np.uint16),
+                       output_indices=np.array([22], np.uint16), values=np.array([weight], np.float32),
+                       joint_indices=np.array([2], np.uint16))
+    dna.behavior.joint_groups = list(dna.behavior.joint_groups) + [extra]
+    rig = Rig(dna, rotation="quaternion")
+    assert rig.linear_groups.shared_joints
+    rng = np.random.default_rng(2)
+    controls = rng.uniform(0.1, 1, (5, rig.layout.controls)).astype(np.float32)
+    frame = rig.new_frame(len(controls))
+    frame.controls[:] = controls
+    rig.calculate_joints(frame, 0)
+    # the first group's Euler angles, from the unmodified rig in Euler mode
+    first = compiled("tiny", "euler").new_frame(len(controls))
+    first.controls[:] = controls
+    compiled("tiny", "euler").calculate_joints(first, 0)
+    e1 = first.joints.reshape(len(controls), -1, 9)[:, 2, 3:6]
+    q1 = euler_to_quaternion(e1 * DEG2RAD, dna.descriptor.rotation_sequence, dna.descriptor.rotation_sign)
+    e2 = np.stack([q1[:, 0], controls[:, 3] * weight, q1[:, 2]], axis=1)
+    q2 = euler_to_quaternion(e2 * DEG2RAD, dna.descriptor.rotation_sequence, dna.descriptor.rotation_sign)
+    got = frame.joints.reshape(len(controls), -1, 10)[:, 2, 3:7]
+    np.testing.assert_array_equal(got.view(np.uint32), q2.view(np.uint32))
+    once = np.stack([e1[:, 0], controls[:, 3] * weight, e1[:, 2]], axis=1)  # one conversion at the end
+    for wrong in (q1, euler_to_quaternion(once * DEG2RAD, dna.descriptor.rotation_sequence,
+                                          dna.descriptor.rotation_sign)):
+        assert not np.allclose(got, wrong, atol=1e-3)
