@@ -1,0 +1,45 @@
+"""The joint stage's compiled kernels (reset, linear groups with their quaternion conversion,
+quaternion joint groups, twist/swing) on column views of one state array, as the compiled
+pipeline passes them: the same bits as on separate arrays, and nothing written outside."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dnarig.rig.stages.base import Frame
+from support.golden import compiled
+
+F32 = np.float32
+
+
+@pytest.mark.parametrize("rotation", ["euler", "quaternion"])
+@pytest.mark.parametrize("rig_name", ["medium", "ml_ext"])
+def test_joint_stage_on_column_views(rig_name: str, rotation: str) -> None:
+    rig = compiled(rig_name, rotation)
+    lay = rig.layout
+    c, ja = lay.controls, lay.joints * lay.attributes
+    rng = np.random.default_rng(4)
+    controls = rng.uniform(-1, 1, (6, c)).astype(F32)
+    for s in rig.twist_swing.setups:
+        controls[1:, s.inputs] = rng.standard_normal((5, 4)).astype(F32)
+    state = np.full((6, 3 + c + ja + 5), np.nan, F32)  # garbage columns before, between and after
+    state[:, 3:3 + c] = controls
+    state[:, 3 + c:3 + c + ja] = rng.standard_normal((6, ja)).astype(F32)  # not at rest: reset first
+    view = Frame(controls=state[:, 3:3 + c], joints=state[:, 3 + c:3 + c + ja], blend_shapes=state[:, :0],
+                 animated_maps=state[:, :0])
+    for lod in range(lay.lod_count):
+        alone = rig.new_frame(len(controls))
+        alone.controls[:] = controls
+        rig.calculate_joints(alone, lod)
+        rig.calculate_joints(view, lod)
+        np.testing.assert_array_equal(view.joints.view(np.uint32), alone.joints.view(np.uint32))
+        np.testing.assert_array_equal(view.controls, controls)
+        assert np.isnan(state[:, :3]).all() and np.isnan(state[:, 3 + c + ja:]).all()
+        if rotation == "quaternion":  # the reset: joints no stage rotates keep the identity
+            written = np.concatenate([rig.linear_groups.convert_at_lod[lod], rig.quaternion_groups.slots[lod] // 10,
+                                      rig.twist_swing.output_joints()])
+            rest = np.setdiff1d(np.arange(lay.joints), written)
+            assert len(rest) and len(written)
+            q = view.joints.reshape(len(controls), -1, 10)[:, rest, 3:7]
+            np.testing.assert_array_equal(q, np.broadcast_to(np.array([0, 0, 0, 1], F32), q.shape))
