@@ -43,3 +43,16 @@ def test_joint_stage_on_column_views(rig_name: str, rotation: str) -> None:
             assert len(rest) and len(written)
             q = view.joints.reshape(len(controls), -1, 10)[:, rest, 3:7]
             np.testing.assert_array_equal(q, np.broadcast_to(np.array([0, 0, 0, 1], F32), q.shape))
+
+
+def test_quaternion_groups_follow_ieee_on_huge_controls() -> None:
+    """A column whose quaternion is the identity for a joint, driven by a huge control, lerps to
+    ``w = 1e30 + (1 - 1e30) = 0``: the zero-length normalisation gives NaN (IEEE, as the
+    reference's float32 arithmetic), where the kernel once raised ZeroDivisionError."""
+    rig = compiled("medium", "quaternion")
+    frame = rig.new_frame(2)
+    frame.controls[0] = F32(1e30)
+    frame.controls[1] = F32(0.5)
+    rig.quaternion_groups.run(frame, 0)
+    q = frame.joints.reshape(2, -1, 10)[:, rig.quaternion_groups.slots[0] // 10, 3:7]
+    assert np.isnan(q[0]).any() and np.isfinite(q[1]).all()
