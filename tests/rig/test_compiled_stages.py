@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dnarig.rig import kernels
 from dnarig.rig.stages.base import Frame
 from support.golden import compiled
 
@@ -56,3 +57,27 @@ def test_quaternion_groups_follow_ieee_on_huge_controls() -> None:
     rig.quaternion_groups.run(frame, 0)
     q = frame.joints.reshape(2, -1, 10)[:, rig.quaternion_groups.slots[0] // 10, 3:7]
     assert np.isnan(q[0]).any() and np.isfinite(q[1]).all()
+
+
+@pytest.mark.parametrize("rotation", ["euler", "quaternion"])
+def test_quaternion_groups_batches_equal_single_frames(rotation: str) -> None:
+    """Below :data:`kernels.QG_SIMD_FRAMES` frames the kernel runs frame by frame, from it on
+    frames innermost: both give each frame the bits of a one-frame call (NaN, 0, 1, huge; NaN
+    where it is NaN, with a sign that may differ)."""
+    rig = compiled("medium", rotation)
+    rng = np.random.default_rng(8)
+    for n in (kernels.QG_SIMD_FRAMES - 1, kernels.QG_SIMD_FRAMES + 5):
+        controls = rng.uniform(-1.5, 1.5, (n, rig.layout.controls)).astype(F32)
+        controls[1] = rng.choice(np.array([0, 1, np.nan, 1e30, -1], F32), rig.layout.controls)
+        for lod in (0, rig.layout.lod_count - 1):
+            frame = rig.new_frame(n)
+            frame.controls[:] = controls
+            rig.quaternion_groups.run(frame, lod)
+            for f in range(n):
+                one = rig.new_frame(1)
+                one.controls[:] = frame.controls[f]
+                rig.quaternion_groups.run(one, lod)
+                a, b = one.joints[0], frame.joints[f]
+                np.testing.assert_array_equal(np.isnan(a), np.isnan(b))  # a NaN's sign may differ (SIMD operand order)
+                real = ~np.isnan(a)
+                np.testing.assert_array_equal(a[real].view(np.uint32), b[real].view(np.uint32))

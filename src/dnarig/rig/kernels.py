@@ -15,7 +15,7 @@ import types
 import numba
 import numpy as np
 
-from dnarig.dna.rotation_kernels import scalar_euler_to_quaternion, scalar_quaternion_to_euler
+from dnarig.dna.rotation_kernels import scalar_euler_to_quaternion, scalar_quaternion_multiply, scalar_quaternion_to_euler
 from dnarig.dna.rotations import DEG2RAD, RAD2DEG
 
 
@@ -394,13 +394,73 @@ QG_HEAD = 6
 QG_RECORD = 4
 
 
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def _rotation_out(joints, f, at, x, y, z, w, quaternion, degrees, sequence, s0, s1, s2):  # pragma: no cover
+    """``(x, y, z, w)`` into ``joints[f, at:at + 4]``, or as Euler angles into ``at:at + 3``."""
+    if quaternion:
+        joints[f, at] = x
+        joints[f, at + 1] = y
+        joints[f, at + 2] = z
+        joints[f, at + 3] = w
+        return
+    e0, e1, e2 = scalar_quaternion_to_euler(x, y, z, w, sequence, s0, s1, s2)
+    if degrees:
+        k = np.float32(RAD2DEG)
+        e0, e1, e2 = e0 * k, e1 * k, e2 * k
+    joints[f, at] = e0
+    joints[f, at + 1] = e1
+    joints[f, at + 2] = e2
+
+
+#: frames from which :func:`quaternion_groups` runs frames innermost (SIMD over frames)
+QG_SIMD_FRAMES = 8
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def _column_rotation(floats, q, w):  # pragma: no cover - compiled
+    """The column quaternion ``floats[q:q + 4]`` lerped from identity by its control ``w``
+    (shortest arc) and normalised."""
+    one = np.float32(1)
+    qw = floats[q + 3]
+    s = one if qw >= 0 else -one
+    tx = floats[q] * w
+    ty = floats[q + 1] * w
+    tz = floats[q + 2] * w
+    tw = qw * w + s * (one - w)
+    inv = one / np.sqrt(tx * tx + ty * ty + tz * tz + tw * tw)
+    return tx * inv, ty * inv, tz * inv, tw * inv
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
+def _rotation_out(joints, f, at, x, y, z, w, quaternion, degrees, sequence, s0, s1, s2):  # pragma: no cover
+    """``(x, y, z, w)`` into ``joints[f, at:at + 4]``, or as Euler angles into ``at:at + 3``."""
+    if quaternion:
+        joints[f, at] = x
+        joints[f, at + 1] = y
+        joints[f, at + 2] = z
+        joints[f, at + 3] = w
+        return
+    e0, e1, e2 = scalar_quaternion_to_euler(x, y, z, w, sequence, s0, s1, s2)
+    if degrees:
+        k = np.float32(RAD2DEG)
+        e0, e1, e2 = e0 * k, e1 * k, e2 * k
+    joints[f, at] = e0
+    joints[f, at + 1] = e1
+    joints[f, at + 2] = e2
+
+
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
 def quaternion_groups(controls, joints, lod, ints, floats):  # pragma: no cover - compiled
     """Quaternion-represented joints (riglogic-eval 7.5) of each frame, in place: per joint,
     for each used column, the column's quaternion lerped from identity by its control
     (shortest arc), normalised and multiplied onto the accumulator from the left; the result
     overwrites the joint's rotation in ``joints`` (N, J * A), as a quaternion or Euler angles
-    (parts in order: a later part wins). ``controls`` (N, C) and ``joints`` may be column views."""
+    (parts in order: a later part wins). ``controls`` (N, C) and ``joints`` may be column views.
+
+    From :data:`QG_SIMD_FRAMES` frames on, the frames are the innermost loop (accumulators in
+    a per-call scratch of 5 N floats), so that the square roots and divisions run as SIMD over
+    frames; a frame's arithmetic is the same either way."""
+    n = controls.shape[0]
     n_parts = ints[QG_PARTS]
     n_lods = ints[QG_LODS]
     quaternion = ints[QG_QUATERNION] != 0
@@ -411,53 +471,37 @@ def quaternion_groups(controls, joints, lod, ints, floats):  # pragma: no cover 
     s2 = floats[2]
     used_cols = QG_HEAD + n_parts * QG_RECORD
     used_joints = used_cols + n_parts * n_lods
+    zero = np.float32(0)
     one = np.float32(1)
-    for f in range(controls.shape[0]):
-        for p in range(n_parts):
-            h = QG_HEAD + p * QG_RECORD
-            n_cols = ints[h]
-            ib = ints[h + 1]
-            qb = ints[h + 2]
-            sb = ints[h + 3]
-            nc = ints[used_cols + p * n_lods + lod]
-            for j in range(ints[used_joints + p * n_lods + lod]):
-                ax = np.float32(0)
-                ay = np.float32(0)
-                az = np.float32(0)
-                aw = one
-                for c in range(nc):
-                    w = controls[f, ints[ib + c]]
-                    q = qb + (j * n_cols + c) * 4
-                    qw = floats[q + 3]
-                    s = one if qw >= 0 else -one
-                    tx = floats[q] * w
-                    ty = floats[q + 1] * w
-                    tz = floats[q + 2] * w
-                    tw = qw * w + s * (one - w)
-                    inv = one / np.sqrt(tx * tx + ty * ty + tz * tz + tw * tw)
-                    tx *= inv
-                    ty *= inv
-                    tz *= inv
-                    tw *= inv
-                    nx = tw * ax + tx * aw + ty * az - tz * ay
-                    ny = tw * ay + ty * aw + tz * ax - tx * az
-                    nz = tw * az + tz * aw + tx * ay - ty * ax
-                    aw = tw * aw - tx * ax - ty * ay - tz * az
-                    ax, ay, az = nx, ny, nz
-                at = ints[sb + j]
-                if quaternion:
-                    joints[f, at] = ax
-                    joints[f, at + 1] = ay
-                    joints[f, at + 2] = az
-                    joints[f, at + 3] = aw
-                else:
-                    e0, e1, e2 = scalar_quaternion_to_euler(ax, ay, az, aw, sequence, s0, s1, s2)
-                    if degrees:
-                        k = np.float32(RAD2DEG)
-                        e0, e1, e2 = e0 * k, e1 * k, e2 * k
-                    joints[f, at] = e0
-                    joints[f, at + 1] = e1
-                    joints[f, at + 2] = e2
+    simd = n >= QG_SIMD_FRAMES
+    acc = np.empty((5, n if simd else 0), np.float32)  # x, y, z, w of each frame, then its control
+    for p in range(n_parts):
+        h = QG_HEAD + p * QG_RECORD
+        n_cols = ints[h]
+        ib = ints[h + 1]
+        nc = ints[used_cols + p * n_lods + lod]
+        for j in range(ints[used_joints + p * n_lods + lod]):
+            qj = ints[h + 2] + j * n_cols * 4
+            at = ints[ints[h + 3] + j]
+            if not simd:
+                for f in range(n):
+                    ax, ay, az, aw = zero, zero, zero, one
+                    for c in range(nc):
+                        tx, ty, tz, tw = _column_rotation(floats, qj + c * 4, controls[f, ints[ib + c]])
+                        ax, ay, az, aw = scalar_quaternion_multiply(tx, ty, tz, tw, ax, ay, az, aw)
+                    _rotation_out(joints, f, at, ax, ay, az, aw, quaternion, degrees, sequence, s0, s1, s2)
+                continue
+            acc[:3] = zero
+            acc[3] = one
+            for c in range(nc):
+                acc[4] = controls[:, ints[ib + c]]
+                for f in range(n):
+                    tx, ty, tz, tw = _column_rotation(floats, qj + c * 4, acc[4, f])
+                    acc[0, f], acc[1, f], acc[2, f], acc[3, f] = scalar_quaternion_multiply(
+                        tx, ty, tz, tw, acc[0, f], acc[1, f], acc[2, f], acc[3, f])
+            for f in range(n):
+                _rotation_out(joints, f, at, acc[0, f], acc[1, f], acc[2, f], acc[3, f], quaternion, degrees,
+                              sequence, s0, s1, s2)
 
 
 # ---------------------------------------------------------------- Euler -> quaternion of linear rows
