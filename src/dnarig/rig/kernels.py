@@ -394,24 +394,6 @@ QG_HEAD = 6
 QG_RECORD = 4
 
 
-@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
-def _rotation_out(joints, f, at, x, y, z, w, quaternion, degrees, sequence, s0, s1, s2):  # pragma: no cover
-    """``(x, y, z, w)`` into ``joints[f, at:at + 4]``, or as Euler angles into ``at:at + 3``."""
-    if quaternion:
-        joints[f, at] = x
-        joints[f, at + 1] = y
-        joints[f, at + 2] = z
-        joints[f, at + 3] = w
-        return
-    e0, e1, e2 = scalar_quaternion_to_euler(x, y, z, w, sequence, s0, s1, s2)
-    if degrees:
-        k = np.float32(RAD2DEG)
-        e0, e1, e2 = e0 * k, e1 * k, e2 * k
-    joints[f, at] = e0
-    joints[f, at + 1] = e1
-    joints[f, at + 2] = e2
-
-
 #: frames from which :func:`quaternion_groups` runs frames innermost (SIMD over frames)
 QG_SIMD_FRAMES = 8
 
@@ -432,8 +414,9 @@ def _column_rotation(floats, q, w):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
-def _rotation_out(joints, f, at, x, y, z, w, quaternion, degrees, sequence, s0, s1, s2):  # pragma: no cover
-    """``(x, y, z, w)`` into ``joints[f, at:at + 4]``, or as Euler angles into ``at:at + 3``."""
+def write_rotation(joints, f, at, x, y, z, w, quaternion, degrees, sequence, s0, s1, s2):  # pragma: no cover
+    """Rotation ``(x, y, z, w)`` into ``joints[f, at:at + 4]``, or (not ``quaternion``) as Euler
+    angles of ``sequence`` with signs ``s0 s1 s2``, in degrees if ``degrees``, into ``at:at + 3``."""
     if quaternion:
         joints[f, at] = x
         joints[f, at + 1] = y
@@ -489,7 +472,7 @@ def quaternion_groups(controls, joints, lod, ints, floats):  # pragma: no cover 
                     for c in range(nc):
                         tx, ty, tz, tw = _column_rotation(floats, qj + c * 4, controls[f, ints[ib + c]])
                         ax, ay, az, aw = scalar_quaternion_multiply(tx, ty, tz, tw, ax, ay, az, aw)
-                    _rotation_out(joints, f, at, ax, ay, az, aw, quaternion, degrees, sequence, s0, s1, s2)
+                    write_rotation(joints, f, at, ax, ay, az, aw, quaternion, degrees, sequence, s0, s1, s2)
                 continue
             acc[:3] = zero
             acc[3] = one
@@ -500,7 +483,7 @@ def quaternion_groups(controls, joints, lod, ints, floats):  # pragma: no cover 
                     acc[0, f], acc[1, f], acc[2, f], acc[3, f] = scalar_quaternion_multiply(
                         tx, ty, tz, tw, acc[0, f], acc[1, f], acc[2, f], acc[3, f])
             for f in range(n):
-                _rotation_out(joints, f, at, acc[0, f], acc[1, f], acc[2, f], acc[3, f], quaternion, degrees,
+                write_rotation(joints, f, at, acc[0, f], acc[1, f], acc[2, f], acc[3, f], quaternion, degrees,
                               sequence, s0, s1, s2)
 
 

@@ -29,8 +29,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from dnarig.dna.rotation_kernels import scalar_quaternion_multiply, scalar_quaternion_to_euler, scalar_slerp
-from dnarig.dna.rotations import RAD2DEG
+from dnarig.dna.rotation_kernels import scalar_quaternion_multiply, scalar_slerp
+from dnarig.rig.kernels import write_rotation
 
 TS_SETUPS, TS_ATTRIBUTES, TS_QUATERNION, TS_DEGREES, TS_SEQUENCE = range(5)
 TS_HEAD = 5
@@ -74,24 +74,6 @@ def inverse(x, y, z, w):  # pragma: no cover - compiled
     return -x * r, -y * r, -z * r, w * r
 
 
-@numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")
-def _write(joints, f, at, x, y, z, w, quaternion, degrees, sequence, s0, s1, s2):  # pragma: no cover - compiled
-    """Rotation ``(x, y, z, w)`` into ``joints[f, at:at + 4]``, or as Euler angles into ``at:at + 3``."""
-    if quaternion:
-        joints[f, at] = x
-        joints[f, at + 1] = y
-        joints[f, at + 2] = z
-        joints[f, at + 3] = w
-        return
-    e0, e1, e2 = scalar_quaternion_to_euler(x, y, z, w, sequence, s0, s1, s2)
-    if degrees:
-        k = np.float32(RAD2DEG)
-        e0, e1, e2 = e0 * k, e1 * k, e2 * k
-    joints[f, at] = e0
-    joints[f, at + 1] = e1
-    joints[f, at + 2] = e2
-
-
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
 def twist_swing(controls, joints, ints, floats):  # pragma: no cover - compiled
     """Overwrite the rotation of every twist/swing output joint of each frame of ``joints``
@@ -124,11 +106,11 @@ def twist_swing(controls, joints, ints, floats):  # pragma: no cover - compiled
                 for k in range(ints[h + 6], swing_end):
                     bx, by, bz, bw = scalar_slerp(sx, sy, sz, sw, zero, zero, zero, one, floats[TS_SIGNS + k])
                     rx, ry, rz, rw = scalar_quaternion_multiply(tx, ty, tz, tw, bx, by, bz, bw)
-                    _write(joints, f, ints[outputs + k] * attributes + 3, rx, ry, rz, rw, quaternion, degrees,
+                    write_rotation(joints, f, ints[outputs + k] * attributes + 3, rx, ry, rz, rw, quaternion, degrees,
                            sequence, s0, s1, s2)
             else:
                 tx, ty, tz, tw = twist_of(qx, qy, qz, qw, max(ints[h + 5], 0))
             for k in range(swing_end, ints[h + 8]):
                 bx, by, bz, bw = scalar_slerp(tx, ty, tz, tw, zero, zero, zero, one, floats[TS_SIGNS + k])
-                _write(joints, f, ints[outputs + k] * attributes + 3, bx, by, bz, bw, quaternion, degrees,
+                write_rotation(joints, f, ints[outputs + k] * attributes + 3, bx, by, bz, bw, quaternion, degrees,
                        sequence, s0, s1, s2)
