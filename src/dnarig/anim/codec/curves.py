@@ -138,11 +138,25 @@ def _modes(values: np.ndarray, error: float) -> tuple[np.ndarray, np.ndarray, np
     return modes, constants, steps
 
 
-def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
-                  level: Optional[int] = None) -> EncodedCurves:
-    """Code ``values`` ``(frames, curves)`` float32 (any bits when ``error`` is 0; with
-    ``error > 0`` every decoded value is within ``error`` of the original, and non-finite values
-    are kept exactly). ``level`` is zstd's compression level (default: :data:`LEVELS` by layout)."""
+@dataclass(frozen=True, eq=False)
+class ResidualChunk:
+    """One chunk as the entropy stage sees it: the plan (``perm``, ``orders``, ``refs``,
+    ``seconds``, each ``(n,)`` as :func:`kernels.plan_chunk` writes them) and the zigzag
+    residuals ``z`` ``(n, frames)`` uint32 of its ``n`` coded curves, rows in decoding order."""
+
+    perm: np.ndarray
+    orders: np.ndarray
+    refs: np.ndarray
+    seconds: np.ndarray
+    z: np.ndarray
+
+    @property
+    def plan(self) -> bytes:
+        """The plan as the chunk stores it, :data:`PLAN_BYTES` a curve."""
+        return self.perm.tobytes() + self.orders.tobytes() + self.refs.tobytes() + self.seconds.tobytes()
+
+
+def _check_input(values: np.ndarray, error: float, chunk_frames: int) -> np.ndarray:
     values = np.ascontiguousarray(values, np.float32)
     if values.ndim != 2 or values.shape[0] == 0:
         raise ClipError(f"expected a (frames, curves) array with at least one frame, got shape {values.shape}")
@@ -150,6 +164,15 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
         raise ClipError(f"the error bound must be 0 (lossless) or a positive number, got {error}")
     if chunk_frames < 1:
         raise ClipError(f"chunk_frames must be at least 1, got {chunk_frames}")
+    return values
+
+
+def residual_chunks(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Optional[ResidualChunk]]]:
+    """The curve modes, constants and lattice steps of ``values`` ``(frames, curves)`` float32
+    (see :class:`EncodedCurves`) and, per chunk, the exact integer residuals
+    :func:`encode_curves` codes (``None`` for a chunk when every curve is constant)."""
+    values = _check_input(values, error, chunk_frames)
     F, C = values.shape
     modes, constants, steps = _modes(values, error)
     ints = np.empty((C, F), np.uint32)
@@ -158,14 +181,12 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
     steps[modes != LATTICE] = 0.0
     coded = np.flatnonzero(modes != CONSTANT)
     ints = ints[coded]
-    compressors = {layout: zstandard.ZstdCompressor(level=LEVELS[layout] if level is None else level)
-                   for layout in LEVELS}
-    chunks = []
     n = len(coded)
     weighted = bool(np.any(modes == LATTICE))     # weights other than 1 only pay on lattice curves
+    chunks: list[Optional[ResidualChunk]] = []
     for start in range(0, F, chunk_frames):
         if n == 0:
-            chunks.append(b"")
+            chunks.append(None)
             continue
         block = np.ascontiguousarray(ints[:, start:start + chunk_frames])
         perm, orders, refs, seconds = (np.empty(n, "<u2"), np.empty(n, np.uint8), np.empty(n, "<u2"),
@@ -173,17 +194,34 @@ def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int =
         kernels.plan_chunk(block, max(1, block.shape[1] // PLAN_FRAMES), weighted, perm, orders, refs, seconds)
         z = np.empty(block.size, np.uint32)
         kernels.encode_chunk(block, perm, orders, refs, seconds, z)
+        chunks.append(ResidualChunk(perm, orders, refs, seconds, z.reshape(n, block.shape[1])))
+    return modes, constants, steps, chunks
+
+
+def encode_curves(values: np.ndarray, error: float = 0.0, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
+                  level: Optional[int] = None) -> EncodedCurves:
+    """Code ``values`` ``(frames, curves)`` float32 (any bits when ``error`` is 0; with
+    ``error > 0`` every decoded value is within ``error`` of the original, and non-finite values
+    are kept exactly). ``level`` is zstd's compression level (default: :data:`LEVELS` by layout)."""
+    modes, constants, steps, residuals = residual_chunks(values, error, chunk_frames=chunk_frames)
+    compressors = {layout: zstandard.ZstdCompressor(level=LEVELS[layout] if level is None else level)
+                   for layout in LEVELS}
+    chunks = []
+    for chunk in residuals:
+        if chunk is None:
+            chunks.append(b"")
+            continue
+        z = chunk.z.reshape(-1)
         codes, escapes = np.empty((z.size + 1) // 2, np.uint8), np.empty(z.size, np.uint32)
         e = kernels.pack_pairs(z, codes, escapes)
-        plan = perm.tobytes() + orders.tobytes() + refs.tobytes() + seconds.tobytes()
         if e > PLANES_ABOVE * z.size:
             low, second, third, top = _planes(z)
-            layout, parts = PLANES, [plan + top, third, second, low]
+            layout, parts = PLANES, [chunk.plan + top, third, second, low]
         else:
-            layout, parts = PAIRS, [plan + codes.tobytes(), b"".join(_planes(escapes[:e]))]
+            layout, parts = PAIRS, [chunk.plan + codes.tobytes(), b"".join(_planes(escapes[:e]))]
         frames = [compressors[layout].compress(part) for part in parts]
         chunks.append(bytes([layout]) + np.array([len(f) for f in frames[:-1]], "<u4").tobytes() + b"".join(frames))
-    return EncodedCurves(F, chunk_frames, float(error), modes, constants, steps, tuple(chunks))
+    return EncodedCurves(np.shape(values)[0], chunk_frames, float(error), modes, constants, steps, tuple(chunks))
 
 
 def _decode_chunk(enc: EncodedCurves, index: int, coded: np.ndarray, steps: np.ndarray, out: np.ndarray,
