@@ -1,7 +1,7 @@
 """What an entropy coder could make of the residuals ``.dnaclip`` codes (format v3), measured on
 the takes of ``../shared/anim``: issue #16's decision on replacing zstd by a context-modelled rANS.
 
-    .venv/bin/python benchmarks/codec_entropy.py [--anim ../shared/anim]
+    .venv/bin/python benchmarks/codec_entropy.py [--anim ../shared/anim] [--repeat 5] [--chunk-frames 1024]
 
 The exact integer residuals the v3 encoder produces (:func:`dnarig.anim.codec.curves.residual_chunks`,
 lossless and at E = 1e-3) become tokens: a zigzag residual below 16 is its own token, a larger one
@@ -37,7 +37,7 @@ from numba import njit
 
 from bench_codec import ANIM, read_take
 from dnarig.anim.codec import decode_curves, encode_curves, kernels
-from dnarig.anim.codec.curves import ResidualChunk, residual_chunks
+from dnarig.anim.codec.curves import CONSTANT, DEFAULT_CHUNK_FRAMES, ResidualChunk, residual_chunks
 from dnarig.exchange.dnaclip import CURVE_BYTES
 
 #: zigzag residuals below this are their own token
@@ -204,7 +204,7 @@ def _bits(z: np.ndarray) -> float:
     return float(np.log2(z.astype(np.float64) + 1).sum())
 
 
-def lossless_split(takes: list[np.ndarray], chunk_frames: int = 1024) -> tuple[float, float]:
+def lossless_split(takes: list[np.ndarray], chunk_frames: int = DEFAULT_CHUNK_FRAMES) -> tuple[float, float]:
     """Bytes of the non-constant curves' order-1 residuals under per-take tables (previous-two
     context), coded as ordered integers, and as sign-and-exponent change plus mantissa (the
     mantissa's own order-1 residual when the exponent stays, the ordered integer residual when it
@@ -395,10 +395,15 @@ def prototype(chunks: list[tuple[int, ResidualChunk]]) -> tuple[list, float]:
     return inputs, size
 
 
+def _row(label: str, total: float, nbytes: int) -> None:
+    print(f"  {label:66s} {total:11,.0f} B {nbytes / total:6.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--anim", type=Path, default=ANIM)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--chunk-frames", type=int, default=DEFAULT_CHUNK_FRAMES)
     args = ap.parse_args()
     paths = sorted(p for p in args.anim.glob("*.csv") if p.name.startswith(("llf_", "llv_")))
     takes = [read_take(p) for p in paths]
@@ -406,32 +411,29 @@ def main() -> None:
     for error in (1e-3, 0.0):
         chunks, lattice = [], []
         for t, v in enumerate(takes):
-            modes, _, steps, residuals = residual_chunks(v, error)
+            modes, _, steps, residuals = residual_chunks(v, error, chunk_frames=args.chunk_frames)
             ints = np.empty((v.shape[1], v.shape[0]), np.uint32)
             kernels.curve_ints(v, steps, error, ints)
-            ints = ints[modes != 0]
+            ints = ints[modes != CONSTANT]
             for i, c in enumerate(residuals):
                 if c is not None:
                     chunks.append((t, c))
-                    lattice.append(np.ascontiguousarray(ints[:, i * 1024:(i + 1) * 1024]))
-        shipped = sum(sum(map(len, encode_curves(v, error).chunks)) + CURVE_BYTES * v.shape[1] for v in takes)
+                    lattice.append(np.ascontiguousarray(ints[:, i * args.chunk_frames:(i + 1) * args.chunk_frames]))
+        encoded = [encode_curves(v, error, chunk_frames=args.chunk_frames) for v in takes]
+        shipped = sum(sum(map(len, e.chunks)) + CURVE_BYTES * e.curve_count for e in encoded)
         fixed = fixed_costs(chunks, curves)
-        print(f"E = {error:g}: shipped v3 {shipped:,} B = {nbytes / shipped:.2f}x; plans, framing and curve table "
-              f"{fixed:,} B; projected totals:")
+        print(f"E = {error:g}, chunks of {args.chunk_frames} frames: v3 {shipped:,} B = {nbytes / shipped:.2f}x; "
+              f"plans, framing and curve table {fixed:,} B; projected totals:")
         for scope in ("chunk", "take"):
             for kind in CONTEXTS:
-                total = fixed + project(chunks, lambda c: c.z, kind, scope)
-                print(f"  tables per {scope:5s} context {kind:28s} {total:12,.0f} B {nbytes / total:6.2f}x")
-        total = fixed + project_adaptive(chunks)
-        print(f"  ideal adaptive, context previous two             {total:12,.0f} B {nbytes / total:6.2f}x")
+                _row(f"tables per {scope}, context {kind}", fixed + project(chunks, lambda c: c.z, kind, scope), nbytes)
+        _row("ideal adaptive, context previous two", fixed + project_adaptive(chunks), nbytes)
         lpc = {id(c): lpc_rows(c, x) for (_, c), x in zip(chunks, lattice)}
         total = fixed + project(chunks, lambda c: lpc[id(c)], "previous two", "take") + \
             sum(len(c.perm) for _, c in chunks)     # a byte a curve says which predictor
-        print(f"  fixed-point predictors, tables per take, previous two {total:9,.0f} B {nbytes / total:6.2f}x")
+        _row("fixed-point predictors, tables per take, context previous two", total, nbytes)
         inputs, size = prototype(chunks)
-        total = fixed + size
-        print(f"  prototype rANS (tables per chunk, {SCALE}-bit)            {total:9,.0f} B {nbytes / total:6.2f}x")
-        encoded = [encode_curves(v, error) for v in takes]
+        _row(f"prototype rANS, tables per chunk ({SCALE}-bit), context previous two", fixed + size, nbytes)
         rebuild = [(c, (c.z >> 1) ^ (np.uint32(0) - (c.z & 1)), np.full(len(c.z), error), np.arange(len(c.z)),
                     np.empty((c.z.shape[1], len(c.z)), np.float32)) for _, c in chunks]
         best = [np.inf] * 3
@@ -452,7 +454,7 @@ def main() -> None:
         print(f"  prototype decode: {symbols / best[0] / 1e6:.0f} M symbols/s; with v3's reconstruction of the "
               f"curves, {values / (best[0] + best[1]) / 1e6:.0f} M values/s (the chunks' tables and calls "
               f"aside); v3 decode_curves {values / best[2] / 1e6:.0f} M values/s (CPU time, one thread)")
-    ordered, split = lossless_split(takes)
+    ordered, split = lossless_split(takes, args.chunk_frames)
     print(f"lossless, own order-1 residuals, tables per take: ordered integers {ordered:,.0f} B, sign/exponent and "
           f"mantissa apart {split:,.0f} B ({split / ordered:.3f}x the bytes)")
 
