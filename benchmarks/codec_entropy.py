@@ -13,8 +13,9 @@ the token of its bit length and next bit, with the bits below sent raw. Their co
   token in the same frame, or a per-curve activity class (3 bits a curve in each chunk); each
   table costs about ``2 log2(f) + 2`` bits per used token;
 * with an ideal adaptive coder (counts per context, no tables);
-* with fixed-point linear predictors in place of v3's fixed ones (own orders up to 4 and the two
-  references, least-squares coefficients in 1/64, a byte each);
+* with fixed-point linear predictors where they beat v3's: the order-1 residual less up to 4
+  regressors picked greedily among the order-1 residuals of the curves decoded before it and
+  its own last three, least-squares coefficients in 1/64 (16 bits a regressor, 4 bits a curve);
 * lossless only: coding sign and exponent (their change) apart from the mantissa.
 
 Projected totals count everything bench_codec.py counts: the coded symbols, raw bits and tables,
@@ -163,45 +164,75 @@ def project(chunks: list[tuple[int, ResidualChunk]], rows: Callable, kind: str, 
     return bits / 8
 
 
-def project_adaptive(chunks: list[tuple[int, ResidualChunk]]) -> float:
-    """Bytes of the residuals under an ideal adaptive coder (previous-two context, reset per chunk)."""
+def project_adaptive(chunks: list[tuple[int, ResidualChunk]], rows: Callable = lambda c: c.z) -> float:
+    """Bytes of the residuals of ``chunks`` (``rows(chunk)`` the zigzag residuals to code) under
+    an ideal adaptive coder (previous-two context, reset per chunk)."""
     bits = 0.0
     for _, chunk in chunks:
-        tok, raw = tokens(chunk.z)
+        tok, raw = tokens(rows(chunk))
         ctx, _ = contexts("previous two", chunk, tok)
         bits += raw.sum() + adaptive_bits(tok.ravel(), ctx.ravel(), len(EDGES), 24.0, 8192.0)
     return bits / 8
 
 
-def lpc_rows(chunk: ResidualChunk, ints: np.ndarray) -> np.ndarray:
+#: regressors a curve's predictor may combine, and what each costs (its index and its coefficient)
+REGRESSORS, REGRESSOR_BITS = 4, 16
+
+
+def order0_cost(chunks: list[tuple[int, ResidualChunk]]) -> Callable[[np.ndarray], np.ndarray]:
+    """Bits per row of zigzag residuals under one order-0 token table of all ``chunks``' residuals
+    (what :func:`predictor_rows` minimises)."""
+    tok, _ = tokens(np.concatenate([c.z.ravel() for _, c in chunks]))
+    bits = -np.log2((np.bincount(tok, minlength=TOKENS) + 0.5) / (tok.size + 0.5 * TOKENS))
+
+    def cost(z: np.ndarray) -> np.ndarray:
+        t, raw = tokens(z)
+        return (bits[t] + raw).sum(axis=-1)
+    return cost
+
+
+def _zigzag(r: np.ndarray) -> np.ndarray:
+    """int64 residuals, taken mod 2**32 as int32 (as the codec's arithmetic is), zigzagged."""
+    r = ((r + 2 ** 31) % 2 ** 32) - 2 ** 31
+    return np.where(r >= 0, 2 * r, -2 * r - 1)
+
+
+def predictor_rows(chunk: ResidualChunk, ints: np.ndarray, cost: Callable) -> tuple[np.ndarray, int]:
     """Per curve of ``chunk`` (its integers ``ints`` ``(n, frames)`` uint32, curve order), the
-    zigzag residuals of the cheapest of v3's prediction and least-squares fixed-point predictors
-    (coefficients in 1/64) over its last 1 to 4 values and its references' order-1 residuals,
-    each coefficient costing a byte; rows in decoding order."""
-    x = ints.view(np.int32).astype(np.int64)
-    n, m = x.shape
-    out = np.empty_like(chunk.z)
+    zigzag residuals of v3's prediction or, where cheaper by ``cost`` with
+    :data:`REGRESSOR_BITS` a regressor, of its order-1 residual less a least-squares fixed-point
+    (1/64) combination of up to :data:`REGRESSORS` regressors picked greedily among the order-1
+    residuals of every curve decoded before it (same frame) and its own last three. Returns the
+    rows in decoding order and how many regressors they use."""
+    e1 = ((np.diff(ints.view(np.int32).astype(np.int64), axis=1, prepend=0) + 2 ** 31) % 2 ** 32) - 2 ** 31
+    rows, used = np.empty_like(chunk.z), 0
     for i, c in enumerate(chunk.perm):
-        r = chunk.z[i].astype(np.int64)
-        best_bits, best = _bits(r), chunk.z[i]
-        columns = [np.concatenate([np.zeros(lag, np.int64), x[c, :-lag]]) for lag in range(1, 5)]
-        columns += [np.diff(x[d], prepend=0) for d in (chunk.refs[c], chunk.seconds[c]) if d != kernels.NO_REF]
-        for use in [list(range(k)) for k in range(1, 5)] + [[0, 1] + list(range(4, len(columns))),
-                                                             list(range(len(columns)))]:
-            a = np.stack([columns[k] for k in use], 1)
-            coef = np.linalg.lstsq(a[4:].astype(np.float64), x[c, 4:].astype(np.float64), rcond=None)[0]
-            q = np.round(coef * 64).astype(np.int64)
-            res = x[c] - ((a @ q + 32) >> 6)
-            res = ((res + 2 ** 31) % 2 ** 32) - 2 ** 31
-            z = np.where(res >= 0, 2 * res, -2 * res - 1).astype(np.uint32)
-            if _bits(z.astype(np.int64)) + 8 * len(use) < best_bits:
-                best_bits, best = _bits(z.astype(np.int64)) + 8 * len(use), z
-        out[i] = best
-    return out
-
-
-def _bits(z: np.ndarray) -> float:
-    return float(np.log2(z.astype(np.float64) + 1).sum())
+        own = [np.concatenate([np.zeros(lag, np.int64), e1[c, :-lag]]) for lag in (1, 2, 3)]
+        candidates = np.array([e1[d] for d in chunk.perm[:i]] + own, np.float64)
+        y = e1[c].astype(np.float64)
+        best = _zigzag(e1[c])
+        best_bits, chosen = cost(best), []
+        while len(chosen) < REGRESSORS:
+            left = y - (candidates[chosen].T @ np.linalg.lstsq(candidates[chosen].T, y, rcond=None)[0]
+                        if chosen else 0)
+            score = (candidates @ left) ** 2 / ((candidates ** 2).sum(1) + 1e-9)
+            step = None
+            for j in [j for j in np.argsort(-score)[:6] if j not in chosen]:
+                a = candidates[chosen + [j]].T
+                q = np.round(np.linalg.lstsq(a, y, rcond=None)[0] * 64) / 64
+                z = _zigzag(e1[c] - np.round(a @ q).astype(np.int64))
+                bits = cost(z) + REGRESSOR_BITS * (len(chosen) + 1)
+                if bits < best_bits and (step is None or bits < step[0]):
+                    step = (bits, j, z)
+            if step is None:
+                break
+            best_bits, best = step[0], step[2]
+            chosen.append(step[1])
+        if chosen and best_bits < cost(chunk.z[i]):
+            rows[i], used = best, used + len(chosen)
+        else:
+            rows[i] = chunk.z[i]
+    return rows, used
 
 
 def lossless_split(takes: list[np.ndarray], chunk_frames: int = DEFAULT_CHUNK_FRAMES) -> tuple[float, float]:
@@ -428,10 +459,14 @@ def main() -> None:
             for kind in CONTEXTS:
                 _row(f"tables per {scope}, context {kind}", fixed + project(chunks, lambda c: c.z, kind, scope), nbytes)
         _row("ideal adaptive, context previous two", fixed + project_adaptive(chunks), nbytes)
-        lpc = {id(c): lpc_rows(c, x) for (_, c), x in zip(chunks, lattice)}
-        total = fixed + project(chunks, lambda c: lpc[id(c)], "previous two", "take") + \
-            sum(len(c.perm) for _, c in chunks)     # a byte a curve says which predictor
-        _row("fixed-point predictors, tables per take, context previous two", total, nbytes)
+        cost = order0_cost(chunks)
+        predicted = {id(c): predictor_rows(c, x, cost) for (_, c), x in zip(chunks, lattice)}
+        side = sum(used * REGRESSOR_BITS / 8 + len(c.perm) / 2 for c, (_, used) in
+                   ((c, predicted[id(c)]) for _, c in chunks))     # and 4 bits a curve: how many
+        _row("fixed-point cross-curve predictors, tables per take, previous two",
+             fixed + side + project(chunks, lambda c: predicted[id(c)][0], "previous two", "take"), nbytes)
+        _row("fixed-point cross-curve predictors, ideal adaptive, previous two",
+             fixed + side + project_adaptive(chunks, lambda c: predicted[id(c)][0]), nbytes)
         inputs, size = prototype(chunks)
         _row(f"prototype rANS, tables per chunk ({SCALE}-bit), context previous two", fixed + size, nbytes)
         rebuild = [(c, (c.z >> 1) ^ (np.uint32(0) - (c.z & 1)), np.full(len(c.z), error), np.arange(len(c.z)),
