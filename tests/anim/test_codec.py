@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from dnarig.anim.codec import decode_curves, encode_curves
-from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS, PAIRS, PLANES
+from dnarig.anim.codec.curves import CONSTANT, LATTICE, LOSSLESS, PAIRS, PLANES, residual_chunks
 from dnarig.errors import ClipFormatError
 from support.mutations import edits, mutated
 from support.takes import llf_take
@@ -212,3 +212,15 @@ def test_mutated_payloads_decode_or_raise_clip_format_errors(coded_take, error, 
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     assert peak < (1 << 20)                          # a chunk of 48 x 61 values is 12 kB
+
+
+def test_residual_chunks_are_the_coded_residuals() -> None:
+    """A ramp on its lattice is predicted linearly: its zigzag residuals, worked by hand, are
+    those of order 2 from zeros before each chunk (k = 0..3: 0, 1, 0, 0; k = 4..7: 4, -3, 0, 0);
+    the constant curve is not coded, and a chunk of constant curves only has no residuals."""
+    values = np.stack([np.full(8, 0.5), np.arange(8) * 0.0199], 1).astype(np.float32)
+    modes, constants, _, chunks = residual_chunks(values, 0.01, chunk_frames=4)
+    assert modes.tolist() == [CONSTANT, LATTICE] and constants[0] == np.float32(0.5)
+    assert [c.z.tolist() for c in chunks] == [[[0, 2, 0, 0]], [[8, 5, 0, 0]]]
+    assert all(c.orders.tolist() == [2] and c.refs.tolist() == [0xFFFF] and len(c.plan) == 7 for c in chunks)
+    assert residual_chunks(np.full((5, 2), 0.25, np.float32), 0.0, chunk_frames=2)[3] == [None, None, None]
