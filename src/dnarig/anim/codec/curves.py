@@ -157,6 +157,8 @@ class ResidualChunk:
 
 
 def _check_input(values: np.ndarray, error: float, chunk_frames: int) -> np.ndarray:
+    """``values`` as a C-contiguous ``(frames, curves)`` float32 array, or a :class:`ClipError`
+    naming what is wrong with it, the bound or the chunk length."""
     values = np.ascontiguousarray(values, np.float32)
     if values.ndim != 2 or values.shape[0] == 0:
         raise ClipError(f"expected a (frames, curves) array with at least one frame, got shape {values.shape}")
