@@ -3,7 +3,7 @@ or swing part of one input quaternion read from four controls.
 
 Every swing is a set-up; a twist joins the first set-up whose swing reads exactly its four
 input controls (replacing a twist merged there before), otherwise it is a set-up of its own.
-Per evaluation, for every set-up in order and for all frames at once:
+Per frame, for every set-up in order (compiled: :mod:`dnarig.rig.twist_swing_kernels`):
 
 * swing: ``T = twistOf(q, swing axis)``, ``S = q T^-1``; each swing output gets
   ``T^-1 slerp(S^-1, 1, w)``;
