@@ -27,17 +27,16 @@ reset them, as in the reference).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Union
 
 import numpy as np
 
 from dnarig.dna.coordsys import _Conversion, change_of_basis
 from dnarig.dna.derived import ml_type_data
-from dnarig.dna.libm32 import expf, tanhf
 from dnarig.dna.model import DNA, MachineLearnedBehavior
-from dnarig.dna.rotations import (DEG2RAD, RAD2DEG, euler_to_quaternion, quaternion_multiply, quaternion_normalize,
-                         quaternion_to_euler)
+from dnarig.rig import ml_kernels
+from dnarig.rig.ml_kernels import Pool
 from dnarig.rig.stages.base import F32, Frame, Layout
 
 # MLOperationType (dna-format.md 6.18) and MLParameterKey (6.19)
@@ -51,43 +50,17 @@ LINEAR, RELU, LEAKY_RELU, TANH, SIGMOID = 0, 1, 2, 3, 4
 
 
 def activate(s: np.ndarray, function: int, alpha: F32 = F32(0)) -> np.ndarray:
-    """Activation ``function`` applied to float32 pre-activations ``s`` (unknown ids: linear)."""
-    if function == RELU:
-        return np.where(s >= 0, s, F32(0)).astype(F32)  # NaN -> 0, like `s >= 0 ? s : 0`
-    if function == LEAKY_RELU:
-        return np.where(s >= 0, s, s * alpha).astype(F32)
-    if function == TANH:
-        return tanhf(s)
-    if function == SIGMOID:
-        with np.errstate(over="ignore"):
-            return F32(1) / (F32(1) + expf(-s))
-    return s
-
-
-def _lanes(x: np.ndarray, w: np.ndarray, lanes: int) -> np.ndarray:
-    """``x @ w.T`` (x (N, C), w (R, C)) summed as the reference's scalar blocks do: column
-    ``lanes*i + k`` into partial sum ``k``, the columns past the last full group into a
-    separate remainder that joins partial 0, then a pairwise reduction of the partials."""
-    n, cols = x.shape
-    groups = cols // lanes
-    full = groups * lanes
-    acc = np.zeros((n, w.shape[0], lanes), F32)
-    if groups:
-        xg = x[:, :full].reshape(n, groups, lanes)
-        wg = w[:, :full].reshape(w.shape[0], groups, lanes)
-        for g in range(groups):
-            acc += xg[:, g, None, :] * wg[None, :, g, :]
-    rem = np.zeros((n, w.shape[0]), F32)
-    for c in range(full, cols):
-        rem += x[:, c, None] * w[None, :, c]
-    acc[..., 0] += rem  # unconditionally, as the reference does (it turns a -0 partial into +0)
-    while acc.shape[-1] > 1:
-        acc = acc[..., 0::2] + acc[..., 1::2]
-    return acc[..., 0]
+    """Activation ``function`` applied to float32 pre-activations ``s`` (unknown ids: linear;
+    the compiled :func:`dnarig.rig.ml_kernels.activate`, ``tanh`` / ``exp`` glibc's)."""
+    s = np.asarray(s, F32)
+    out = np.empty(s.size, F32)
+    with np.errstate(over="ignore"):
+        ml_kernels.activate_all(np.ascontiguousarray(s).reshape(-1), int(function), F32(alpha), out)
+    return out.reshape(s.shape)
 
 
 def dense(x: np.ndarray, w: np.ndarray, rows: int, exact: bool = True) -> np.ndarray:
-    """The first ``rows`` dot products of a layer, ``(N, rows)``.
+    """The first ``rows`` dot products of a layer (x (N, cols), w (total, cols)), ``(N, rows)``.
 
     ``exact``: the reference's summation order (13): rows in blocks of 8 with 4 partial sums,
     a final block of 4 rows (the row count padded to a multiple of 4 leaves one) with 8 partial
@@ -95,14 +68,8 @@ def dense(x: np.ndarray, w: np.ndarray, rows: int, exact: bool = True) -> np.nda
     matmul (faster for wide layers, last-bit differences, may depend on the batch size)."""
     if not exact:
         return x @ w[:rows].T
-    total = w.shape[0]
-    in8 = ((total + 3) // 4 * 4) // 8 * 8  # rows covered by 8-row blocks
     out = np.empty((x.shape[0], rows), F32)
-    a = min(rows, in8)
-    if a:
-        out[:, :a] = _lanes(x, w[:a], 4)
-    if rows > a:
-        out[:, a:] = _lanes(x, w[a:rows], 8)
+    ml_kernels.dense_rows(np.asarray(x, F32), np.ascontiguousarray(w, F32).reshape(-1), rows, w.shape[0], out)
     return out
 
 
@@ -204,6 +171,7 @@ class MLJoints:
                 triples.append(np.asarray(full, np.intp).reshape(-1, 3))
             self.lods.append(_JointLOD(ctl[add], (joint * a + out_attr)[add], rj, rc, triples[0], triples[1]))
         self.conversion = self._conversion(dna, layout)
+        self.packed = self._pack()
 
     @classmethod
     def build(cls, dna: DNA, layout: Layout) -> Optional["MLJoints"]:
@@ -239,64 +207,39 @@ class MLJoints:
         x = self.lods[lod]
         return np.concatenate([x.add_controls, x.rot_controls])
 
-    def _read(self, v: np.ndarray, first: np.ndarray, count: int) -> np.ndarray:
-        """``v[:, first + 0..count-1]`` as (N, J, count); indices past the end read 0."""
-        idx = first[:, None] + np.arange(count)
-        inside = idx < v.shape[1]
-        out = v[:, np.where(inside, idx, 0)]
-        return np.where(inside, out, F32(0)).astype(F32)
-
-    def _convert(self, v: np.ndarray, x: _JointLOD) -> None:
-        """Step 1 of 7.7: the ML control values re-expressed in the DNA's convention, in place."""
-        conv = self.conversion
-        n = v.shape[0]
-        if len(x.translations):
-            t = v[:, x.translations].reshape(-1, 3)
-            v[:, x.translations] = conv.positions(t).reshape(n, -1, 3)
-        if len(x.scales):
-            s = v[:, x.scales].reshape(-1, 3)
-            v[:, x.scales] = conv.scales(s).reshape(n, -1, 3)
-        if len(x.rot_joints):
-            idx = x.rot_controls[:, None] + np.arange(self.rot)
-            ok = (idx < v.shape[1]).all(axis=1)
-            idx = idx[ok]
-            if len(idx):
-                r = v[:, idx].reshape(-1, self.rot)
-                r = conv.quaternions(r) if self.quaternion_ml else conv.rotations(r)
-                v[:, idx] = r.reshape(n, -1, self.rot)
+    def _pack(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(ints, floats)`` of :func:`dnarig.rig.ml_kernels.ml_joints` (layout in that module)."""
+        K = ml_kernels
+        lay, conv = self.layout, self.conversion
+        pool = Pool(K.JOINT_HEAD)
+        rows, scratch = [], 0
+        for x in self.lods:
+            rows += [pool.add(np.stack([x.add_controls, x.add_outputs], 1)), len(x.add_controls),
+                     pool.add(np.stack([x.rot_joints, x.rot_controls], 1)), len(x.rot_joints),
+                     pool.add(x.translations), len(x.translations), pool.add(x.scales), len(x.scales)]
+            scratch = max(scratch, 3 * len(x.translations), 3 * len(x.scales), self.rot * len(x.rot_joints))
+        lods_at = pool.add(rows)
+        floats = np.zeros(K.JOINT_FLOATS, F32)
+        floats[K.F_SIGNS:K.F_SIGNS + 3] = lay.rotation_sign
+        if conv is not None:
+            floats[K.F_SRC_SIGNS:K.F_SRC_SIGNS + 3] = conv.src_signs
+            floats[K.F_DST_SIGNS:K.F_DST_SIGNS + 3] = conv.dst_signs
+            floats[K.F_CM:K.F_CM + 9] = np.asarray(conv.cm, F32).reshape(-1)
+        floats.flags.writeable = False
+        ints = pool.array({K.J_A: lay.attributes, K.J_ROT: self.rot, K.J_QOUT: int(lay.quaternion),
+                           K.J_DEG: int(lay.degrees), K.J_SEQ: int(lay.rotation_sequence),
+                           K.J_BUG: int(self.reference_euler_bug), K.J_CONV: int(conv is not None),
+                           K.J_SRC_SEQ: conv.src_sequence if conv is not None else 0,
+                           K.J_DST_SEQ: conv.dst_sequence if conv is not None else 0, K.J_SCRATCH: scratch,
+                           K.J_LODS_AT: lods_at})
+        return ints, floats
 
     def run(self, frame: Frame, lod: int) -> None:
-        x = self.lods[lod]
-        v, out, lay = frame.controls, frame.joints, self.layout
-        if self.conversion is not None:
-            self._convert(v, x)
-        if len(x.add_controls):
-            np.add.at(out, (slice(None), x.add_outputs), v[:, x.add_controls])
-        if not len(x.rot_joints):
-            return
-        o = x.rot_joints * lay.attributes + 3
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.quaternion_ml:
-                q = quaternion_normalize(self._read(v, x.rot_controls, 4))
-                if lay.quaternion:
-                    slots = o[:, None] + np.arange(4)
-                    out[:, slots] = quaternion_multiply(q, out[:, slots])
-                else:
-                    e = quaternion_to_euler(q, lay.rotation_sequence, lay.rotation_sign)
-                    slots = o[:, None] + np.arange(3)
-                    out[:, slots] += e * RAD2DEG if lay.degrees else e
-            elif lay.quaternion:
-                e = self._read(v, x.rot_controls, 3)
-                q = euler_to_quaternion(e * DEG2RAD if lay.degrees else e, lay.rotation_sequence, lay.rotation_sign)
-                slots = o[:, None] + np.arange(4)
-                out[:, slots] = quaternion_multiply(q, out[:, slots])
-            elif self.reference_euler_bug:
-                q = quaternion_normalize(self._read(v, x.rot_controls, 4))
-                slots = o[:, None] + np.arange(4)
-                out[:, slots] = quaternion_multiply(q, out[:, slots])
-            else:
-                slots = o[:, None] + np.arange(3)
-                out[:, slots] += self._read(v, x.rot_controls, 3)
+        """Apply the ML joints of ``lod`` to ``frame.joints`` (converting ``frame.controls`` in
+        place first when the ML convention differs from the DNA's)."""
+        if not 0 <= lod < len(self.lods):
+            raise IndexError(f"LOD {lod} out of range 0..{len(self.lods) - 1}")
+        ml_kernels.ml_joints(frame.controls, frame.joints, lod, *self.packed)
 
 
 # ====================================================================================== networks
@@ -322,6 +265,7 @@ class _MLPOp:
     mask: Optional[int]  # index into the flattened mesh-region masks
     defaults: np.ndarray  # (len(outputs),) values written when masked off
     width: int = 0  # ping-pong half size
+    offset: int = 0  # of its two halves in a frame's work row
 
     @property
     def size(self) -> int:
@@ -337,6 +281,7 @@ class _SumOp:
     count: int
     weights: np.ndarray  # (D,) float32
     deps: list  # work slots, parallel to ``weights``
+    offset: int = 0  # of its buffer in a frame's work row
 
     @property
     def size(self) -> int:
@@ -349,13 +294,6 @@ class _Set:
     ops: list  # compiled operations, in the order the LOD lists index
     active: list  # per LOD: positions into ``ops``
     masked: bool  # any op of the set has a mask index
-
-
-@dataclass
-class MLWork:
-    """The ML operations' buffers for N frames (per-instance state, see the module doc)."""
-
-    buffers: list = field(default_factory=list)  # per slot: (2, N, H) MLP halves or (N, count)
 
 
 class MLNetworks:
@@ -411,6 +349,11 @@ class MLNetworks:
             if isinstance(op, _MLPOp):
                 n_in = len(op.gather) if op.gather is not None else sum(self._slots[d].size for d in op.deps)
                 op.width = max([n_in] + [max(ly.weights.shape) for ly in op.layers])
+        self.work_width = 0  # W: a frame's work row holds every operation's buffers
+        for op in self._slots:
+            op.offset = self.work_width
+            self.work_width += 2 * op.width if isinstance(op, _MLPOp) else op.count
+        self.packed = self._pack() if exact else None
 
     # ------------------------------------------------------------------ build
 
@@ -476,27 +419,67 @@ class MLNetworks:
 
     # ------------------------------------------------------------------ evaluation
 
+    def _pack(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(ints, floats)`` of :func:`dnarig.rig.ml_kernels.ml_networks` (layout in that module)."""
+        K = ml_kernels
+        lods = self.layout.lod_count
+        pool = Pool(K.NET_HEAD)
+        floats: list = []
+
+        def put(values) -> int:
+            at = sum(map(len, floats))
+            floats.append(np.asarray(values, F32).reshape(-1))
+            return at
+
+        slots, layers, scratch = [], [], 0
+        for op in self._slots:
+            row = np.full(K.SLOT_FIELDS, -1, np.int64)
+            row[[K.S_WORK, K.S_SIZE, K.S_NDEPS]] = op.offset, op.size, len(op.deps)
+            row[K.S_DEPS] = pool.add(op.deps)
+            if isinstance(op, _SumOp):
+                row[[K.S_KIND, K.S_WIDTH, K.S_SUMW]] = K.WEIGHTED_SUM, op.count, put(op.weights)
+                scratch = max(scratch, op.count)
+            else:
+                row[[K.S_KIND, K.S_WIDTH, K.S_LAYERS, K.S_LAYER0]] = K.MLP, op.width, len(op.layers), len(layers)
+                if op.gather is not None:
+                    row[K.S_GATHER], row[K.S_NGATHER] = pool.add(op.gather), len(op.gather)
+                else:
+                    scratch = max(scratch, sum(self._slots[d].size for d in op.deps))
+                row[K.S_OUT], row[K.S_NOUT] = pool.add(op.outputs), len(op.outputs)
+                if op.mask is not None and op.mask < self.region_count:
+                    row[K.S_MASK] = op.mask
+                row[K.S_DEFAULTS] = put(op.defaults)
+                for ly in op.layers:
+                    layers.append(np.concatenate([[ly.weights.shape[1], ly.weights.shape[0], ly.function,
+                                                   put(ly.weights), put(ly.biases), put([ly.alpha])], ly.rows]))
+            slots.append(row)
+        slots_at = pool.add(slots)
+        layers_at = pool.add(layers)
+        bounds = []
+        for lod in range(lods):
+            execute = [st.ops[i].slot for st in self.sets for i in st.active[lod].tolist() if i < len(st.ops)]
+            start = pool.add(execute)
+            bounds.append(start)
+        bounds.append(pool.size)
+        exec_at = pool.add(bounds)
+        ints = pool.array({K.N_SLOTS: len(self._slots), K.N_LODS: lods, K.N_REGIONS: self.region_count,
+                           K.WIDTH: self.work_width, K.SCRATCH: scratch, K.SLOTS_AT: slots_at,
+                           K.LAYERS_AT: layers_at, K.EXEC_AT: exec_at})
+        flat = np.concatenate(floats + [np.zeros(0, F32)])
+        flat.flags.writeable = False
+        return ints, flat
+
     def operation_indices(self, lod: int) -> list[np.ndarray]:
         """Active operation indices per kept set at ``lod`` (``getMLOperationIndicesForLOD``)."""
         return [s.active[lod] for s in self.sets]
 
-    def _work(self, frame: Frame) -> MLWork:
+    def _work(self, frame: Frame) -> np.ndarray:
+        """``frame.ml_work``, the (N, W) float32 work rows (zeros when missing or of another shape)."""
         work = frame.ml_work
-        n = frame.count
-        if isinstance(work, MLWork) and len(work.buffers) == len(self._slots) and \
-                all(b.shape[-2] == n for b in work.buffers):
-            return work
-        work = MLWork([np.zeros((2, n, op.width), F32) if isinstance(op, _MLPOp) else np.zeros((n, op.count), F32)
-                       for op in self._slots])
-        frame.ml_work = work
+        shape = (frame.count, self.work_width)
+        if not (isinstance(work, np.ndarray) and work.shape == shape and work.dtype == F32):
+            work = frame.ml_work = np.zeros(shape, F32)
         return work
-
-    def _output(self, work: MLWork, slot: int) -> np.ndarray:
-        """The buffer an operation exposes to its dependants, (N, size)."""
-        op, buf = self._slots[slot], work.buffers[slot]
-        if isinstance(op, _SumOp):
-            return buf
-        return buf[len(op.layers) % 2, :, :op.size]
 
     def run(self, frame: Frame, lod: int, mask: Optional[np.ndarray] = None) -> None:
         """Execute the active operations of every set at ``lod``, in order.
@@ -505,10 +488,35 @@ class MLNetworks:
         (the reference's initial values). A mask is an on/off switch: 0 writes the masked
         MLP's default outputs instead of evaluating it, any other value evaluates it unscaled.
         """
+        if not 0 <= lod < self.layout.lod_count:
+            raise IndexError(f"LOD {lod} out of range 0..{self.layout.lod_count - 1}")
         work = self._work(frame)
         masks = None
         if mask is not None:
-            masks = np.broadcast_to(np.asarray(mask, F32), (frame.count, self.region_count))
+            masks = np.ascontiguousarray(np.broadcast_to(np.asarray(mask, F32), (frame.count, self.region_count)))
+        if self.packed is None:
+            self._run_matmul(frame.controls, work, lod, masks)
+        elif masks is None:
+            ml_kernels.ml_networks(frame.controls, work, lod, *self.packed)
+        else:
+            ml_kernels.ml_networks_masked(frame.controls, work, lod, *self.packed, masks)
+
+    # ------------------------------------------------------------------ exact=False: numpy + BLAS
+
+    def _half(self, work: np.ndarray, op: _MLPOp, h: int) -> np.ndarray:
+        """Half ``h`` of an MLP's ping-pong buffer, (N, width) view of the work rows."""
+        at = op.offset + h * op.width
+        return work[:, at:at + op.width]
+
+    def _output(self, work: np.ndarray, slot: int) -> np.ndarray:
+        """The buffer an operation exposes to its dependants, (N, size) view."""
+        op = self._slots[slot]
+        if isinstance(op, _SumOp):
+            return work[:, op.offset:op.offset + op.count]
+        return self._half(work, op, len(op.layers) % 2)[:, :op.size]
+
+    def _run_matmul(self, v: np.ndarray, work: np.ndarray, lod: int, masks: Optional[np.ndarray]) -> None:
+        """:func:`dnarig.rig.ml_kernels.ml_networks` with one BLAS matmul per layer."""
         for st in self.sets:
             for i in st.active[lod].tolist():
                 if i >= len(st.ops):
@@ -518,50 +526,51 @@ class MLNetworks:
                     self._weighted_sum(op, work)
                     continue
                 off = None
-                if st.masked and masks is not None and op.mask is not None and op.mask < self.region_count:
+                if masks is not None and op.mask is not None and op.mask < self.region_count:
                     off = masks[:, op.mask] == 0
                     if not off.any():
                         off = None
-                self._mlp(op, frame.controls, work, lod, off)
+                self._mlp(op, v, work, lod, off)
 
-    def _weighted_sum(self, op: _SumOp, work: MLWork) -> None:
+    def _weighted_sum(self, op: _SumOp, work: np.ndarray) -> None:
         if not op.deps:
             return
-        buf = work.buffers[op.slot]
-        acc = np.zeros_like(buf)
+        acc = np.zeros((work.shape[0], op.count), F32)
         for w, d in zip(op.weights, op.deps):
             src = self._output(work, d)[:, :op.count]
             acc[:, :src.shape[1]] += w * src  # entries a dependency lacks contribute 0
-        buf[:] = acc
+        work[:, op.offset:op.offset + op.count] = acc
 
-    def _mlp(self, op: _MLPOp, v: np.ndarray, work: MLWork, lod: int, off: Optional[np.ndarray]) -> None:
-        halves = work.buffers[op.slot]
-        before = halves[:, off].copy() if off is not None else None
+    def _mlp(self, op: _MLPOp, v: np.ndarray, work: np.ndarray, lod: int, off: Optional[np.ndarray]) -> None:
+        mine = work[:, op.offset:op.offset + 2 * op.width]
+        before = mine[off].copy() if off is not None else None
         if op.gather is not None:
-            x = v[:, op.gather]
+            inside = op.gather < v.shape[1]
+            x = np.where(inside, v[:, np.where(inside, op.gather, 0)], F32(0))  # past the end: 0
         else:
             parts = [self._output(work, d) for d in op.deps]
             x = np.concatenate(parts, axis=1) if parts else np.zeros((v.shape[0], 0), F32)
-        halves[0, :, :x.shape[1]] = x
+        self._half(work, op, 0)[:, :x.shape[1]] = x
         src = 0
         for ly in op.layers:
             rows, cols = ly.rows[lod], ly.weights.shape[1]
             dst = 1 - src
             if rows:
-                s = dense(halves[src, :, :cols], ly.weights, rows, self.exact)
+                s = self._half(work, op, src)[:, :cols] @ ly.weights[:rows].T
                 s += ly.biases[:rows]
-                halves[dst, :, :rows] = activate(s, ly.function, ly.alpha)
+                self._half(work, op, dst)[:, :rows] = activate(s, ly.function, ly.alpha)
             src = dst
+        result = self._half(work, op, src)
         n = min(op.layers[-1].rows[lod], len(op.outputs))
         if off is None:
             if n:
-                v[:, op.outputs[:n]] = halves[src, :, :n]
+                v[:, op.outputs[:n]] = result[:, :n]
             return
         on = ~off
         if n:
-            v[np.ix_(on, op.outputs[:n])] = halves[src][np.ix_(on, np.arange(n))]
-        halves[:, off] = before  # a masked-off operation does not run ...
+            v[np.ix_(on, op.outputs[:n])] = result[np.ix_(on, np.arange(n))]
+        mine[off] = before  # a masked-off operation does not run ...
         if len(op.outputs):  # ... it writes its defaults instead
             v[np.ix_(off, op.outputs)] = op.defaults
         else:
-            halves[src][off, :op.size] = 0
+            result[off, :op.size] = 0
