@@ -8,21 +8,27 @@ on), runs its dense layers over all N frames at once and scatters its last layer
 control vector. Legacy files (``mlbh`` without ``mlbe``) arrive here as the synthesised
 one-type graph of :func:`dnarig.dna.derived.ml_type_data`.
 
+Compiled: both stages pack everything for every LOD into ``stage.packed = (ints, floats)``
+once, and ``run`` is one call of :func:`dnarig.rig.ml_kernels.ml_networks` /
+:func:`~dnarig.rig.ml_kernels.ml_joints` over all N frames (layouts in that module).
+
 Exactness: by default each layer's dot products are summed in the reference's block order
-(:func:`dense`) and ``tanh`` / ``exp`` are glibc's (:func:`tanhf`, :func:`expf`), which
-reproduces the reference bit for bit and makes a frame's result independent of the batch it
-is evaluated in; ``MLNetworks(..., exact=False)`` uses one BLAS matmul per layer instead
-(last-bit differences, about 1e-7 on the golden rigs).
+(:func:`dense`) and ``tanh`` / ``exp`` are the C library's, which reproduces the reference bit
+for bit and makes a frame's result independent of the batch it is evaluated in.
+``MLNetworks(..., exact=False)`` is the documented fast-but-not-bit-exact option: numpy with
+one BLAS matmul per layer (last-bit differences, about 1e-7 on the golden rigs); such a stage
+has no compiled form (``stage.packed is None``).
 
 :class:`MLJoints` applies ML controls to joint outputs after twist/swing: additive
 translation/scale (and Euler rotation) deltas, and rotations composed as quaternions.
 
 State: the MLPs' ping-pong layer buffers and the weighted sums' buffers are per-instance
 state in the reference (rows an LOD does not compute keep what the buffer held, 8.3). They
-are kept on the :class:`~dnarig.rig.stages.base.Frame` as ``frame.ml_work`` (created, zeroed, on
-first use), one row per frame, so a fresh frame starts from zeros like a fresh instance and a
-:class:`~dnarig.rig.RigInstance` carries them across ``calculate`` calls (``setLOD`` does not
-reset them, as in the reference).
+are kept on the :class:`~dnarig.rig.stages.base.Frame` as ``frame.ml_work``, an ``(N, W)``
+float32 array (``W = MLNetworks.work_width``: all the operations' buffers of a frame in one
+row; created, zeroed, on first use), so a fresh frame starts from zeros like a fresh instance
+and a :class:`~dnarig.rig.RigInstance` carries them across ``calculate`` calls (``setLOD``
+does not reset them, as in the reference).
 """
 
 from __future__ import annotations
