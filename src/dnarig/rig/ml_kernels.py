@@ -153,7 +153,7 @@ def activate(s, function, alpha):  # pragma: no cover - compiled
     return s
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _layer(wk, x, y, rows, cols, total, function, alpha, w, b, floats):  # pragma: no cover - compiled
     """``wk[y + r] = activate(dot(row r) + bias r)`` for the first ``rows`` rows of a layer
     of ``total`` rows reading ``wk[x:x + cols]``."""
@@ -176,7 +176,7 @@ def _exposed(ints, slots, slot):  # pragma: no cover - compiled
     return at, ints[row + S_SIZE]
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _mlp(v, wk, lod, ints, floats, row, scratch):  # pragma: no cover - compiled
     off, width = ints[row + S_WORK], ints[row + S_WIDTH]
     ng = ints[row + S_NGATHER]
@@ -214,7 +214,7 @@ def _mlp(v, wk, lod, ints, floats, row, scratch):  # pragma: no cover - compiled
         v[ints[out + k]] = wk[y + k]
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _masked_off(v, wk, ints, floats, row):  # pragma: no cover - compiled
     """A masked-off MLP does not run: it writes its defaults (no outputs: zeroes its buffer)."""
     nout = ints[row + S_NOUT]
@@ -228,7 +228,7 @@ def _masked_off(v, wk, ints, floats, row):  # pragma: no cover - compiled
             wk[y + k] = _ZERO
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _weighted_sum(wk, ints, floats, row, scratch):  # pragma: no cover - compiled
     """``buf[e] = sum_d w_d * dep_d[e]`` (entries a dependency lacks contribute 0)."""
     nd = ints[row + S_NDEPS]
@@ -326,24 +326,26 @@ def _elementary(axis, angle, sign):  # pragma: no cover - compiled
     return c, s, _ZERO, -s, c, _ZERO, _ZERO, _ZERO, _ONE
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def euler_to_matrix(e0, e1, e2, sequence, s0, s1, s2):  # pragma: no cover - compiled
     """:func:`dnarig.dna.rotations.euler_to_matrix` of one rotation (radians) as a 9-tuple."""
     rx, ry, rz = _elementary(0, e0, s0), _elementary(1, e1, s1), _elementary(2, e2, s2)
     if sequence == 0:
-        return _matmul3(_matmul3(rx, ry), rz)
-    if sequence == 1:
-        return _matmul3(_matmul3(rx, rz), ry)
-    if sequence == 2:
-        return _matmul3(_matmul3(ry, rx), rz)
-    if sequence == 3:
-        return _matmul3(_matmul3(ry, rz), rx)
-    if sequence == 4:
-        return _matmul3(_matmul3(rz, rx), ry)
-    return _matmul3(_matmul3(rz, ry), rx)
+        a, b, c = rx, ry, rz
+    elif sequence == 1:
+        a, b, c = rx, rz, ry
+    elif sequence == 2:
+        a, b, c = ry, rx, rz
+    elif sequence == 3:
+        a, b, c = ry, rz, rx
+    elif sequence == 4:
+        a, b, c = rz, rx, ry
+    else:
+        a, b, c = rz, ry, rx
+    return _matmul3(_matmul3(a, b), c)
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def matrix_to_euler(m, sequence, s0, s1, s2):  # pragma: no cover - compiled
     """:func:`dnarig.dna.rotations.matrix_to_euler` of one row-major 9-tuple: radians."""
     if sequence == 0:    # xyz
@@ -403,7 +405,7 @@ def matrix_to_euler(m, sequence, s0, s1, s2):  # pragma: no cover - compiled
     return a * s0, b * s1, c * s2
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _rotation_rad(e0, e1, e2, ints, floats):  # pragma: no cover - compiled
     """Euler angles (radians, ML convention) -> matrix, ``Cm^T R Cm``, -> Euler (the DNA's)."""
     cm = (floats[F_CM], floats[F_CM + 1], floats[F_CM + 2], floats[F_CM + 3], floats[F_CM + 4],
@@ -415,7 +417,7 @@ def _rotation_rad(e0, e1, e2, ints, floats):  # pragma: no cover - compiled
     return matrix_to_euler(r, ints[J_DST_SEQ], floats[F_DST_SIGNS], floats[F_DST_SIGNS + 1], floats[F_DST_SIGNS + 2])
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _convert_triples(v, ints, floats, at, count, absolute, scratch):  # pragma: no cover - compiled
     """Control triples ``v[t] -> v[t] . Cm`` (``absolute``: ``|v[t] . Cm|``), all read first."""
     for k in range(3 * count):
@@ -429,7 +431,7 @@ def _convert_triples(v, ints, floats, at, count, absolute, scratch):  # pragma: 
         v[ints[at + k]] = scratch[k]
 
 
-@numba.njit(**_INLINE)
+@numba.njit(**_KERNEL)
 def _convert_rotations(v, ints, floats, at, count, scratch):  # pragma: no cover - compiled
     """The rotation controls of each ML joint (all inside the control vector) re-expressed in
     the DNA's convention: Euler angles through matrices, quaternions through Euler angles."""
