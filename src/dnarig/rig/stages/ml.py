@@ -149,7 +149,7 @@ class MLJoints:
 
     def __init__(self, dna: DNA, layout: Layout, reference_euler_bug: bool = True) -> None:
         self.layout = layout
-        self.reference_euler_bug = reference_euler_bug
+        self._bug = reference_euler_bug
         self.quaternion_ml = ml_rotation_is_quaternion(dna.ml, layout)
         rot = 4 if self.quaternion_ml else 3
         self.rot = rot
@@ -178,6 +178,11 @@ class MLJoints:
             self.lods.append(_JointLOD(ctl[add], (joint * a + out_attr)[add], rj, rc, triples[0], triples[1]))
         self.conversion = self._conversion(dna, layout)
         self.packed = self._pack()
+
+    @property
+    def reference_euler_bug(self) -> bool:
+        """Read-only: it is packed into :attr:`packed` (build another stage to change it)."""
+        return self._bug
 
     @classmethod
     def build(cls, dna: DNA, layout: Layout) -> Optional["MLJoints"]:
@@ -309,7 +314,7 @@ class MLNetworks:
         """``exact``: sum each layer's dot products in the reference's order (bit-identical
         results, independent of the batch size); False: one BLAS matmul per layer."""
         self.layout = layout
-        self.exact = exact
+        self._exact = exact
         ml = dna.ml
         self.region_count, net_region = self._regions(ml)
         qw = set(ml_qw_controls(dna, layout).tolist())
@@ -362,6 +367,11 @@ class MLNetworks:
         self.packed = self._pack() if exact else None
 
     # ------------------------------------------------------------------ build
+
+    @property
+    def exact(self) -> bool:
+        """Read-only: the reference's summation order (compiled, :attr:`packed`) or BLAS."""
+        return self._exact
 
     @classmethod
     def build(cls, dna: DNA, layout: Layout, exact: bool = True) -> Optional["MLNetworks"]:
