@@ -153,17 +153,22 @@ def activate(s, function, alpha):  # pragma: no cover - compiled
     return s
 
 
+@numba.njit(**_INLINE)
+def _row_dot(wk, x, floats, w, r, cols, total):  # pragma: no cover - compiled
+    """Row ``r`` of a ``total``-row layer (weights at ``floats[w:]``) dotted with
+    ``wk[x:x + cols]``: the rows in whole 8-row blocks of the row count padded to a multiple
+    of 4 sum in 4 partials, the last 4 rows in 8."""
+    if r < (total + 3) // 4 * 4 // 8 * 8:
+        return _dot4(wk, x, floats, w + r * cols, cols)
+    return _dot8(wk, x, floats, w + r * cols, cols)
+
+
 @numba.njit(**_KERNEL)
 def _layer(wk, x, y, rows, cols, total, function, alpha, w, b, floats):  # pragma: no cover - compiled
     """``wk[y + r] = activate(dot(row r) + bias r)`` for the first ``rows`` rows of a layer
     of ``total`` rows reading ``wk[x:x + cols]``."""
-    in8 = (total + 3) // 4 * 4 // 8 * 8  # rows covered by 8-row blocks: 4 partials; the rest 8
     for r in range(rows):
-        if r < in8:
-            s = _dot4(wk, x, floats, w + r * cols, cols)
-        else:
-            s = _dot8(wk, x, floats, w + r * cols, cols)
-        wk[y + r] = activate(s + floats[b + r], function, alpha)
+        wk[y + r] = activate(_row_dot(wk, x, floats, w, r, cols, total) + floats[b + r], function, alpha)
 
 
 @numba.njit(**_INLINE)
@@ -178,6 +183,7 @@ def _exposed(ints, slots, slot):  # pragma: no cover - compiled
 
 @numba.njit(**_KERNEL)
 def _mlp(v, wk, lod, ints, floats, row, scratch):  # pragma: no cover - compiled
+    """One MLP on one frame: inputs into half 0, layers ping-pong, last layer scattered."""
     off, width = ints[row + S_WORK], ints[row + S_WIDTH]
     ng = ints[row + S_NGATHER]
     if ng >= 0:
@@ -284,15 +290,10 @@ def ml_networks(controls, work, lod, ints, floats):  # pragma: no cover - compil
 def dense_rows(x, w, rows, total, out):  # pragma: no cover - compiled
     """``out[f, r] = dot(x[f], w row r)`` summed in the reference's order for ``r < rows`` of a
     ``total``-row layer: x (N, cols) float32, w (total * cols,) float32 row-major, out (N, >= rows)."""
-    cols = x.shape[1]
-    in8 = (total + 3) // 4 * 4 // 8 * 8
     for f in range(x.shape[0]):
         xf = x[f]
         for r in range(rows):
-            if r < in8:
-                out[f, r] = _dot4(xf, 0, w, r * cols, cols)
-            else:
-                out[f, r] = _dot8(xf, 0, w, r * cols, cols)
+            out[f, r] = _row_dot(xf, 0, w, 0, r, x.shape[1], total)
 
 
 @numba.njit(**_KERNEL)
