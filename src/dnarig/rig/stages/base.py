@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -81,7 +81,7 @@ class Frame:
     joints: np.ndarray  # (N, joints * attributes); (N, 0) when joints are not loaded
     blend_shapes: np.ndarray  # (N, channels)
     animated_maps: np.ndarray  # (N, maps)
-    ml_work: Optional[Any] = None  # the ML operations' per-frame buffers (stateful, riglogic-eval 8.3)
+    ml_work: Optional[np.ndarray] = None  # (N, MLNetworks.work_width) float32 ML operation buffers (stateful, 8.3)
     joints_at_rest: bool = False  # ``joints`` already hold the reset state (a fresh frame): no reset needed
 
     @property
