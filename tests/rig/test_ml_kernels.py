@@ -132,3 +132,19 @@ def test_rotation_controls_past_the_end_read_zero() -> None:
     q = quaternion_normalize(np.array([[0.5, 0, 0, 0], [-2.0, 0, 0, 0]], F32))
     np.testing.assert_array_equal(frame.joints.reshape(2, -1, 10)[:, JOINT, 3:7], quaternion_multiply(q, before))
     np.testing.assert_array_equal(q[:, 0], [1, -1])
+
+
+def test_ml_joints_take_column_views_of_one_state_array() -> None:
+    """Quaternion ML joints with a conversion, on ``[controls | joints]`` views of one array."""
+    c = M0 + 1
+    dna = _ml_joints_dna([1, 3, 4, 5, 6, 7, 8, 9], [1, 0, 2, 4, 1, 1, 1, 0], [c, c + 1, c + 2, c + 3, c + 4],
+                         [JOINT * 10 + 3, JOINT * 10 + 4, JOINT * 10 + 5, JOINT * 10 + 6, JOINT * 10 + 0])
+    rig = Rig(dna, rotation="quaternion")
+    lay = rig.layout
+    frame = rig.new_frame(4)
+    frame.controls[:] = np.random.default_rng(8).uniform(-1, 1, frame.controls.shape).astype(F32)
+    state = np.concatenate([frame.controls, frame.joints], axis=1)
+    rig.ml_joints.run(frame, 0)
+    ml_kernels.ml_joints(state[:, :lay.controls], state[:, lay.controls:], 0, *rig.ml_joints.packed)
+    np.testing.assert_array_equal(bits(state), bits(np.concatenate([frame.controls, frame.joints], axis=1)))
+    assert rig.ml_joints.conversion is not None and np.count_nonzero(frame.joints.reshape(4, -1, 10)[:, JOINT, :6])
