@@ -21,24 +21,26 @@ from typing import TYPE_CHECKING, Optional
 import numba
 import numpy as np
 
-from dnarig.rig import joint_kernels, kernels
+from dnarig.rig import joint_kernels, kernels, twist_swing_kernels
 from dnarig.rig.stages.base import F32, Frame
 
 if TYPE_CHECKING:
     from dnarig.rig.rig import Rig
 
 # header scalars of ``ints``
-H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS, H_G, H_GUI_ROWS = range(12)
-HEAD = 12
-FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM = 1, 2, 4, 8, 16
+H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS, H_G, H_GUI_ROWS, H_ATTRIBUTES, H_SHARED = range(14)
+HEAD = 14
+FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM, FLAG_QUATERNION_ROWS, FLAG_QUATERNION_GROUPS, FLAG_TWIST_SWING = (
+    1, 2, 4, 8, 16, 32, 64, 128)
 # int arrays, in this order (a span [start, end) each after the header)
 (I_VOFF, I_NCOL, I_IN, I_INOFF, I_TG, I_TGOFF, I_ROWS, I_COLS, I_PSD_COMP, I_PSD_COMP_AT, I_PSD_COLS, I_PSD_ARITY,
  I_RBF_SOLVERS, I_RBF_SOLVERS_AT, I_RBF_INTS, I_BS_IN, I_BS_OUT, I_BS_ROWS, I_AM_IN, I_AM_OUT, I_AM_SKIP,
- I_AM_ROWS, I_PARALLEL, I_GUI_IN, I_GUI_OUT, I_GUI_SKIP, I_FSPANS) = range(27)
-N_INTS = 27
+ I_AM_ROWS, I_PARALLEL, I_GUI_IN, I_GUI_OUT, I_GUI_SKIP, I_LQ, I_QG, I_TS, I_FSPANS) = range(30)
+N_INTS = 30
 # float arrays
-F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT, F_GUI_LO, F_GUI_HI, F_GUI_SLOPE, F_GUI_CUT = range(11)
-N_FLOATS = 11
+(F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT, F_GUI_LO, F_GUI_HI, F_GUI_SLOPE, F_GUI_CUT, F_LQ,
+ F_QG, F_TS) = range(14)
+N_FLOATS = 14
 #: what ``run_program``'s input holds: nothing (``state`` holds the controls, as an
 #: instance's do), raw controls, or GUI controls (mapped to raw first; raw controls no GUI row
 #: writes are 0, as the reference's mapping leaves them)
@@ -59,6 +61,17 @@ def _fspan(ints, floats, k):  # pragma: no cover - compiled
     return floats[ints[at]:ints[at + 1]]
 
 
+@numba.njit(cache=True, boundscheck=False, nogil=True, inline="always")
+def _linear_groups(controls, state, lod, begin, end, ints, values):  # pragma: no cover - compiled
+    """The linear joint-group parts ``[begin, end)`` at ``lod`` into ``state``'s joints."""
+    args = (values, _ispan(ints, I_VOFF), _ispan(ints, I_NCOL), _ispan(ints, I_IN), _ispan(ints, I_INOFF),
+            _ispan(ints, I_TG), _ispan(ints, I_TGOFF), _ispan(ints, I_ROWS), _ispan(ints, I_COLS))
+    if _ispan(ints, I_PARALLEL)[lod]:
+        joint_kernels.linear_joint_groups_parallel(controls, state, ints[H_C], lod, ints[H_L], begin, end, *args)
+    else:
+        joint_kernels.linear_joint_groups(controls, state, ints[H_C], lod, ints[H_L], begin, end, *args)
+
+
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy")
 def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover - compiled
     """Evaluate every frame of ``state`` (N, S) in place at ``lod``. ``start`` FROM_RAW or
@@ -71,7 +84,6 @@ def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover
     nb = ints[H_B]
     na = ints[H_A]
     r = ints[H_R]
-    n_lods = ints[H_L]
     flags = ints[H_FLAGS]
     if start != FROM_STATE:
         init = _fspan(ints, floats, F_INIT)
@@ -96,15 +108,22 @@ def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover
         kernels.psd_products(controls, _ispan(ints, I_PSD_COMP)[at[lod]:at[lod + 1]], r,
                              _ispan(ints, I_PSD_COLS).reshape((ints[H_PSD_N], ints[H_PSD_W])),
                              _ispan(ints, I_PSD_ARITY), _fspan(ints, floats, F_PSD_W))
-    for f in range(n):  # the joint stage starts from zero deltas
-        state[f, c:c + ja] = np.float32(0)
+    joints = state[:, c:c + ja]
+    kernels.reset_joints(joints, ints[H_ATTRIBUTES])  # the joint stage starts from zero deltas
     if flags & FLAG_JOINTS:
-        args = (values, _ispan(ints, I_VOFF), _ispan(ints, I_NCOL), _ispan(ints, I_IN), _ispan(ints, I_INOFF),
-                _ispan(ints, I_TG), _ispan(ints, I_TGOFF), _ispan(ints, I_ROWS), _ispan(ints, I_COLS))
-        if _ispan(ints, I_PARALLEL)[lod]:
-            joint_kernels.linear_joint_groups_parallel(controls, state, c, lod, n_lods, 0, ints[H_PARTS], *args)
+        parts = ints[H_PARTS]
+        if flags & FLAG_QUATERNION_ROWS and ints[H_SHARED]:  # a joint in several parts: convert after each
+            for p in range(parts):
+                _linear_groups(controls, state, lod, p, p + 1, ints, values)
+                kernels.linear_to_quaternions(joints, lod, p, p + 1, _ispan(ints, I_LQ), _fspan(ints, floats, F_LQ))
         else:
-            joint_kernels.linear_joint_groups(controls, state, c, lod, n_lods, 0, ints[H_PARTS], *args)
+            _linear_groups(controls, state, lod, 0, parts, ints, values)
+            if flags & FLAG_QUATERNION_ROWS:
+                kernels.linear_to_quaternions(joints, lod, 0, parts, _ispan(ints, I_LQ), _fspan(ints, floats, F_LQ))
+    if flags & FLAG_QUATERNION_GROUPS:
+        kernels.quaternion_groups(controls, joints, lod, _ispan(ints, I_QG), _fspan(ints, floats, F_QG))
+    if flags & FLAG_TWIST_SWING:
+        twist_swing_kernels.twist_swing(controls, joints, _ispan(ints, I_TS), _fspan(ints, floats, F_TS))
     if flags & FLAG_BS:
         kernels.copy_columns(controls, _ispan(ints, I_BS_IN), state[:, c + ja:c + ja + nb], _ispan(ints, I_BS_OUT),
                              _ispan(ints, I_BS_ROWS)[lod])
@@ -144,6 +163,15 @@ class Program:
             ints[I_VOFF:I_COLS + 1] = [lg.value_offsets, lg.n_cols, lg.inputs, lg.input_offsets, lg.targets,
                                        lg.target_offsets, lg.rows.reshape(-1), lg.cols.reshape(-1)]
         ints[I_PARALLEL] = lg.parallel_lods.astype(np.int64) if joints else per_lod
+        if joints and lay.quaternion:
+            flags |= FLAG_QUATERNION_ROWS
+            ints[I_LQ], floats[F_LQ] = lg.packed
+        if rig.load_joints and rig.quaternion_groups.parts:
+            flags |= FLAG_QUATERNION_GROUPS
+            ints[I_QG], floats[F_QG] = rig.quaternion_groups.packed
+        if rig.load_joints and rig.twist_swing is not None:
+            flags |= FLAG_TWIST_SWING
+            ints[I_TS], floats[F_TS] = rig.twist_swing.packed
         self.values = lg.values
         psd_n = psd_w = 0
         if rig.psds is not None:
@@ -184,7 +212,8 @@ class Program:
         self.ints, spans = _pack(ints, np.int64, HEAD + 2 * N_INTS)
         self.ints[HEAD:HEAD + 2 * N_INTS] = spans
         self.ints[:HEAD] = (lay.controls, self.joint_width, self.blend_shape_width, self.animated_map_width, lay.raw,
-                            lods, psd_n, psd_w, len(lg.parts), flags, len(rig.gui_names), len(gui))
+                            lods, psd_n, psd_w, len(lg.parts), flags, len(rig.gui_names), len(gui), lay.attributes,
+                            int(joints and lg.shared_joints))
         self.controls, self.raw = lay.controls, lay.raw
         #: the shapes of one frame's inputs, by ``start``
         self.one_frame = {FROM_RAW: (lay.raw,), FROM_GUI: (len(rig.gui_names),)}
@@ -202,8 +231,7 @@ class Program:
     @classmethod
     def of(cls, rig: "Rig") -> Optional["Program"]:
         """The rig's program, or None when a stage it loads has no compiled form here."""
-        staged = (rig.layout.quaternion or rig.ml_networks is not None or rig.ml_joints is not None
-                  or rig.twist_swing is not None or len(rig.quaternion_groups.parts) > 0)
+        staged = rig.ml_networks is not None or rig.ml_joints is not None
         return None if staged else cls(rig)
 
     def arguments(self, state: np.ndarray, lod: int) -> tuple:

@@ -425,6 +425,7 @@ class RigInstance:
             self._state = np.zeros((1, self._program.width), F32)
             self._state[0, :rig.layout.controls] = rig.initial_controls
             self.frame = self._program.frame(self._state)
+            rig._reset_joints(self.frame.joints)
             self._outputs = Outputs.of_row(self._state[0], self._program)
             self._arguments = self._program.arguments(self._state, self._lod)
         else:
