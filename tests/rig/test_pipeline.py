@@ -27,6 +27,39 @@ def test_the_metahuman_scale_rig_is_one_compiled_call() -> None:
         + rig.layout.animated_maps
 
 
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(((a.view(np.uint32) == b.view(np.uint32)) | (np.isnan(a) & np.isnan(b))).all())
+
+
+@pytest.mark.parametrize("rotation", ["euler", "quaternion"])
+@pytest.mark.parametrize("rig_name", ["tiny", "medium", "ml_ext"])
+def test_every_stage_runs_in_the_compiled_call(rig_name: str, rotation: str) -> None:
+    """ML networks, twist/swing, quaternion joint groups and quaternion output are in the
+    program too: it gives the stage-by-stage path's bits (whose values the golden tests of
+    test_evaluation.py check) at every LOD, for a batch and for an instance whose ML state
+    carries across calls and LOD switches, with NaN and zero controls among the frames."""
+    rig = Rig(dna_of(rig_name), rotation=rotation)
+    staged = Rig(dna_of(rig_name), rotation=rotation)
+    object.__setattr__(staged, "program", None)
+    assert rig.program is not None and rig.program.ml_work_width > 0
+    x = np.random.default_rng(5).uniform(-1.5, 1.5, (9, rig.layout.raw)).astype(np.float32)
+    x[3] = 0
+    x[4, :5] = np.nan
+    names = ("raw", "psd", "ml", "rbf", "joints", "blend_shapes", "animated_maps")
+    for lod in range(rig.layout.lod_count):
+        a, b = rig.evaluate(raw=x, lod=lod), staged.evaluate(raw=x, lod=lod)
+        for name in names:
+            assert _same_bits(getattr(a, name), getattr(b, name)), (lod, name)
+    one, two = rig.instance(), staged.instance()
+    for step, lod in enumerate([0, 2, 2, 1, 0, 3]):
+        for inst in (one, two):
+            inst.set_lod(lod)
+            inst.set_raw(x[step])
+        a, b = one.calculate(), two.calculate()
+        for name in names:
+            assert _same_bits(getattr(a, name), getattr(b, name)), (step, name)
+
+
 @pytest.mark.parametrize("lod", [0, 7])
 def test_program_matches_golden_raw_frames(lod: int) -> None:
     z, _ = golden(MH)

@@ -1,17 +1,21 @@
-"""The whole per-frame pipeline as one compiled call: GUI -> raw, RBF, PSDs, joint groups,
-blend shapes and animated maps (``riglogic-eval.md`` 4, in that order) over one state buffer.
+"""The whole per-frame pipeline as one compiled call (``riglogic-eval.md`` 4, in this order):
+GUI -> raw, ML networks, RBF, PSDs, the joint stage (reset, linear joint groups with their
+Euler -> quaternion rows, quaternion joint groups, twist/swing, ML joints), blend shapes and
+animated maps, over one state buffer.
 
 A :class:`Program` packs a :class:`~dnarig.rig.rig.Rig`'s compiled stages into three flat
 arrays (``ints`` int64, ``floats`` float32 and the joint matrix ``values``) so that one numba
 call, :func:`run_program`, takes five arrays and a few integers: the per-call Python cost is
 one dispatch, whatever the rig. A frame's state is one float32 row
-``[controls (C) | joints (J * 9) | blend shapes (B) | animated maps (A)]``; a batch is
-``(N, S)`` of them, and every output is a view of it.
+``[controls (C) | joints (J * A) | blend shapes (B) | animated maps (M) | ML work (W)]`` (A = 9
+Euler or 10 quaternion values per joint; W: the ML operations' buffers, which carry over
+between an instance's calls as the reference's do); a batch is ``(N, S)`` of them, and every
+output is a view of it.
 
-The kernels are the stages' own (:mod:`dnarig.rig.kernels`, :mod:`dnarig.rig.joint_kernels`),
-so the numbers are those of the staged path, bit for bit, for one frame or a batch. Rigs with
-stages that are not compiled (ML networks, ML joints, twist/swing, quaternion joint groups,
-quaternion output) have no program and are evaluated stage by stage.
+The kernels are the stages' own (:mod:`dnarig.rig.kernels`, :mod:`dnarig.rig.joint_kernels`,
+:mod:`dnarig.rig.twist_swing_kernels`, :mod:`dnarig.rig.ml_kernels`), so the numbers are those
+of the staged path, bit for bit, for one frame or a batch. Only a rig built with
+``MLNetworks(exact=False)`` (BLAS matmuls) has no program and is evaluated stage by stage.
 """
 
 from __future__ import annotations
@@ -21,26 +25,27 @@ from typing import TYPE_CHECKING, Optional
 import numba
 import numpy as np
 
-from dnarig.rig import joint_kernels, kernels, twist_swing_kernels
+from dnarig.rig import joint_kernels, kernels, ml_kernels, twist_swing_kernels
 from dnarig.rig.stages.base import F32, Frame
 
 if TYPE_CHECKING:
     from dnarig.rig.rig import Rig
 
 # header scalars of ``ints``
-H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS, H_G, H_GUI_ROWS, H_ATTRIBUTES, H_SHARED = range(14)
-HEAD = 14
-FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM, FLAG_QUATERNION_ROWS, FLAG_QUATERNION_GROUPS, FLAG_TWIST_SWING = (
-    1, 2, 4, 8, 16, 32, 64, 128)
+(H_C, H_JA, H_B, H_A, H_R, H_L, H_PSD_N, H_PSD_W, H_PARTS, H_FLAGS, H_G, H_GUI_ROWS, H_ATTRIBUTES, H_SHARED,
+ H_ML_WORK) = range(15)
+HEAD = 15
+(FLAG_RBF, FLAG_PSD, FLAG_JOINTS, FLAG_BS, FLAG_AM, FLAG_QUATERNION_ROWS, FLAG_QUATERNION_GROUPS, FLAG_TWIST_SWING,
+ FLAG_ML_NETWORKS, FLAG_ML_JOINTS) = (1 << k for k in range(10))
 # int arrays, in this order (a span [start, end) each after the header)
 (I_VOFF, I_NCOL, I_IN, I_INOFF, I_TG, I_TGOFF, I_ROWS, I_COLS, I_PSD_COMP, I_PSD_COMP_AT, I_PSD_COLS, I_PSD_ARITY,
  I_RBF_SOLVERS, I_RBF_SOLVERS_AT, I_RBF_INTS, I_BS_IN, I_BS_OUT, I_BS_ROWS, I_AM_IN, I_AM_OUT, I_AM_SKIP,
- I_AM_ROWS, I_PARALLEL, I_GUI_IN, I_GUI_OUT, I_GUI_SKIP, I_LQ, I_QG, I_TS, I_FSPANS) = range(30)
-N_INTS = 30
+ I_AM_ROWS, I_PARALLEL, I_GUI_IN, I_GUI_OUT, I_GUI_SKIP, I_LQ, I_QG, I_TS, I_MLN, I_MLJ, I_FSPANS) = range(32)
+N_INTS = 32
 # float arrays
 (F_PSD_W, F_RBF, F_AM_LO, F_AM_HI, F_AM_SLOPE, F_AM_CUT, F_INIT, F_GUI_LO, F_GUI_HI, F_GUI_SLOPE, F_GUI_CUT, F_LQ,
- F_QG, F_TS) = range(14)
-N_FLOATS = 14
+ F_QG, F_TS, F_MLN, F_MLJ) = range(16)
+N_FLOATS = 16
 #: what ``run_program``'s input holds: nothing (``state`` holds the controls, as an
 #: instance's do), raw controls, or GUI controls (mapped to raw first; raw controls no GUI row
 #: writes are 0, as the reference's mapping leaves them)
@@ -85,10 +90,13 @@ def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover
     na = ints[H_A]
     r = ints[H_R]
     flags = ints[H_FLAGS]
+    work_at = c + ja + nb + na
+    work = state[:, work_at:work_at + ints[H_ML_WORK]]
     if start != FROM_STATE:
         init = _fspan(ints, floats, F_INIT)
         for f in range(n):  # slice copies: numba's element loops over a 2-D row do not vectorise
             state[f, r:c] = init[r:c]
+            work[f] = np.float32(0)
         if start == FROM_RAW:
             raw = x.reshape((n, r))
             for f in range(n):
@@ -99,6 +107,8 @@ def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover
                                       _fspan(ints, floats, F_GUI_HI), _fspan(ints, floats, F_GUI_SLOPE),
                                       _fspan(ints, floats, F_GUI_CUT), _ispan(ints, I_GUI_SKIP))
     controls = state[:, :c]
+    if flags & FLAG_ML_NETWORKS:  # first: reads the PSD and RBF values of the previous call
+        ml_kernels.ml_networks(controls, work, lod, _ispan(ints, I_MLN), _fspan(ints, floats, F_MLN))
     if flags & FLAG_RBF:
         at = _ispan(ints, I_RBF_SOLVERS_AT)
         kernels.rbf_solvers(controls, _ispan(ints, I_RBF_SOLVERS)[at[lod]:at[lod + 1]], _ispan(ints, I_RBF_INTS),
@@ -124,6 +134,8 @@ def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover
         kernels.quaternion_groups(controls, joints, lod, _ispan(ints, I_QG), _fspan(ints, floats, F_QG))
     if flags & FLAG_TWIST_SWING:
         twist_swing_kernels.twist_swing(controls, joints, _ispan(ints, I_TS), _fspan(ints, floats, F_TS))
+    if flags & FLAG_ML_JOINTS:
+        ml_kernels.ml_joints(controls, joints, lod, _ispan(ints, I_MLJ), _fspan(ints, floats, F_MLJ))
     if flags & FLAG_BS:
         kernels.copy_columns(controls, _ispan(ints, I_BS_IN), state[:, c + ja:c + ja + nb], _ispan(ints, I_BS_OUT),
                              _ispan(ints, I_BS_ROWS)[lod])
@@ -172,6 +184,14 @@ class Program:
         if rig.load_joints and rig.twist_swing is not None:
             flags |= FLAG_TWIST_SWING
             ints[I_TS], floats[F_TS] = rig.twist_swing.packed
+        if rig.load_joints and rig.ml_joints is not None:
+            flags |= FLAG_ML_JOINTS
+            ints[I_MLJ], floats[F_MLJ] = rig.ml_joints.packed
+        self.ml_work_width = 0
+        if rig.ml_networks is not None:
+            flags |= FLAG_ML_NETWORKS
+            ints[I_MLN], floats[F_MLN] = rig.ml_networks.packed
+            self.ml_work_width = rig.ml_networks.work_width
         self.values = lg.values
         psd_n = psd_w = 0
         if rig.psds is not None:
@@ -213,13 +233,15 @@ class Program:
         self.ints[HEAD:HEAD + 2 * N_INTS] = spans
         self.ints[:HEAD] = (lay.controls, self.joint_width, self.blend_shape_width, self.animated_map_width, lay.raw,
                             lods, psd_n, psd_w, len(lg.parts), flags, len(rig.gui_names), len(gui), lay.attributes,
-                            int(joints and lg.shared_joints))
+                            int(joints and lg.shared_joints), self.ml_work_width)
         self.controls, self.raw = lay.controls, lay.raw
         #: the shapes of one frame's inputs, by ``start``
         self.one_frame = {FROM_RAW: (lay.raw,), FROM_GUI: (len(rig.gui_names),)}
         #: LOD asked for -> LOD evaluated (clamped as ``Rig._lod`` does), for the per-call path
         self.lod_of = {lod: rig._lod(lod) for lod in range(lods)}
-        self.width = lay.controls + self.joint_width + self.blend_shape_width + self.animated_map_width
+        self.output_width = lay.controls + self.joint_width + self.blend_shape_width + self.animated_map_width
+        #: a state row: the outputs, then the ML operations' buffers (stateful)
+        self.width = self.output_width + self.ml_work_width
         c, j = lay.controls, self.joint_width
         #: where each output ends in a state row: raw, psd, ml, rbf, joints, blend shapes
         self.cuts = (lay.raw, lay.ml_offset, lay.rbf_offset, c, c + j, c + j + self.blend_shape_width)
@@ -231,7 +253,7 @@ class Program:
     @classmethod
     def of(cls, rig: "Rig") -> Optional["Program"]:
         """The rig's program, or None when a stage it loads has no compiled form here."""
-        staged = rig.ml_networks is not None or rig.ml_joints is not None
+        staged = rig.ml_networks is not None and rig.ml_networks.packed is None  # exact=False: BLAS matmuls
         return None if staged else cls(rig)
 
     def arguments(self, state: np.ndarray, lod: int) -> tuple:
@@ -250,4 +272,4 @@ class Program:
         """A :class:`Frame` of views into ``state`` (for the staged calls that share it)."""
         c, j, b = self.controls, self.joint_width, self.blend_shape_width
         return Frame(controls=state[:, :c], joints=state[:, c:c + j], blend_shapes=state[:, c + j:c + j + b],
-                     animated_maps=state[:, c + j + b:])
+                     animated_maps=state[:, c + j + b:self.output_width], ml_work=state[:, self.output_width:])

@@ -96,7 +96,7 @@ class Outputs:
         out = object.__new__(cls)
         out.__dict__.update(raw=row[:a], psd=row[a:b], ml=row[b:c], rbf=row[c:d],
                             joints=row[d:e].reshape(program.joint_shape), blend_shapes=row[e:f],
-                            animated_maps=row[f:])
+                            animated_maps=row[f:program.output_width])
         return out
 
 
