@@ -25,7 +25,7 @@ from dnarig.dna.rotations import (DEG2RAD, RAD2DEG, euler_to_quaternion, quatern
 from dnarig.dna.libm32 import expf, expm1f, tanhf
 from dnarig.rig.stages.ml import MLJoints, MLNetworks, activate, dense
 from support.reference_view import corpus_dir
-from support.golden import compiled, dna_of, golden, system_glibc_236 as _system_glibc_236
+from support.golden import compiled, dna_of, golden, ml_joints_dna, system_glibc_236 as _system_glibc_236
 
 F32 = np.float32
 CORPUS = corpus_dir()
@@ -285,16 +285,6 @@ def test_hidden_rows_not_computed_keep_stale_buffer_values() -> None:
 # ------------------------------------------------------------------------------ ML-driven joints
 
 
-def _ml_joints_dna(keys, values, inputs, outputs, rotation_unit=None):
-    dna = copy.deepcopy(dna_of("ml_ext"))
-    ml = dna.ml
-    ml.joint_parameter_keys = np.array(keys, np.uint16)
-    ml.joint_parameter_values = np.array(values, np.uint16)
-    ml.joint_input_indices = np.array(inputs, np.uint16)
-    ml.joint_output_indices = np.array(outputs, np.uint16)
-    if rotation_unit is not None:
-        dna.descriptor.rotation_unit = rotation_unit
-    return dna
 
 
 def _stage_frame(rig: Rig, rng, n: int = 6):
@@ -319,7 +309,7 @@ def test_quaternion_ml_joints(degrees: bool) -> None:
     """ML rotation type quaternion (B = 10): qx..qw pairs, a translation and a scale pair."""
     c, ct, cs = M0 + 1, M0 + 6, M0 + 7
     outs = [JOINT * 10 + a for a in (3, 4, 5, 6, 0, 8)]
-    dna = _ml_joints_dna([1], [1], [c, c + 1, c + 2, c + 3, ct, cs], outs, rotation_unit=0 if degrees else 1)
+    dna = ml_joints_dna([1], [1], [c, c + 1, c + 2, c + 3, ct, cs], outs, rotation_unit=0 if degrees else 1)
     rng = np.random.default_rng(1)
     for rotation in ("quaternion", "euler"):
         rig = Rig(dna, rotation=rotation)
@@ -347,7 +337,7 @@ def test_quaternion_ml_joints(degrees: bool) -> None:
 @pytest.mark.parametrize("degrees", [False, True])
 def test_euler_ml_joints_in_quaternion_output(degrees: bool) -> None:
     c = M0 + 2
-    dna = _ml_joints_dna([1], [0], [c, c + 1, c + 2], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5],
+    dna = ml_joints_dna([1], [0], [c, c + 1, c + 2], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5],
                          rotation_unit=0 if degrees else 1)
     rig = Rig(dna, rotation="quaternion")
     frame = _stage_frame(rig, np.random.default_rng(2))
@@ -363,7 +353,7 @@ def test_euler_ml_joints_in_euler_output_reproduce_the_reference_bug() -> None:
     """Euler ML rotation, Euler output: the reference multiplies quaternions made of
     ``v[c:c+4]`` and ``out[rx, ry, rz, sx]`` (clobbering sx); the flag restores the intent."""
     c, ct = M0 + 2, M0 + 8
-    dna = _ml_joints_dna([1], [0], [c, c + 1, c + 2, ct], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5, JOINT * 9 + 6])
+    dna = ml_joints_dna([1], [0], [c, c + 1, c + 2, ct], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5, JOINT * 9 + 6])
     rig = Rig(dna, rotation="euler")
     rng = np.random.default_rng(4)
     frame = _stage_frame(rig, rng)
@@ -385,16 +375,16 @@ def test_euler_ml_joints_in_euler_output_reproduce_the_reference_bug() -> None:
 
 
 def test_rotation_type_defaults_to_the_configuration() -> None:
-    dna = _ml_joints_dna([], [], [M0], [JOINT * 10 + 0])
+    dna = ml_joints_dna([], [], [M0], [JOINT * 10 + 0])
     assert Rig(dna, rotation="quaternion").ml_joints.quaternion_ml
-    assert not Rig(_ml_joints_dna([], [], [M0], [JOINT * 9 + 0]), rotation="euler").ml_joints.quaternion_ml
+    assert not Rig(ml_joints_dna([], [], [M0], [JOINT * 9 + 0]), rotation="euler").ml_joints.quaternion_ml
 
 
 def test_ml_joints_follow_the_lod_joint_lists_and_register_for_psds() -> None:
     """Pairs of joints outside a LOD's list are skipped there; their controls register for PSD
     computation (PSD 2 of ml_ext is read by nothing else)."""
     psd2 = 24 + 2
-    dna = _ml_joints_dna([1], [1], [psd2, M0 + 3], [JOINT * 10 + 0, OTHER * 10 + 1])
+    dna = ml_joints_dna([1], [1], [psd2, M0 + 3], [JOINT * 10 + 0, OTHER * 10 + 1])
     rig = Rig(dna, rotation="quaternion")
     base = compiled("ml_ext", "quaternion")
     for lod in range(rig.layout.lod_count):
@@ -413,7 +403,7 @@ def test_ml_joints_follow_the_lod_joint_lists_and_register_for_psds() -> None:
 
 
 def test_ml_joints_apply_with_ml_networks_off_and_not_without_joints() -> None:
-    dna = _ml_joints_dna([1], [1], [M0], [JOINT * 10 + 0])
+    dna = ml_joints_dna([1], [1], [M0], [JOINT * 10 + 0])
     assert Rig(dna, load_ml=False).ml_joints is not None
     assert Rig(dna, load_joints=False).ml_joints is None
     assert compiled("ml_ext").ml_joints is None  # the golden rigs have no mlbJoints
@@ -422,7 +412,7 @@ def test_ml_joints_apply_with_ml_networks_off_and_not_without_joints() -> None:
 def test_qw_outputs_default_to_one_when_masked_off() -> None:
     """An MLP output that drives an ML joint's qw is written 1 (not 0) when masked off."""
     qx = M0 + 9  # net 3 scatters to ML controls 9, 10, 11 (indices 43, 44, 45)
-    dna = _ml_joints_dna([1], [1], [qx, qx + 1, qx + 2], [JOINT * 10 + 4, JOINT * 10 + 5, JOINT * 10 + 6])
+    dna = ml_joints_dna([1], [1], [qx, qx + 1, qx + 2], [JOINT * 10 + 4, JOINT * 10 + 5, JOINT * 10 + 6])
     rig = Rig(dna, rotation="quaternion")
     frame = rig.new_frame(1)
     frame.controls[:, :rig.layout.raw] = golden("ml_ext")[0]["raw/inputs"][7]
@@ -438,7 +428,7 @@ def test_coordinate_conversion_of_ml_controls() -> None:
     seq = int(dna_of("ml_ext").descriptor.rotation_sequence)
     values = [1, 0, 2, 4, 1, 1, 1, seq]  # x axis "left" where the DNA says "right"
     outs = [JOINT * 10 + a for a in (0, 1, 2, 7, 8, 9)]
-    dna = _ml_joints_dna(keys, values, list(range(c, c + 6)), outs)
+    dna = ml_joints_dna(keys, values, list(range(c, c + 6)), outs)
     rig = Rig(dna, rotation="quaternion")
     cm = change_of_basis((0, 2, 4), tuple(dna.descriptor.coordinate_system))
     np.testing.assert_array_equal(cm, np.diag([-1, 1, 1]).astype(F32))
@@ -453,21 +443,21 @@ def test_coordinate_conversion_of_ml_controls() -> None:
     slots = [0, 1, 2, 7, 8, 9]
     np.testing.assert_array_equal(after[:, JOINT, slots], before[:, JOINT, slots] + expected_v)
     # rotations go through Euler angles (source convention) and back (the DNA's)
-    rot = _ml_joints_dna(keys, values, [c + 2, c + 3, c + 4, c + 5], [JOINT * 10 + a for a in (3, 4, 5, 6)])
+    rot = ml_joints_dna(keys, values, [c + 2, c + 3, c + 4, c + 5], [JOINT * 10 + a for a in (3, 4, 5, 6)])
     rig = Rig(rot, rotation="quaternion")
     frame = _stage_frame(rig, np.random.default_rng(10))
     q0 = frame.controls[:, c + 2:c + 6].copy()
     rig.ml_joints.run(frame, 0)
     np.testing.assert_array_equal(frame.controls[:, c + 2:c + 6], rig.ml_joints.conversion.quaternions(q0))
     assert not np.allclose(frame.controls[:, c + 2:c + 6], q0)
-    same = _ml_joints_dna(keys, [1, 1, 2, 4, 1, 1, 1, seq], list(range(c, c + 6)), outs)
+    same = ml_joints_dna(keys, [1, 1, 2, 4, 1, 1, 1, seq], list(range(c, c + 6)), outs)
     assert Rig(same).ml_joints.conversion is None  # source == destination: nothing to do
 
 
 def test_zero_ml_quaternion_gives_nan_rotation() -> None:
     """normalize(0) is 0 * inf in float32, as in the reference: the joint's rotation is NaN."""
     c = M0 + 1
-    dna = _ml_joints_dna([1], [1], [c], [JOINT * 10 + 3])
+    dna = ml_joints_dna([1], [1], [c], [JOINT * 10 + 3])
     rig = Rig(dna, rotation="quaternion")
     frame = rig.new_frame(1)
     frame.controls[0, c:c + 4] = 0

@@ -5,7 +5,6 @@ past the end of the control vector."""
 
 from __future__ import annotations
 
-import copy
 
 import numpy as np
 
@@ -13,7 +12,7 @@ from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion, quaternion_multip
 from dnarig.rig import ml_kernels
 from dnarig.rig.rig import Rig
 from dnarig.rig.stages.ml import MLNetworks
-from support.golden import compiled, dna_of, golden
+from support.golden import compiled, dna_of, golden, ml_joints_dna
 
 F32 = np.float32
 M0 = 34  # ml_ext: first ML control
@@ -77,16 +76,6 @@ def test_kernels_take_column_views_of_one_state_array() -> None:
     np.testing.assert_array_equal(state[:, :5], 0)
 
 
-def _ml_joints_dna(keys, values, inputs, outputs, rotation_unit=None):
-    dna = copy.deepcopy(dna_of("ml_ext"))
-    ml = dna.ml
-    ml.joint_parameter_keys = np.array(keys, np.uint16)
-    ml.joint_parameter_values = np.array(values, np.uint16)
-    ml.joint_input_indices = np.array(inputs, np.uint16)
-    ml.joint_output_indices = np.array(outputs, np.uint16)
-    if rotation_unit is not None:
-        dna.descriptor.rotation_unit = rotation_unit
-    return dna
 
 
 def test_euler_ml_rotations_are_converted_through_matrices() -> None:
@@ -96,7 +85,7 @@ def test_euler_ml_rotations_are_converted_through_matrices() -> None:
     c = M0 + 1
     seq = (int(dna_of("ml_ext").descriptor.rotation_sequence) + 2) % 6
     keys, values = [1, 3, 4, 5, 6, 7, 8, 9], [0, 1, 2, 5, 0, 1, 0, seq]  # right-up-back, signs - + -
-    dna = _ml_joints_dna(keys, values, [c, c + 1, c + 2], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5],
+    dna = ml_joints_dna(keys, values, [c, c + 1, c + 2], [JOINT * 9 + 3, JOINT * 9 + 4, JOINT * 9 + 5],
                          rotation_unit=0)
     rig = Rig(dna, rotation="quaternion")
     stage = rig.ml_joints
@@ -123,7 +112,7 @@ def test_rotation_controls_past_the_end_read_zero() -> None:
     """A quaternion rotation whose first control is the last one: x = v[-1], y = z = w = 0."""
     rig0 = compiled("ml_ext", "quaternion")
     last = rig0.layout.controls - 1
-    dna = _ml_joints_dna([1], [1], [last], [JOINT * 10 + 3])
+    dna = ml_joints_dna([1], [1], [last], [JOINT * 10 + 3])
     rig = Rig(dna, rotation="quaternion")
     frame = rig.new_frame(2)
     frame.controls[:, last] = [0.5, -2.0]
@@ -137,7 +126,7 @@ def test_rotation_controls_past_the_end_read_zero() -> None:
 def test_ml_joints_take_column_views_of_one_state_array() -> None:
     """Quaternion ML joints with a conversion, on ``[controls | joints]`` views of one array."""
     c = M0 + 1
-    dna = _ml_joints_dna([1, 3, 4, 5, 6, 7, 8, 9], [1, 0, 2, 4, 1, 1, 1, 0], [c, c + 1, c + 2, c + 3, c + 4],
+    dna = ml_joints_dna([1, 3, 4, 5, 6, 7, 8, 9], [1, 0, 2, 4, 1, 1, 1, 0], [c, c + 1, c + 2, c + 3, c + 4],
                          [JOINT * 10 + 3, JOINT * 10 + 4, JOINT * 10 + 5, JOINT * 10 + 6, JOINT * 10 + 0])
     rig = Rig(dna, rotation="quaternion")
     lay = rig.layout

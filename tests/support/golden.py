@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import json
 import platform
@@ -42,3 +43,16 @@ def system_glibc_236() -> Optional[ctypes.CDLL]:
         return ctypes.CDLL("libm.so.6")
     except OSError:
         return None
+
+
+def ml_joints_dna(keys, values, inputs, outputs, rotation_unit=None):
+    """A copy of ml_ext whose ML joints are the given mlbJoints pairs and parameters."""
+    dna = copy.deepcopy(dna_of("ml_ext"))
+    ml = dna.ml
+    ml.joint_parameter_keys = np.array(keys, np.uint16)
+    ml.joint_parameter_values = np.array(values, np.uint16)
+    ml.joint_input_indices = np.array(inputs, np.uint16)
+    ml.joint_output_indices = np.array(outputs, np.uint16)
+    if rotation_unit is not None:
+        dna.descriptor.rotation_unit = rotation_unit
+    return dna

@@ -102,41 +102,29 @@ class Pool:
 # ====================================================================================== networks
 
 @numba.njit(**_INLINE)
-def _dot4(wk, x, floats, w, cols):  # pragma: no cover - compiled
-    """``sum_c wk[x + c] * floats[w + c]`` in 4 partial sums (column ``4g + k`` into ``k``)."""
-    a0 = a1 = a2 = a3 = _ZERO
-    full = cols // 4 * 4
-    for c in range(0, full, 4):
-        a0 += wk[x + c] * floats[w + c]
-        a1 += wk[x + c + 1] * floats[w + c + 1]
-        a2 += wk[x + c + 2] * floats[w + c + 2]
-        a3 += wk[x + c + 3] * floats[w + c + 3]
-    rem = _ZERO
-    for c in range(full, cols):
-        rem += wk[x + c] * floats[w + c]
-    a0 += rem  # unconditionally, as the reference does (it turns a -0 partial into +0)
-    return (a0 + a1) + (a2 + a3)
-
-
-@numba.njit(**_INLINE)
-def _dot8(wk, x, floats, w, cols):  # pragma: no cover - compiled
-    """The same in 8 partial sums."""
+def _dot(wk, x, floats, w, cols, lanes):  # pragma: no cover - compiled
+    """``sum_c wk[x + c] * floats[w + c]`` in ``lanes`` (4 or 8) partial sums, column
+    ``lanes * g + k`` into sum ``k``; the columns past the last full group go into a remainder
+    that joins sum 0 unconditionally, as the reference does (it turns a -0 partial into +0);
+    then a pairwise reduction."""
     a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = _ZERO
-    full = cols // 8 * 8
-    for c in range(0, full, 8):
+    full = cols // lanes * lanes
+    for c in range(0, full, lanes):
         a0 += wk[x + c] * floats[w + c]
         a1 += wk[x + c + 1] * floats[w + c + 1]
         a2 += wk[x + c + 2] * floats[w + c + 2]
         a3 += wk[x + c + 3] * floats[w + c + 3]
-        a4 += wk[x + c + 4] * floats[w + c + 4]
-        a5 += wk[x + c + 5] * floats[w + c + 5]
-        a6 += wk[x + c + 6] * floats[w + c + 6]
-        a7 += wk[x + c + 7] * floats[w + c + 7]
+        if lanes == 8:
+            a4 += wk[x + c + 4] * floats[w + c + 4]
+            a5 += wk[x + c + 5] * floats[w + c + 5]
+            a6 += wk[x + c + 6] * floats[w + c + 6]
+            a7 += wk[x + c + 7] * floats[w + c + 7]
     rem = _ZERO
     for c in range(full, cols):
         rem += wk[x + c] * floats[w + c]
     a0 += rem
-    return ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7))
+    low = (a0 + a1) + (a2 + a3)
+    return low if lanes == 4 else low + ((a4 + a5) + (a6 + a7))
 
 
 @numba.njit(**_INLINE)
@@ -158,9 +146,7 @@ def _row_dot(wk, x, floats, w, r, cols, total):  # pragma: no cover - compiled
     """Row ``r`` of a ``total``-row layer (weights at ``floats[w:]``) dotted with
     ``wk[x:x + cols]``: the rows in whole 8-row blocks of the row count padded to a multiple
     of 4 sum in 4 partials, the last 4 rows in 8."""
-    if r < (total + 3) // 4 * 4 // 8 * 8:
-        return _dot4(wk, x, floats, w + r * cols, cols)
-    return _dot8(wk, x, floats, w + r * cols, cols)
+    return _dot(wk, x, floats, w + r * cols, cols, 4 if r < (total + 3) // 4 * 4 // 8 * 8 else 8)
 
 
 @numba.njit(**_KERNEL)
