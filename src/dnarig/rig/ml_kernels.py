@@ -418,19 +418,31 @@ def _convert_triples(v, ints, floats, at, count, absolute, scratch):  # pragma: 
         v[ints[at + k]] = scratch[k]
 
 
+@numba.njit(**_INLINE)
+def _move_rotations(v, ints, at, count, rot, scratch, gather):  # pragma: no cover - compiled
+    """Copy the ``rot`` rotation controls of each of ``count`` ML joints that lie wholly inside
+    ``v`` to consecutive slots of ``scratch`` (``gather``) or back; the number of such joints.
+    All are read before any is written, so joints that share controls convert from the inputs."""
+    n = 0
+    for j in range(count):
+        first = ints[at + 2 * j + 1]
+        if first + rot > v.shape[0]:
+            continue
+        for k in range(rot):
+            if gather:
+                scratch[n * rot + k] = v[first + k]
+            else:
+                v[first + k] = scratch[n * rot + k]
+        n += 1
+    return n
+
+
 @numba.njit(**_KERNEL)
 def _convert_rotations(v, ints, floats, at, count, scratch):  # pragma: no cover - compiled
     """The rotation controls of each ML joint (all inside the control vector) re-expressed in
     the DNA's convention: Euler angles through matrices, quaternions through Euler angles."""
-    rot, nc = ints[J_ROT], v.shape[0]
-    n = 0
-    for j in range(count):
-        first = ints[at + 2 * j + 1]
-        if first + rot > nc:
-            continue
-        for k in range(rot):
-            scratch[n * rot + k] = v[first + k]
-        n += 1
+    rot = ints[J_ROT]
+    n = _move_rotations(v, ints, at, count, rot, scratch, True)
     for i in range(n):
         p = i * rot
         if rot == 4:
@@ -447,14 +459,7 @@ def _convert_rotations(v, ints, floats, at, count, scratch):  # pragma: no cover
         else:
             scratch[p], scratch[p + 1], scratch[p + 2] = _rotation_rad(scratch[p], scratch[p + 1], scratch[p + 2],
                                                                        ints, floats)
-    n = 0
-    for j in range(count):
-        first = ints[at + 2 * j + 1]
-        if first + rot > nc:
-            continue
-        for k in range(rot):
-            v[first + k] = scratch[n * rot + k]
-        n += 1
+    _move_rotations(v, ints, at, count, rot, scratch, False)
 
 
 @numba.njit(**_INLINE)
