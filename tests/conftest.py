@@ -5,9 +5,19 @@ The corpus is required: a run without it fails at start-up instead of skipping t
 
 from __future__ import annotations
 
+import getpass
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# Each pytest-xdist worker keeps its own numba cache: two processes that save different
+# signatures of one cached function at the same moment can leave an index entry pointing at the
+# other's machine code (numba's cache is not multi-process safe), which crashes a later load.
+if os.environ.get("PYTEST_XDIST_WORKER") and "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), f"dnarig-numba-{getpass.getuser()}-"
+                                                 f"{os.environ['PYTEST_XDIST_WORKER']}")
 
 from support.reference_view import corpus_dir
 

@@ -220,3 +220,14 @@ def test_joint_written_by_two_groups_is_converted_after_each() -> None:
     for wrong in (q1, euler_to_quaternion(once * DEG2RAD, dna.descriptor.rotation_sequence,
                                           dna.descriptor.rotation_sign)):
         assert not np.allclose(got, wrong, atol=1e-3)
+
+
+def test_a_group_input_beyond_the_controls_is_refused_when_the_rig_is_built() -> None:
+    """The joint kernels gather controls[input] unchecked: a group column reading past the
+    control vector is a ValueError naming the group, not a wild read."""
+    dna = copy.deepcopy(dna_of("medium"))
+    group = dna.behavior.joint_groups[3]
+    group.input_indices = np.array(group.input_indices).copy()
+    group.input_indices[0] = 60000
+    with pytest.raises(ValueError, match="joint group 3 .* read control 60000, but the loaded layers give only 281"):
+        Rig(dna)

@@ -252,3 +252,14 @@ def test_batch_equals_single_frames_on_degenerate_inputs(rotation: str) -> None:
         np.testing.assert_array_equal(one.joints[0].view(np.uint32), whole.joints[f].view(np.uint32))
     cols = rotation_columns(rig, rig.twist_swing.output_joints())
     assert np.isnan(whole.joints[:, cols]).any() and np.isfinite(whole.joints[-8:, cols]).all()
+
+
+@pytest.mark.parametrize("kind", ["swings", "twists"])
+def test_an_input_beyond_the_controls_is_refused_when_the_rig_is_built(kind: str) -> None:
+    """The compiled kernel reads its four input controls unchecked: a set-up reading past the
+    control vector (a corrupt or hand-edited DNA) is a ValueError naming it, not a wild read."""
+    dna = copy.deepcopy(dna_of("medium"))
+    setup = getattr(dna.twist_swing, kind)[1]
+    setup.input_control_indices = np.array([0, 1, 2, 60000], np.uint16)
+    with pytest.raises(ValueError, match=f"{kind[:-1]} 1: input control 60000 is beyond the rig's 281 controls"):
+        Rig(dna)

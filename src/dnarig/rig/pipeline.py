@@ -81,8 +81,11 @@ def _linear_groups(controls, state, lod, begin, end, ints, values):  # pragma: n
 def run_program(state, x, start, lod, ints, floats, values):  # pragma: no cover - compiled
     """Evaluate every frame of ``state`` (N, S) in place at ``lod``. ``start`` FROM_RAW or
     FROM_GUI: each frame starts from a fresh instance's controls with ``x`` ((N, R) raw or
-    (N, G) GUI controls, or one frame's (R,) / (G,)) as its inputs; FROM_STATE: ``state``
-    holds the controls, as an instance's do, and ``x`` is unread."""
+    (N, G) GUI controls) as its inputs; FROM_STATE: ``state`` holds the controls, as an
+    instance's do, and ``x`` is unread. Every caller passes the same array types (2-D
+    C-contiguous ``state`` and ``x``), so that there is one compiled signature per storage type:
+    numba's on-disk cache is not safe against two processes saving different signatures of
+    one function at the same time."""
     n = state.shape[0]
     c = ints[H_C]
     ja = ints[H_JA]

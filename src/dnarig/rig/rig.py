@@ -376,7 +376,7 @@ class Rig:
                 and x.shape == program.one_frame[start] and x.flags.c_contiguous):  # one frame: one compiled call
             state = np.empty((1, program.width), F32)
             clamped = program.lod_of.get(lod)
-            run_program(state, x, start, self._lod(lod) if clamped is None else clamped, program.ints,
+            run_program(state, x[None], start, self._lod(lod) if clamped is None else clamped, program.ints,
                         program.floats, program.values)
             return Outputs.of_row(state[0], program)
         if raw is None and gui is None:

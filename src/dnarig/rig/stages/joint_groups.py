@@ -22,6 +22,7 @@ from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
 from dnarig.rig.stages import compile_kernels
 from dnarig.rig.stages.base import F32, Frame, Layout
+from dnarig.rig.stages.outputs import check_inputs
 
 
 _STORED_F32 = np.dtype(">f4")
@@ -355,4 +356,7 @@ def build_joint_groups(dna: DNA, layout: Layout, thresholds: Sequence[float], fi
     parts = split_groups(dna.behavior.joint_groups if dna.behavior else [], quat, layout.lod_count, thresholds,
                          first_lod, packed)
     linear, quaternion = [p[0] for p in parts], [p[1] for p in parts]
+    for kind, kept in (("linear", linear), ("quaternion", quaternion)):
+        for k, part in enumerate(kept):  # the kernels read controls[input] unchecked
+            check_inputs(part.inputs, layout, f"joint group {k} ({kind} rows)")
     return LinearGroups(linear, layout, parallel, storage, packed[0]), QuaternionGroups(quaternion, layout)

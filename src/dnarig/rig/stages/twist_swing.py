@@ -102,6 +102,12 @@ class TwistSwing:
             else:
                 host["twist_axis"], host["twist"] = int(t.twist_axis), _Outputs.of(t, joints)
         setups = [_Setup(**d) for d in swings + alone if len(d["inputs"]) == 4]
+        for kind, items in (("swing", ts.swings), ("twist", ts.twists)):
+            for k, item in enumerate(items):
+                inputs = np.asarray(item.input_control_indices, np.intp)
+                if len(inputs) == 4 and int(inputs.max()) >= layout.controls:
+                    raise ValueError(f"{kind} {k}: input control {int(inputs.max())} is beyond the rig's "
+                                     f"{layout.controls} controls")
         return cls(setups, layout) if setups else None
 
     def output_joints(self) -> np.ndarray:
