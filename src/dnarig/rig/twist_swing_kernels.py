@@ -1,7 +1,7 @@
 """Compiled twist/swing (``riglogic-eval.md`` 7.6): every set-up of a rig over all frames, in
 place, from one packed pair of arrays (:attr:`dnarig.rig.stages.twist_swing.TwistSwing.packed`).
 
-Packed layout (built by :func:`pack`):
+Packed layout (built by :class:`~dnarig.rig.stages.twist_swing.TwistSwing`):
 
 ``ints`` (int64)::
 
@@ -36,18 +36,6 @@ TS_SETUPS, TS_ATTRIBUTES, TS_QUATERNION, TS_DEGREES, TS_SEQUENCE = range(5)
 TS_HEAD = 5
 TS_RECORD = 9
 TS_SIGNS = 3  # floats: the signs, then the weights
-
-
-def pack(records: np.ndarray, outputs: np.ndarray, weights: np.ndarray, attributes: int, quaternion: bool,
-         degrees: bool, sequence: int, signs) -> tuple[np.ndarray, np.ndarray]:
-    """``(ints, floats)`` from ``records`` (S, TS_RECORD) int, ``outputs`` (K,) joint indices
-    and their ``weights`` (K,) float32; read-only."""
-    head = np.array([len(records), attributes, int(quaternion), int(degrees), sequence], np.int64)
-    ints = np.concatenate([head, np.asarray(records, np.int64).reshape(-1), np.asarray(outputs, np.int64)])
-    floats = np.concatenate([np.asarray(signs, np.float32), np.asarray(weights, np.float32)])
-    for a in (ints, floats):
-        a.flags.writeable = False
-    return ints, floats
 
 
 @numba.njit(cache=True, boundscheck=False, nogil=True, error_model="numpy", inline="always")

@@ -87,3 +87,13 @@ class Frame:
     @property
     def count(self) -> int:
         return self.controls.shape[0]
+
+
+def pack(head: list, ints: list, floats: list) -> tuple[np.ndarray, np.ndarray]:
+    """A stage's compiled form ``(ints, floats)``, both read-only: the int64 ``head`` then each
+    of ``ints`` flattened, one after another, and each of ``floats`` flattened as float32."""
+    packed = (np.concatenate([np.asarray(head, np.int64)] + [np.asarray(a, np.int64).reshape(-1) for a in ints]),
+              np.concatenate([np.zeros(0, F32)] + [np.asarray(a, F32).reshape(-1) for a in floats]))
+    for a in packed:
+        a.flags.writeable = False
+    return packed

@@ -21,7 +21,7 @@ from dnarig.dna.bulk import stored_array
 from dnarig.dna.model import DNA, JointGroup
 from dnarig.dna.rotations import DEG2RAD, euler_to_quaternion
 from dnarig.rig.stages import compile_kernels
-from dnarig.rig.stages.base import F32, Frame, Layout
+from dnarig.rig.stages.base import F32, Frame, Layout, pack
 from dnarig.rig.stages.outputs import check_inputs
 
 
@@ -179,15 +179,6 @@ def _joints_up_to(order: np.ndarray, row_joints: np.ndarray, rows: np.ndarray) -
     return out
 
 
-def _pack(head: list, ints: list, floats: list) -> tuple[np.ndarray, np.ndarray]:
-    """Read-only ``(int64 header then ints one after another, float32 floats one after another)``."""
-    packed = (np.concatenate([np.asarray(head, np.int64)] + [np.asarray(a, np.int64).reshape(-1) for a in ints]),
-              np.concatenate([np.asarray(a, F32).reshape(-1) for a in floats]))
-    for a in packed:
-        a.flags.writeable = False
-    return packed
-
-
 #: joint-matrix values a LOD must use before its parts are spread over threads
 PARALLEL_WORK = 200_000
 
@@ -251,7 +242,7 @@ class LinearGroups:
         self.convert_at_lod = [np.concatenate([o[:n[lod]] for o, n in self.convert] or [np.zeros(0, np.intp)])
                                for lod in range(lods)]
         #: ``(ints, floats)`` of :func:`kernels.linear_to_quaternions` (layout: :mod:`dnarig.rig.kernels`)
-        self.packed = _pack(
+        self.packed = pack(
             [len(self.convert), lods, layout.degrees, layout.rotation_sequence],
             [np.concatenate(([0], np.cumsum([len(o) for o, _ in self.convert]))),
              np.array([n for _, n in self.convert], np.int64).reshape(-1),
@@ -333,7 +324,7 @@ class QuaternionGroups:
         records = np.stack([self.n_cols, inputs_at + self.input_offsets[:-1], 3 + self.quat_offsets[:-1],
                             slots_at + slot_offsets[:-1]], axis=1) if n else np.zeros((0, kernels.QG_RECORD), np.int64)
         #: ``(ints, floats)`` of :func:`kernels.quaternion_groups` (layout: :mod:`dnarig.rig.kernels`)
-        self.packed = _pack(
+        self.packed = pack(
             [n, lods, layout.attributes, layout.quaternion, layout.degrees, layout.rotation_sequence],
             [records.reshape(-1), self.cols.reshape(-1), self.joint_counts.reshape(-1), self.inputs,
              np.concatenate(orders or [np.zeros(0, np.intp)]) * layout.attributes + 3],

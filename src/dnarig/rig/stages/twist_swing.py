@@ -28,7 +28,16 @@ import numpy as np
 
 from dnarig.dna.model import DNA, TwistSwingSetup
 from dnarig.rig import twist_swing_kernels
-from dnarig.rig.stages.base import F32, Frame, Layout
+from dnarig.rig.stages.base import F32, Frame, Layout, pack
+
+
+def _inputs(setup: TwistSwingSetup, name: str, layout: Layout) -> np.ndarray:
+    """The set-up's input control indices; a ValueError when a set-up of four reads past the
+    control vector (the compiled kernel reads them unchecked)."""
+    inputs = np.asarray(setup.input_control_indices, np.intp)
+    if len(inputs) == 4 and int(inputs.max()) >= layout.controls:
+        raise ValueError(f"{name}: input control {int(inputs.max())} is beyond the rig's {layout.controls} controls")
+    return inputs
 
 
 @dataclass(frozen=True)
@@ -64,7 +73,7 @@ class TwistSwing:
     def __init__(self, setups: list[_Setup], layout: Layout) -> None:
         self.setups = setups
         self.layout = layout
-        records, outputs, weights = [], [np.zeros(0, np.int64)], [np.zeros(0, F32)]
+        records, outputs, weights = [], [], []
         at = 0
         for s in setups:
             ends = [at]
@@ -77,9 +86,9 @@ class TwistSwing:
             records.append([*s.inputs.tolist(), -1 if s.swing is None else s.swing_axis,
                             -1 if s.twist is None else s.twist_axis, *ends])
         #: ``(ints, floats)``: the set-ups packed for the kernel (layout: :mod:`dnarig.rig.twist_swing_kernels`)
-        self.packed = twist_swing_kernels.pack(np.array(records, np.int64), np.concatenate(outputs),
-                                               np.concatenate(weights), layout.attributes, layout.quaternion,
-                                               layout.degrees, layout.rotation_sequence, layout.rotation_sign)
+        self.packed = pack([len(records), layout.attributes, layout.quaternion, layout.degrees,
+                            layout.rotation_sequence], [records] + outputs,
+                           [layout.rotation_sign] + weights)
 
     @classmethod
     def build(cls, dna: DNA, layout: Layout) -> Optional["TwistSwing"]:
@@ -89,12 +98,12 @@ class TwistSwing:
             return None
         joints = layout.joints
         swings: list[dict] = []
-        for s in ts.swings:
-            swings.append(dict(inputs=np.asarray(s.input_control_indices, np.intp), swing_axis=int(s.twist_axis),
+        for k, s in enumerate(ts.swings):
+            swings.append(dict(inputs=_inputs(s, f"swing {k}", layout), swing_axis=int(s.twist_axis),
                                swing=_Outputs.of(s, joints), twist_axis=None, twist=None))
         alone: list[dict] = []
-        for t in ts.twists:
-            inputs = np.asarray(t.input_control_indices, np.intp)
+        for k, t in enumerate(ts.twists):
+            inputs = _inputs(t, f"twist {k}", layout)
             host = next((s for s in swings if np.array_equal(s["inputs"], inputs)), None)
             if host is None:
                 alone.append(dict(inputs=inputs, swing_axis=None, swing=None, twist_axis=int(t.twist_axis),
@@ -102,12 +111,6 @@ class TwistSwing:
             else:
                 host["twist_axis"], host["twist"] = int(t.twist_axis), _Outputs.of(t, joints)
         setups = [_Setup(**d) for d in swings + alone if len(d["inputs"]) == 4]
-        for kind, items in (("swing", ts.swings), ("twist", ts.twists)):
-            for k, item in enumerate(items):
-                inputs = np.asarray(item.input_control_indices, np.intp)
-                if len(inputs) == 4 and int(inputs.max()) >= layout.controls:
-                    raise ValueError(f"{kind} {k}: input control {int(inputs.max())} is beyond the rig's "
-                                     f"{layout.controls} controls")
         return cls(setups, layout) if setups else None
 
     def output_joints(self) -> np.ndarray:
