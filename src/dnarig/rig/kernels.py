@@ -381,7 +381,7 @@ def rbf_convert_rows(q, n, method, axis, out):  # pragma: no cover - compiled
 # ---------------------------------------------------------------- quaternion joint groups
 # ``QuaternionGroups.packed`` (riglogic-eval 7.5), built by ``dnarig.rig.stages.joint_groups``:
 # ints (int64):
-#   [QG_PARTS] P, [QG_LODS] L, [QG_ATTRIBUTES] A (9 or 10 values per joint), [QG_QUATERNION] 1: write
+#   [QG_PARTS] P, [QG_LODS] L, [QG_QUATERNION] 1: write
 #   quaternions, 0: Euler angles, [QG_DEGREES] 1: Euler angles in degrees, [QG_SEQUENCE] 0..5;
 #   then P records of QG_RECORD: [columns of the part's matrix, where its inputs start in ints,
 #   where its quaternions start in floats, where its joints' output slots start in ints];
@@ -389,8 +389,8 @@ def rbf_convert_rows(q, n, method, axis, out):  # pragma: no cover - compiled
 #   LOD (a prefix of the part's joints); then the inputs (one control per column) and the output
 #   slots (joint * A + 3, in the part's joint order), part after part.
 # floats (float32): the three rotation signs, then per part its (joint, column, xyzw) quaternions.
-QG_PARTS, QG_LODS, QG_ATTRIBUTES, QG_QUATERNION, QG_DEGREES, QG_SEQUENCE = range(6)
-QG_HEAD = 6
+QG_PARTS, QG_LODS, QG_QUATERNION, QG_DEGREES, QG_SEQUENCE = range(5)
+QG_HEAD = 5
 QG_RECORD = 4
 
 

@@ -325,7 +325,7 @@ class QuaternionGroups:
                             slots_at + slot_offsets[:-1]], axis=1) if n else np.zeros((0, kernels.QG_RECORD), np.int64)
         #: ``(ints, floats)`` of :func:`kernels.quaternion_groups` (layout: :mod:`dnarig.rig.kernels`)
         self.packed = pack(
-            [n, lods, layout.attributes, layout.quaternion, layout.degrees, layout.rotation_sequence],
+            [n, lods, layout.quaternion, layout.degrees, layout.rotation_sequence],
             [records.reshape(-1), self.cols.reshape(-1), self.joint_counts.reshape(-1), self.inputs,
              np.concatenate(orders or [np.zeros(0, np.intp)]) * layout.attributes + 3],
             [layout.rotation_sign, self.quats])
